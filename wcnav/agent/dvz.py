@@ -1,0 +1,130 @@
+"""Deformable Virtual Zone obstacle avoidance (paper sec. 3, eqs. 4-14).
+
+The undeformed zone is an ellipse rigidly attached to the chair (gamma = 0), sized by the linear
+speed u (eq. 5): c_x = lambda u^2 + c_x^min, c_y = k c_x, a_x = m c_x, a_y = 0 with k = sqrt(5)/3
+and m = -2/3. Its boundary distance d_h(beta) along bearing beta is the positive root of
+A d^2 + B d + C = 0 (eqs. 6-8, with the paper's sign of B: the centre sits -a_x ahead).
+
+Each sonar echo becomes an obstacle point (rho, beta) about the axle midpoint; d = min(rho, d_h)
+(eq. 9). The intrusion (eq. 10) is the quadrature I = sum_j w_j (d_h(beta_j) - d_j) / d_j with
+w_j = pi / S over the S sensors covering the front half plane, d_j floored at ``min_distance``
+and I capped at ``max_intrusion`` (the paper's bounded intrusion).
+
+Jacobians (derived in docs/paper-notes.md, checked against finite differences in the tests):
+  dd_h/dp = -(A_p d_h^2 + B_p d_h + C_p) / (2 A d_h + B)        (implicit differentiation)
+  J_u     = sum_intruded w_j (dd_h/dc_x * 2 lambda u) / d_j      (total derivative in c_x)
+  J_theta = sum_intruded w_j (-dd_h/dbeta) / d_j                 (zone rotated against a fixed scan)
+  F       = sum_intruded w_j d_h cos(beta_j) / d_j^2             (eq. 12: forward motion)
+Control law (eq. 14): u_dot = -K_u J_u I - F u / J_u,  r = -K_r J_theta I, so that
+V_I = I^2/2 has V_I_dot = -I^2 (K_u J_u^2 + K_r J_theta^2) <= 0.
+J_u = 2 lambda u G with G = sum w_j (dd_h/dc_x)/d_j, so F u / J_u = F / (2 lambda G): the
+singularity at u = 0 cancels analytically; at G = 0 (nothing intrudes) the law is inactive.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Zone:
+    cx: float
+    cy: float
+    ax: float
+    ay: float = 0.0
+
+    @classmethod
+    def for_speed(cls, u: float, p) -> "Zone":
+        """Eq. (5)."""
+        cx = p.lambda_cx * u * u + p.cx_min
+        return cls(cx=cx, cy=p.cy_ratio * cx, ax=p.ax_ratio * cx, ay=0.0)
+
+
+def _abc(beta, z: Zone):
+    """Eq. (8) with gamma = 0."""
+    cb, sb = np.cos(beta), np.sin(beta)
+    A = (z.cy * cb) ** 2 + (z.cx * sb) ** 2
+    B = 2.0 * (z.ax * cb * z.cy ** 2 + z.ay * sb * z.cx ** 2)
+    C = (z.ax * z.cy) ** 2 + (z.ay * z.cx) ** 2 - z.cx ** 2 * z.cy ** 2
+    return A, B, C
+
+
+def d_h(beta, z: Zone):
+    """Eq. (7): distance from the chair to the zone boundary along bearing beta."""
+    A, B, C = _abc(beta, z)
+    return (-B + np.sqrt(B * B - 4.0 * A * C)) / (2.0 * A)
+
+
+def d_h_partials(beta, z: Zone, dcy_dcx: float, dax_dcx: float, day_dcx: float = 0.0):
+    """(d_h, dd_h/dc_x total, dd_h/dbeta) by implicit differentiation of eq. (6)."""
+    cb, sb = np.cos(beta), np.sin(beta)
+    A, B, C = _abc(beta, z)
+    d = (-B + np.sqrt(B * B - 4.0 * A * C)) / (2.0 * A)
+    denom = 2.0 * A * d + B
+    cx, cy, ax, ay = z.cx, z.cy, z.ax, z.ay
+    # partial derivatives of A, B, C in each zone parameter
+    A_cx, A_cy, A_ax, A_ay = 2 * cx * sb ** 2, 2 * cy * cb ** 2, 0.0, 0.0
+    B_cx, B_cy = 4 * ay * sb * cx, 4 * ax * cb * cy
+    B_ax, B_ay = 2 * cb * cy ** 2, 2 * sb * cx ** 2
+    C_cx, C_cy = 2 * ay ** 2 * cx - 2 * cx * cy ** 2, 2 * ax ** 2 * cy - 2 * cx ** 2 * cy
+    C_ax, C_ay = 2 * ax * cy ** 2, 2 * ay * cx ** 2
+    A_t = A_cx + dcy_dcx * A_cy + dax_dcx * A_ax + day_dcx * A_ay
+    B_t = B_cx + dcy_dcx * B_cy + dax_dcx * B_ax + day_dcx * B_ay
+    C_t = C_cx + dcy_dcx * C_cy + dax_dcx * C_ax + day_dcx * C_ay
+    dd_dcx = -(A_t * d * d + B_t * d + C_t) / denom
+    A_b = 2.0 * (cx * cx - cy * cy) * sb * cb
+    B_b = 2.0 * (-ax * sb * cy ** 2 + ay * cb * cx ** 2)
+    dd_db = -(A_b * d * d + B_b * d) / denom
+    return d, dd_dcx, dd_db
+
+
+def obstacle_points(ranges, sonar, max_range: float):
+    """Echoes as polar points (rho, beta) about the axle midpoint; rho = inf where no echo."""
+    ranges = np.asarray(ranges, dtype=float)
+    px = sonar.x + ranges * np.cos(sonar.bearing)
+    py = sonar.y + ranges * np.sin(sonar.bearing)
+    rho = np.hypot(px, py)
+    beta = np.arctan2(py, px)
+    rho = np.where(ranges < max_range, rho, np.inf)
+    return rho, np.where(np.isfinite(rho), beta, sonar.bearing)
+
+
+@dataclass
+class Deformation:
+    """Everything eqs. (9)-(14) derive from one scan at linear speed u."""
+    zone: Zone
+    beta: np.ndarray
+    d_h: np.ndarray
+    d: np.ndarray
+    intruded: np.ndarray
+    I: float
+    J_u: float
+    J_theta: float
+    F: float
+    G: float
+
+
+def deformation(rho, beta, u: float, p) -> Deformation:
+    """Saturation (eq. 9), intrusion (eq. 10), Jacobians and F (eqs. 11-12)."""
+    z = Zone.for_speed(u, p)
+    dh, dd_dcx, dd_db = d_h_partials(beta, z, p.cy_ratio, p.ax_ratio)
+    d = np.minimum(np.maximum(rho, p.min_distance), dh)              # eq. (9), floored
+    intruded = rho < dh
+    w = math.pi / len(beta)
+    I_raw = float(np.sum(np.where(intruded, w * (dh - d) / d, 0.0)))
+    G = float(np.sum(np.where(intruded, w * dd_dcx / d, 0.0)))
+    J_u = 2.0 * p.lambda_cx * u * G
+    J_theta = float(np.sum(np.where(intruded, -w * dd_db / d, 0.0)))
+    F = float(np.sum(np.where(intruded, w * dh * np.cos(beta) / (d * d), 0.0)))
+    return Deformation(z, beta, dh, d, intruded, min(I_raw, p.max_intrusion), J_u, J_theta, F, G)
+
+
+def control_law(df: Deformation, u: float, p) -> tuple[float, float]:
+    """Eq. (14): (u_dot, r). With nothing intruding (G = 0) the law gives (0, 0)."""
+    if df.G <= 0.0 or df.I <= 0.0:
+        return 0.0, 0.0
+    u_dot = -p.k_u * df.J_u * df.I - df.F / (2.0 * p.lambda_cx * df.G)   # F u / J_u, u cancelled
+    r = -p.k_r * df.J_theta * df.I
+    return u_dot, r

@@ -1,0 +1,93 @@
+"""Zero-order Takagi-Sugeno go-to-goal controller (paper sec. 2, eqs. 1-2).
+
+Inputs d = |target - position| and phi = wrap(atan2(Y_T - Y, X_T - X) - theta); outputs the wheel
+rim speeds (V_L, V_R) as rule singletons, defuzzified by the activation-weighted average. The rule
+base is data (``wcnav/data/fuzzy_rules.toml`` by default); evaluation is vectorized over inputs.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wcnav import paths
+from wcnav.agent.kinematics import wrap
+
+
+def membership(x: np.ndarray, shape: str, pts) -> np.ndarray:
+    """Triangle [a, b, c] or trapezoid [a, b, c, d] membership; infinite points make shoulders."""
+    x = np.asarray(x, dtype=float)
+    if shape == "triangle":
+        a, b, c = pts
+        pts4 = (a, b, b, c)
+    elif shape == "trapezoid":
+        pts4 = tuple(pts)
+    else:
+        raise ValueError(f"unknown membership shape {shape!r}")
+    a, b, c, d = pts4
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rise = np.ones_like(x) if math.isinf(a) else np.clip((x - a) / (b - a), 0.0, 1.0)
+        fall = np.ones_like(x) if math.isinf(d) else np.clip((d - x) / (d - c), 0.0, 1.0)
+    rise = np.where(x >= b, 1.0, rise)
+    fall = np.where(x <= c, 1.0, fall)
+    return np.minimum(rise, fall)
+
+
+@dataclass(frozen=True)
+class RuleBase:
+    d_terms: dict            # name -> (shape, points)
+    phi_terms: dict
+    rules: list              # (d_term, phi_term, V_L, V_R)
+    source: str
+    text: str
+
+    @classmethod
+    def load(cls, name_or_path: str = "default") -> "RuleBase":
+        path = paths.data_dir() / "fuzzy_rules.toml" if name_or_path == "default" else Path(name_or_path)
+        text = path.read_text()
+        raw = tomllib.loads(text)
+        term = lambda t: (t["shape"], tuple(float(p) for p in t["points"]))
+        d_terms = {k: term(v) for k, v in raw["inputs"]["d"]["terms"].items()}
+        phi_terms = {k: term(v) for k, v in raw["inputs"]["phi"]["terms"].items()}
+        rules = []
+        for dn, row in raw["rules"].items():
+            for pn, (vl, vr) in row.items():
+                if dn not in d_terms or pn not in phi_terms:
+                    raise ValueError(f"{path}: rules.{dn}.{pn}: unknown term")
+                rules.append((dn, pn, float(vl), float(vr)))
+        return cls(d_terms, phi_terms, rules, str(path), text)
+
+
+class FuzzyController:
+    """Vectorized Sugeno inference over the rule base."""
+
+    def __init__(self, rules: RuleBase):
+        self.rules = rules
+        self._d_names = list(rules.d_terms)
+        self._phi_names = list(rules.phi_terms)
+        self._rd = np.array([self._d_names.index(r[0]) for r in rules.rules])
+        self._rp = np.array([self._phi_names.index(r[1]) for r in rules.rules])
+        self._out = np.array([[r[2], r[3]] for r in rules.rules])
+
+    def infer(self, d, phi) -> np.ndarray:
+        """(V_L, V_R) in m/s for arrays of d (m) and phi (rad); shape (..., 2)."""
+        d = np.asarray(d, dtype=float)
+        phi = np.asarray(phi, dtype=float)
+        mu_d = np.stack([membership(d, *self.rules.d_terms[n]) for n in self._d_names])
+        mu_p = np.stack([membership(phi, *self.rules.phi_terms[n]) for n in self._phi_names])
+        w = mu_d[self._rd] * mu_p[self._rp]                        # (rules, ...)
+        total = w.sum(axis=0)
+        num = np.tensordot(self._out.T, w, axes=(1, 0))            # (2, ...)
+        out = np.where(total > 0, num / np.where(total > 0, total, 1.0), 0.0)
+        return np.moveaxis(out, 0, -1)
+
+    def __call__(self, pose, target) -> tuple[float, float, float, float]:
+        """Eqs. (1)-(2): (V_L, V_R, d, phi) from a pose (x, y, theta) and target (X_T, Y_T)."""
+        dx, dy = target[0] - pose[0], target[1] - pose[1]
+        d = math.hypot(dx, dy)
+        phi = wrap(math.atan2(dy, dx) - pose[2])
+        vl, vr = self.infer(d, phi)
+        return float(vl), float(vr), d, phi

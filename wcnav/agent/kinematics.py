@@ -1,0 +1,34 @@
+"""The differential-drive unicycle of the paper, eq. (3), and its inverse."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap(angle):
+    """Wrap angles to (-pi, pi]."""
+    a = np.remainder(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+    a = np.where(a <= -np.pi, a + 2.0 * np.pi, a)
+    return a if a.ndim else float(a)
+
+
+def step(pose: np.ndarray, d_left, d_right, track: float) -> np.ndarray:
+    """Eq. (3) with wheel displacements d = T*V: x += (dR+dL)/2 cos(th), th += (dR-dL)/L.
+
+    ``pose`` is (..., 3); the displacements broadcast against ``pose[..., 0]``."""
+    pose = np.asarray(pose, dtype=float)
+    ds = 0.5 * (d_right + d_left)
+    out = np.empty(np.broadcast_shapes(pose.shape, np.shape(ds) + (3,)))
+    out[..., 0] = pose[..., 0] + ds * np.cos(pose[..., 2])
+    out[..., 1] = pose[..., 1] + ds * np.sin(pose[..., 2])
+    out[..., 2] = pose[..., 2] + (d_right - d_left) / track
+    return out
+
+
+def forward(v_left, v_right, track: float):
+    """Wheel rim speeds (m/s) -> linear speed u (m/s) and yaw rate r (rad/s)."""
+    return 0.5 * (v_right + v_left), (v_right - v_left) / track
+
+
+def inverse(u, r, track: float):
+    """Linear speed u and yaw rate r -> wheel rim speeds: V_L = u - rL/2, V_R = u + rL/2."""
+    return u - 0.5 * r * track, u + 0.5 * r * track

@@ -1,0 +1,164 @@
+"""The navigator: the paper's whole system as a dm_control-style policy (sec. 6, Fig. 6).
+
+Each control period: encoder ticks -> odometry (nominal radius and track) -> particle filter
+(prediction, sonar update, resampling) -> pose estimate -> hysteresis switch between the fuzzy
+go-to-goal controller and DVZ avoidance -> wheel angular speeds. The agent sees the observation
+only (``encoders``, ``ranges``, ``time``); it knows the nominal chair, its sonar layout, the known
+part of the map and the target, but never the world's truth.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wcnav import geometry
+from wcnav.agent import dvz
+from wcnav.agent.fuzzy import FuzzyController, RuleBase
+from wcnav.agent.kinematics import forward, inverse, wrap
+from wcnav.agent.odometry import Odometry
+from wcnav.agent.particle_filter import ParticleFilter
+
+GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
+
+
+class Navigator:
+    """``agent(timestep) -> action``: [left, right] wheel speeds in rad/s."""
+
+    def __init__(self, scenario, seed: int = 0):
+        self.scenario = scenario
+        self.cfg = scenario.agent
+        chair = scenario.chair
+        self.radius, self.track = chair.wheel_radius, chair.track
+        self.max_wheel = chair.max_wheel_speed
+        self.front = chair.footprint[1]
+        self.sonar = geometry.Sonar.from_config(scenario.sensors)
+        self.known_map = geometry.Map.from_obstacles(scenario.obstacles, known_only=True)
+        self.target = np.array([scenario.target.x, scenario.target.y])
+        self.start = np.array([scenario.start.x, scenario.start.y, scenario.start.theta])
+        self.rules = RuleBase.load(self.cfg.rules)
+        self.fuzzy = FuzzyController(self.rules)
+        self.seed = seed
+        self.odometry = Odometry(self.start, self.radius, self.track, chair.errors.encoder_ticks_per_rev)
+        self.reset()
+
+    def reset(self):
+        # the agent's own stream, independent of the world's (same seed, different key)
+        self.rng = np.random.default_rng([self.seed, 0x5EED])
+        self.odometry.reset(self.start)
+        self.pf = ParticleFilter(self.cfg.localization, self.start, self.track, self.sonar,
+                                 self.known_map, self.rng)
+        self.mode = GOAL
+        self.done = False
+        self.switches = 0
+        self._below_since = None
+        self._t_prev = None
+        self.u = 0.0
+        self.r = 0.0
+        self.wheels = np.zeros(2)                 # V_L, V_R commanded, m/s
+        self.deformation = None
+        self.intrusion = 0.0
+        self.estimate = self.start.copy()
+        self.events: list[str] = []
+
+    # -- internals for logging
+    @property
+    def particles(self) -> np.ndarray:
+        return self.pf.particles
+
+    @property
+    def odometry_pose(self) -> np.ndarray:
+        return self.odometry.pose.copy()
+
+    def state(self) -> dict:
+        return {"mode": self.mode, "intrusion": self.intrusion, "u": self.u, "r": self.r,
+                "V_L": float(self.wheels[0]), "V_R": float(self.wheels[1]),
+                "n_eff": self.pf.n_eff, "pf_updated": self.pf.updated, "resampled": self.pf.resampled}
+
+    def __call__(self, timestep) -> np.ndarray:
+        obs = timestep.observation
+        t = float(obs["time"])
+        if timestep.first() or self._t_prev is None:
+            self.reset()
+            self.odometry.reset(self.start, obs["encoders"])
+            self._t_prev = t
+        dt = max(t - self._t_prev, 1e-9)
+        self._t_prev = t
+        self.events = []
+
+        # localization
+        dl, dr = self.odometry.increments(obs["encoders"])
+        self.odometry.update(dl, dr)
+        if not timestep.first():
+            self.pf.predict(dl, dr)
+        self.pf.update(obs["ranges"])
+        self.estimate = self.pf.estimate() if self.cfg.use_estimate else self.odometry_pose
+        u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
+
+        # perception of the zone at the current speed
+        rho, beta = dvz.obstacle_points(obs["ranges"], self.sonar, self.sonar.max_range)
+        p = self.cfg.dvz
+        df = dvz.deformation(rho, beta, u_meas, p)
+        self.deformation, self.intrusion = df, df.I
+
+        # target reached?
+        d_goal = float(np.hypot(*(self.target - self.estimate[:2])))
+        if self.done or timestep.last() or d_goal <= self.cfg.stop_radius:
+            if not self.done and d_goal <= self.cfg.stop_radius:
+                self.events.append("target reached (believed)")
+            self.done = self.done or d_goal <= self.cfg.stop_radius
+            self._set_mode(STOPPED if self.done else self.mode)
+            return self._command(0.0, 0.0)
+
+        # hysteresis switch (sec. 3.4, 6)
+        if self.mode == GOAL and df.I > p.enter:
+            self._set_mode(AVOID)
+            self._below_since = None
+        elif self.mode == AVOID:
+            if df.I < p.leave:
+                self._below_since = t if self._below_since is None else self._below_since
+                if t - self._below_since >= p.leave_hold:
+                    self._set_mode(GOAL)
+            else:
+                self._below_since = None
+
+        vl, vr, _, phi = self.fuzzy(self.estimate, self.target)
+        if self.mode == GOAL:
+            return self._command(vl, vr)
+        u, r = self._avoid(df, u_meas, dt, phi, rho, beta)
+        return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed)
+
+    def _avoid(self, df, u_meas, dt, phi, rho, beta) -> tuple[float, float]:
+        """Eq. (14) integrated over the period, with the chair's limits (docs/paper-notes.md)."""
+        p = self.cfg.dvz
+        u_dot, r = dvz.control_law(df, u_meas, p)
+        u = min(max(u_meas + dt * u_dot, 0.0), p.max_speed)
+        ahead = np.abs(beta) < math.radians(45.0)
+        front_gap = float(np.min(np.where(ahead, rho * np.cos(beta), np.inf))) - self.front
+        blocked = front_gap < p.stop_clearance
+        if blocked:
+            u = 0.0
+            if abs(r) < p.min_turn_rate:
+                r = math.copysign(p.min_turn_rate, r if r != 0.0 else (phi if phi != 0.0 else 1.0))
+        elif u < p.creep_speed:
+            u = p.creep_speed
+        r = min(max(r, -p.max_yaw_rate), p.max_yaw_rate)
+        return u, r
+
+    def _set_mode(self, mode: str):
+        if mode != self.mode:
+            self.events.append(f"mode {self.mode} -> {mode}")
+            if {mode, self.mode} == {GOAL, AVOID}:
+                self.switches += 1
+            self.mode = mode
+
+    def _command(self, v_left: float, v_right: float, limit: float | None = None) -> np.ndarray:
+        """Rim speeds (m/s) -> wheel angular speeds (rad/s), scaled to respect the limit."""
+        w = np.array([v_left, v_right]) / self.radius
+        lim = min(self.max_wheel, limit or self.max_wheel)
+        peak = float(np.max(np.abs(w)))
+        if peak > lim:
+            w *= lim / peak
+        self.wheels = w * self.radius
+        self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+        return w

@@ -1,0 +1,109 @@
+"""Particle filter localization (paper sec. 4, eqs. 15-23).
+
+Particles x^i = (x, y, theta) start around the believed pose (eq. 16), move by the encoder
+displacements plus sampled wheel noise through eq. (17), and are weighted by the sonar readings
+against ranges cast in the known map (eqs. 18-19): p(y^j | x^i) = exp(-e^2 / 2 sigma^2). The
+sensors are combined by the paper's sum (eq. 20) or by the product of standard Bayes; weights are
+normalized (eq. 21) and resampled by residual resampling (eqs. 22-23) when N_eff = 1/sum w^2 falls
+below N_th. Weights are kept as logarithms so that products do not underflow.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from wcnav.agent.kinematics import step, wrap
+from wcnav.agent.odometry import WheelNoise
+
+
+def residual_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Eqs. (22)-(23): floor(N w^i) copies of each particle, then N - sum floor(N w^i) multinomial
+    draws with probabilities (N w^i - floor(N w^i)) / N_bar.
+
+    The deterministic copies are those of ``filterpy.monte_carlo.residual_resample`` (checked in
+    the tests); the draws come from ``rng`` so that runs are reproducible, and the residual is
+    N w - floor(N w) as eq. (23) says (filterpy 2.0.0 subtracts the counts from w itself)."""
+    w = np.asarray(weights, dtype=float)
+    n = len(w)
+    copies = np.floor(n * w).astype(np.int64)
+    idx = np.repeat(np.arange(n), copies)
+    rest = n - len(idx)
+    if rest > 0:
+        residual = n * w - copies
+        cdf = np.cumsum(residual)
+        cdf /= cdf[-1]
+        cdf[-1] = 1.0
+        idx = np.concatenate([idx, np.searchsorted(cdf, rng.random(rest))])
+    return idx
+
+
+class ParticleFilter:
+    def __init__(self, cfg, pose0, track: float, sonar, known_map, rng: np.random.Generator):
+        self.cfg = cfg
+        self.n = cfg.particles
+        self.track = float(track)
+        self.sonar = sonar
+        self.map = known_map
+        self.rng = rng
+        self.noise = WheelNoise(cfg.motion_noise[0], cfg.motion_noise[1], cfg.motion_floor_std)
+        self._pred = np.empty((self.n, sonar.n))
+        self._rays = np.empty((self.n, len(sonar.ray_x)))
+        self.reset(pose0)
+
+    def reset(self, pose0):
+        std = np.asarray(self.cfg.init_std, dtype=float)
+        self.particles = np.asarray(pose0, float)[None, :] + self.rng.standard_normal((self.n, 3)) * std
+        self.particles[:, 2] = wrap(self.particles[:, 2])
+        self.log_w = np.full(self.n, -np.log(self.n))
+        self.best = 0
+        self.n_eff = float(self.n)
+        self.resampled = False
+        self.updated = False
+
+    @property
+    def weights(self) -> np.ndarray:
+        w = np.exp(self.log_w - self.log_w.max())
+        return w / w.sum()
+
+    def predict(self, d_left: float, d_right: float):
+        """Eq. (17) with per-particle wheel noise."""
+        dl, dr = self.noise.sample(d_left, d_right, self.n, self.rng)
+        self.particles = step(self.particles, dl, dr, self.track)
+        self.particles[:, 2] = wrap(self.particles[:, 2])
+
+    def update(self, ranges: np.ndarray) -> bool:
+        """Eqs. (18)-(21). Returns False (and leaves the weights) when no reading is used."""
+        ranges = np.asarray(ranges, float)
+        use = ranges < self.sonar.max_range if self.cfg.update_on == "detections" else np.ones(len(ranges), bool)
+        self.updated = bool(use.any())
+        self.resampled = False
+        if not self.updated:
+            return False
+        pred = self.sonar.read(self.map, self.particles, self._rays, self._pred)
+        e = (ranges[None, use] - pred[:, use]) / self.cfg.sigma                # eq. (18)
+        log_p = -0.5 * e * e                                                   # eq. (19)
+        if self.cfg.likelihood == "product":
+            self.log_w = self.log_w + log_p.sum(axis=1)
+        else:                                                                  # eq. (20)
+            self.log_w = self.log_w + np.log(np.exp(log_p).sum(axis=1) + 1e-300)
+        self.log_w -= self.log_w.max()
+        self.log_w -= np.log(np.exp(self.log_w).sum())                         # eq. (21)
+        w = np.exp(self.log_w)
+        self.best = int(np.argmax(w))
+        self.n_eff = float(1.0 / np.sum(w * w))
+        if self.n_eff < self.cfg.resample_threshold * self.n:
+            idx = residual_resample(w, self.rng)
+            first = np.flatnonzero(idx == self.best)
+            self.particles = self.particles[idx]
+            self.log_w = np.full(self.n, -np.log(self.n))
+            self.best = int(first[0]) if len(first) else 0
+            self.resampled = True
+        return True
+
+    def estimate(self) -> np.ndarray:
+        """Largest-weight particle (paper, sec. 5) or the weighted mean (circular in theta)."""
+        if self.cfg.estimate == "max_weight":
+            return self.particles[self.best].copy()
+        w = self.weights
+        x, y = w @ self.particles[:, 0], w @ self.particles[:, 1]
+        th = np.arctan2(w @ np.sin(self.particles[:, 2]), w @ np.cos(self.particles[:, 2]))
+        return np.array([x, y, th])

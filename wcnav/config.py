@@ -1,0 +1,424 @@
+"""Scenario and suite files: a strict schema, TOML loading, ``--set`` overrides, a stable hash.
+
+Every field carries its unit and default in its description (DESIGN section 4, a contract).
+Bad input never escapes as a traceback: :func:`load_scenario` and :func:`load_suite` raise
+:class:`ConfigError`, whose message is one line naming the file, the key and what was expected.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from wcnav import paths
+
+Vec2 = tuple[float, float]
+PosFloat = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+
+
+class ConfigError(ValueError):
+    """A scenario or suite file that cannot be used; ``str()`` is the one-line message."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------------------- the world
+
+class Pose(Strict):
+    x: float = Field(0.0, description="m, world frame")
+    y: float = Field(0.0, description="m, world frame")
+    theta: float = Field(0.0, description="rad, yaw counter-clockwise from +x")
+
+
+class Target(Strict):
+    x: float = Field(description="m")
+    y: float = Field(description="m")
+    tolerance: PosFloat = Field(0.3, description="m; reached when the chair's reference point is this close")
+
+
+class Wall(Strict):
+    kind: Literal["wall"] = "wall"
+    start: Vec2 = Field(description="m, one end of the wall's centre line")
+    end: Vec2 = Field(description="m, the other end")
+    thickness: PosFloat = Field(0.1, description="m")
+    height: PosFloat = Field(1.0, description="m (physics world only)")
+    known: bool = Field(True, description="in the particle filter's map?")
+
+    @model_validator(mode="after")
+    def _length(self):
+        if math.dist(self.start, self.end) <= 0.0:
+            raise ValueError("a wall needs start != end")
+        return self
+
+
+class Box(Strict):
+    kind: Literal["box"] = "box"
+    center: Vec2 = Field(description="m")
+    size: tuple[PosFloat, PosFloat] = Field(description="m, full length along its x and y axes")
+    yaw: float = Field(0.0, description="rad")
+    height: PosFloat = Field(1.0, description="m (physics world only)")
+    known: bool = Field(True, description="in the particle filter's map?")
+
+
+class Cylinder(Strict):
+    kind: Literal["cylinder"] = "cylinder"
+    center: Vec2 = Field(description="m")
+    radius: PosFloat = Field(description="m")
+    height: PosFloat = Field(1.0, description="m (physics world only)")
+    known: bool = Field(True, description="in the particle filter's map?")
+
+
+Obstacle = Annotated[Union[Wall, Box, Cylinder], Field(discriminator="kind")]
+
+
+class FrictionPatch(Strict):
+    center: Vec2 = Field(description="m")
+    size: tuple[PosFloat, PosFloat] = Field(description="m, full extent in x and y")
+    friction: PosFloat = Field(description="sliding friction coefficient")
+
+
+class Floor(Strict):
+    friction: PosFloat = Field(0.9, description="sliding friction coefficient of the floor")
+    patches: list[FrictionPatch] = Field(default_factory=list, description="areas of other friction")
+
+
+class ChairErrors(Strict):
+    """The true chair against the nominal one the agent believes (the paper's error sources)."""
+    left_radius_scale: PosFloat = Field(1.0, description="true / nominal left drive-wheel radius")
+    right_radius_scale: PosFloat = Field(1.0, description="true / nominal right drive-wheel radius")
+    track_scale: PosFloat = Field(1.0, description="true / nominal drive-wheel track")
+    encoder_ticks_per_rev: Annotated[int, Field(ge=1)] = Field(2048, description="ticks per wheel revolution")
+    initial_pose_std: tuple[NonNeg, NonNeg, NonNeg] = Field(
+        (0.0, 0.0, 0.0), description="m, m, rad: std of the true start around the believed start")
+    wheel_slip_std: NonNeg = Field(
+        0.0, description="kinematic world: std of the relative rim-vs-ground speed error per wheel per step")
+
+
+class Chair(Strict):
+    """Nominal geometry of a typical rear-wheel-drive power chair (see models/wheelchair/README.md)."""
+    wheel_radius: PosFloat = Field(0.17, description="m, nominal drive-wheel radius")
+    track: PosFloat = Field(0.56, description="m, nominal distance between the drive wheels (L)")
+    max_wheel_speed: PosFloat = Field(6.0, description="rad/s, motor limit of each drive wheel")
+    footprint: tuple[float, float, float, float] = Field(
+        (-0.30, 0.75, -0.33, 0.33),
+        description="m, chair-frame rectangle (x_min, x_max, y_min, y_max) around the axle midpoint")
+    errors: ChairErrors = Field(default_factory=ChairErrors)
+
+
+class Sensor(Strict):
+    name: str = Field(description="sensor name (log topic /sonar/<name>)")
+    x: float = Field(description="m, chair frame")
+    y: float = Field(description="m, chair frame")
+    bearing: float = Field(description="rad, chair frame, CCW from the heading")
+
+
+def _paper_layout() -> list[Sensor]:
+    """Four front sensors D_S1..D_S4 (paper, sec. 6), evenly covering the front half plane."""
+    out = []
+    for i, deg in enumerate((67.5, 22.5, -22.5, -67.5)):
+        b = math.radians(deg)
+        out.append(Sensor(name=f"s{i + 1}", x=round(0.60 + 0.15 * math.cos(b), 4),
+                          y=round(0.30 * math.sin(b), 4), bearing=round(b, 6)))
+    return out
+
+
+class Sensors(Strict):
+    layout: list[Sensor] = Field(default_factory=_paper_layout, description="the ultrasonic sensors")
+    max_range: PosFloat = Field(4.0, description="m; reading when there is no echo")
+    cone_half_angle: NonNeg = Field(0.2618, description="rad, half the beam width (15 deg)")
+    rays_per_cone: Annotated[int, Field(ge=1, le=31)] = Field(5, description="rays per sensor cone; nearest echo wins")
+    range_noise_std: NonNeg = Field(0.01, description="m, Gaussian noise on each echo")
+    height: PosFloat = Field(0.35, description="m above the floor (physics world)")
+
+    @model_validator(mode="after")
+    def _names(self):
+        names = [s.name for s in self.layout]
+        if len(set(names)) != len(names):
+            raise ValueError("sensor names must be unique")
+        if not names:
+            raise ValueError("at least one sensor is needed")
+        return self
+
+
+# --------------------------------------------------------------------------- the agent
+
+class Localization(Strict):
+    """Particle filter (paper sec. 4)."""
+    particles: Annotated[int, Field(ge=1, le=200000)] = Field(1000, description="N, eq. 16")
+    init_std: tuple[NonNeg, NonNeg, NonNeg] = Field(
+        (0.1, 0.1, 0.05), description="m, m, rad: spread of the initial particles (eq. 16)")
+    sigma: PosFloat = Field(0.15, description="m, sigma_y of the range likelihood (eq. 19)")
+    likelihood: Literal["sum", "product"] = Field(
+        "product", description="combine sensors by sum (paper eq. 20) or product (Bayes)")
+    estimate: Literal["max_weight", "mean"] = Field(
+        "mean", description="largest-weight particle (paper) or weighted mean")
+    update_on: Literal["detections", "all"] = Field(
+        "detections", description="use only echoes (paper) or also max-range readings")
+    resample_threshold: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.5, description="resample when N_eff < this * N (N_th)")
+    motion_noise: tuple[NonNeg, NonNeg] = Field(
+        (0.02, 0.002), description="per-wheel distance noise: variance = a*|ds| + b*ds^2 ... a in m, b unitless")
+    motion_floor_std: NonNeg = Field(0.002, description="m, per-wheel noise floor per step")
+
+
+class DVZ(Strict):
+    """Deformable virtual zone (paper sec. 3, eqs. 4-14)."""
+    lambda_cx: PosFloat = Field(0.6, description="s^2/m, lambda in c_x = lambda u^2 + c_x^min (eq. 5)")
+    cx_min: PosFloat = Field(0.75, description="m, c_x^min (eq. 5)")
+    cy_ratio: PosFloat = Field(math.sqrt(5) / 3, description="c_y / c_x (eq. 5: sqrt(5)/3)")
+    ax_ratio: float = Field(-2.0 / 3.0, description="a_x / c_x (eq. 5: -2/3)")
+    k_u: PosFloat = Field(0.5, description="K_u, eq. 14")
+    k_r: PosFloat = Field(0.6, description="K_r, eq. 14")
+    min_distance: PosFloat = Field(0.05, description="m, d(alpha) is floored here so I stays bounded")
+    max_intrusion: PosFloat = Field(20.0, description="upper bound on I (sec. 3.3)")
+    enter: NonNeg = Field(0.05, description="switch to avoidance when I exceeds this (hysteresis)")
+    leave: NonNeg = Field(0.02, description="switch back when I stays below this ...")
+    leave_hold: NonNeg = Field(0.5, description="s ... for this long")
+    max_wheel_speed: PosFloat = Field(3.0, description="rad/s, wheel speed limit in avoidance mode")
+    max_speed: PosFloat = Field(0.5, description="m/s, linear speed limit in avoidance mode")
+    max_yaw_rate: PosFloat = Field(1.0, description="rad/s, yaw-rate limit in avoidance mode")
+    creep_speed: NonNeg = Field(0.15, description="m/s, least forward speed in avoidance while the front is clear")
+    stop_clearance: NonNeg = Field(0.3, description="m, front clearance below which avoidance stops and turns")
+    min_turn_rate: NonNeg = Field(0.3, description="rad/s, turn rate when blocked ahead and J_theta ~ 0")
+
+
+class Agent(Strict):
+    control_period: PosFloat = Field(0.1, description="s, T (the paper uses 1 s)")
+    rules: str = Field("default", description="fuzzy rule base: 'default' (shipped) or a TOML path")
+    localization: Localization = Field(default_factory=Localization)
+    dvz: DVZ = Field(default_factory=DVZ)
+    stop_radius: PosFloat = Field(0.1, description="m, the agent stops when it believes it is this close")
+    use_estimate: bool = Field(True, description="feed the filter's estimate (not raw odometry) to the controllers")
+
+
+class Physics(Strict):
+    timestep: PosFloat = Field(0.002, description="s, MuJoCo timestep")
+
+
+class PassCriteria(Strict):
+    reach_target: bool | None = Field(True, description="must reach the target")
+    max_collisions: Annotated[int, Field(ge=0)] | None = Field(0, description="collisions allowed")
+    min_clearance: float | None = Field(None, description="m, smallest clearance allowed")
+    max_pf_final_error: NonNeg | None = Field(None, description="m")
+    max_pf_rmse: NonNeg | None = Field(None, description="m")
+    max_time_to_target: PosFloat | None = Field(None, description="s")
+    pf_beats_odometry: bool | None = Field(None, description="pf_rmse_m < odom_rmse_m")
+
+
+class Generator(Strict):
+    """Random scenario families: a seed derives the obstacle field."""
+    kind: Literal["clutter", "doorways"]
+    room: tuple[PosFloat, PosFloat] = Field((10.0, 10.0), description="m, room size (clutter)")
+    obstacles: Annotated[int, Field(ge=0)] = Field(8, description="number of obstacles (clutter)")
+    size_range: tuple[PosFloat, PosFloat] = Field((0.3, 0.8), description="m, obstacle size range")
+    keep_clear: PosFloat = Field(1.2, description="m kept free around start and target")
+    doors: Annotated[int, Field(ge=1)] = Field(3, description="door openings (doorways)")
+    door_width: PosFloat = Field(0.9, description="m (doorways)")
+
+
+class Scenario(Strict):
+    name: str = Field(description="scenario name")
+    description: str = Field("", description="one line")
+    time_limit: PosFloat = Field(60.0, description="s of simulated time")
+    start: Pose = Field(default_factory=Pose, description="believed (nominal) start pose")
+    target: Target
+    obstacles: list[Obstacle] = Field(default_factory=list)
+    floor: Floor = Field(default_factory=Floor)
+    chair: Chair = Field(default_factory=Chair)
+    sensors: Sensors = Field(default_factory=Sensors)
+    agent: Agent = Field(default_factory=Agent)
+    physics: Physics = Field(default_factory=Physics)
+    kinematic_substep: PosFloat = Field(0.01, description="s, integration step of the kinematic world")
+    generator: Generator | None = None
+    pass_: PassCriteria = Field(default_factory=PassCriteria, alias="pass")
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
+
+    @model_validator(mode="after")
+    def _feasible(self):
+        if self.agent.control_period < self.physics.timestep:
+            raise ValueError("agent.control_period must be at least physics.timestep")
+        from wcnav import geometry  # geometry depends on config types only through duck typing
+        world = geometry.Map.from_obstacles(self.obstacles)
+        fp = geometry.footprint_polygon(self.chair.footprint)
+        if world.contains_point(self.target.x, self.target.y):
+            raise ValueError(f"target ({self.target.x}, {self.target.y}) lies inside an obstacle")
+        c = float(world.clearance(fp, (self.start.x, self.start.y, self.start.theta)))
+        if c <= 0.0:
+            raise ValueError(f"start pose ({self.start.x}, {self.start.y}, {self.start.theta}) "
+                             "overlaps an obstacle or wall")
+        return self
+
+
+class Suite(Strict):
+    name: str
+    description: str = ""
+    scenarios: list[str] = Field(min_length=1, description="shipped names or paths")
+    seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
+    engine: Literal["physics", "kinematic"] | list[Literal["physics", "kinematic"]] = "physics"
+    matrix: dict[str, list[Any]] = Field(default_factory=dict, description="dotted key -> values")
+    time_budget: PosFloat = Field(600.0, description="s of wall time per run")
+    pass_: PassCriteria | None = Field(None, alias="pass", description="overrides the scenarios' criteria")
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+
+# --------------------------------------------------------------------------- loading
+
+def _loc(loc: tuple) -> str:
+    parts = []
+    for p in loc:
+        if isinstance(p, int):
+            parts.append(f"[{p}]")
+        elif p in ("wall", "box", "cylinder") or str(p).startswith("function-"):
+            continue
+        else:
+            parts.append(("." if parts else "") + ("pass" if p == "pass_" else str(p)))
+    return "".join(parts) or "(top level)"
+
+
+def _one_line(source: str, err: ValidationError) -> str:
+    e = err.errors()[0]
+    key = _loc(e["loc"])
+    msg = e["msg"].removeprefix("Value error, ")
+    if e["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif e["type"] == "missing":
+        msg = "required key is missing"
+    elif "input" in e and e["type"] not in ("value_error",) and not isinstance(e["input"], dict):
+        msg = f"{msg} (got {e['input']!r})"
+    more = f" (and {len(err.errors()) - 1} more)" if len(err.errors()) > 1 else ""
+    return f"{source}: {key}: {msg}{more}"
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax (``1.5``, ``true``, ``[1, 2]``, ``"s"``), else a plain string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: dict[str, Any] | None, source: str) -> dict:
+    """Set dotted keys (``agent.localization.particles``) in a copy of raw scenario data."""
+    data = copy.deepcopy(data)
+    for key, value in (overrides or {}).items():
+        if isinstance(value, str):
+            value = parse_value(value)
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            if isinstance(node, list):
+                try:
+                    node = node[int(p)]
+                    continue
+                except (ValueError, IndexError):
+                    raise ConfigError(f"{source}: {key}: no such element") from None
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, (dict, list)):
+                raise ConfigError(f"{source}: {key}: {p} is not a table")
+            node = nxt
+        if isinstance(node, list):
+            raise ConfigError(f"{source}: {key}: cannot set an element of a list this way")
+        node[parts[-1]] = value
+    return data
+
+
+def parse_set_args(items: list[str] | None) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set {item}: expected KEY=VALUE")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, expected a TOML file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: TOML syntax error: {e}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text (UTF-8) TOML file") from None
+
+
+def resolve(name_or_path: str | Path, kind: Literal["scenario", "suite"]) -> Path:
+    """A shipped name (``paper-fig5``) or a path to a TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or "/" in str(name_or_path):
+        return p
+    found = paths.shipped(kind, str(name_or_path))
+    if found is None:
+        names = ", ".join(paths.shipped_names(kind))
+        raise ConfigError(f"{name_or_path}: no such {kind} (shipped: {names})")
+    return found
+
+
+def scenario_from_dict(data: dict, source: str = "<scenario>") -> Scenario:
+    if "generator" in data and data["generator"]:
+        pass  # generated obstacles are added by wcnav.world.generators at load time
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_one_line(source, e)) from None
+
+
+def load_scenario(scenario: "str | Path | Scenario", overrides: dict[str, Any] | None = None,
+                  seed: int | None = None) -> Scenario:
+    """Load, override, (for generator families, generate with ``seed``) and validate a scenario."""
+    if isinstance(scenario, Scenario):
+        if not overrides and not (scenario.generator and seed is not None):
+            return scenario
+        data, source = scenario.model_dump(by_alias=True, mode="json"), scenario.name
+    else:
+        path = resolve(scenario, "scenario")
+        data, source = read_toml(path), str(path)
+    data = apply_overrides(data, overrides, source)
+    gen = data.get("generator")
+    if gen and seed is not None:
+        from wcnav.world import generators
+        try:
+            data = generators.generate(data, seed)
+        except (ValidationError, ValueError) as e:
+            if isinstance(e, ValidationError):
+                raise ConfigError(_one_line(source, e)) from None
+            raise ConfigError(f"{source}: generator: {e}") from None
+    return scenario_from_dict(data, source)
+
+
+def load_suite(suite: str | Path) -> tuple[Suite, Path]:
+    path = resolve(suite, "suite")
+    data = read_toml(path)
+    try:
+        s = Suite.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_one_line(str(path), e)) from None
+    return s, path
+
+
+def config_hash(scenario: Scenario) -> str:
+    """sha256 of the resolved scenario as canonical JSON (sorted keys, no whitespace)."""
+    blob = json.dumps(scenario.model_dump(by_alias=True, mode="json"), sort_keys=True,
+                      separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def to_toml(scenario: Scenario) -> str:
+    import tomli_w
+    data = scenario.model_dump(by_alias=True, mode="json", exclude_none=True)
+    return tomli_w.dumps(data)

@@ -1,0 +1,67 @@
+"""Figures: the trajectory like the paper's Figure 5 (truth, odometry red, filter green)."""
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle, Ellipse, Polygon  # noqa: E402
+
+from wcnav import geometry  # noqa: E402
+
+
+def draw_map(ax, scenario):
+    for ob in scenario.obstacles:
+        style = dict(facecolor="0.55" if ob.known else "none", edgecolor="0.25",
+                     hatch=None if ob.known else "///", lw=0.8)
+        if ob.kind == "cylinder":
+            ax.add_patch(Circle(ob.center, ob.radius, **style))
+        else:
+            m = geometry.Map.from_obstacles([ob])
+            ax.add_patch(Polygon(m.rect_polygons[0], closed=True, **style))
+    for p in scenario.floor.patches:
+        ax.add_patch(Polygon(geometry.rect_vertices(p.center[0], p.center[1], p.size[0] / 2, p.size[1] / 2, 0.0),
+                             closed=True, facecolor="tab:cyan", alpha=0.15, edgecolor="none"))
+
+
+def draw_zone(ax, pose, zone, **kw):
+    """The undeformed DVZ ellipse: centre -a_x ahead of the chair (paper's sign of B)."""
+    x, y, th = pose
+    cx = x - zone.ax * math.cos(th)
+    cy = y - zone.ax * math.sin(th)
+    ax.add_patch(Ellipse((cx, cy), 2 * zone.cx, 2 * zone.cy, angle=math.degrees(th),
+                         fill=False, **kw))
+
+
+def trajectory(trace, scenario, path, title: str = "", extra=None):
+    a = trace.arrays()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_map(ax, scenario)
+    for _, pose, zone in trace.zones[:: max(1, len(trace.zones) // 6)]:
+        draw_zone(ax, pose, zone, edgecolor="tab:orange", lw=0.8, alpha=0.8)
+    truth, odom, est = a["truth"], a["odom"], a["estimate"]
+    ax.plot(truth[:, 0], truth[:, 1], "k-", lw=1.6, label="ground truth")
+    ax.plot(odom[:, 0], odom[:, 1], "r-", lw=1.2, label="odometry")
+    ax.plot(est[:, 0], est[:, 1], "g-", lw=1.2, label="particle filter")
+    for name, tr, style in (extra or []):
+        ax.plot(tr[:, 0], tr[:, 1], style, lw=1.0, label=name)
+    fp = geometry.footprint_polygon(scenario.chair.footprint)
+    ax.add_patch(Polygon(geometry.transform(fp, truth[-1]), closed=True, fill=False, edgecolor="k", lw=0.8))
+    s = scenario.start
+    ax.plot(s.x, s.y, "bs", ms=7, label="start")
+    ax.add_patch(Circle((scenario.target.x, scenario.target.y), scenario.target.tolerance,
+                        color="tab:blue", alpha=0.25))
+    ax.plot(scenario.target.x, scenario.target.y, "b*", ms=12, label="target")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

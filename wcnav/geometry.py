@@ -1,0 +1,312 @@
+"""The 2-D map, the ray-cast kernel and clearance.
+
+The map is two arrays: oriented rectangles (walls and boxes) and circles (cylinders). The
+kernel casts many poses x many rays in one compiled call — 1000 particles x the sonar rays is
+the workload of the particle filter's update (paper eq. 18, y_m^j(x^i)) — and caps every range at
+the sensor's maximum. A ray that starts inside an obstacle reads 0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numba
+import numpy as np
+
+_RECT_COLS = 8   # cx, cy, hx, hy, cos(yaw), sin(yaw), bounding radius, spare
+
+
+@numba.njit(cache=True, inline="always")
+def _ray_rect(x0, y0, dx, dy, rect, best):
+    cx, cy, hx, hy, c, s, rb = rect[0], rect[1], rect[2], rect[3], rect[4], rect[5], rect[6]
+    rx = x0 - cx
+    ry = y0 - cy
+    # cheap cull: the ray passes the bounding circle farther than the best hit so far
+    proj = -(rx * dx + ry * dy)
+    if rx * rx + ry * ry - rb * rb > 0.0:
+        if proj < 0.0 or proj - rb > best:
+            return best
+    lx = c * rx + s * ry
+    ly = -s * rx + c * ry
+    ldx = c * dx + s * dy
+    ldy = -s * dx + c * dy
+    tmin = -np.inf
+    tmax = np.inf
+    if ldx != 0.0:
+        t1 = (-hx - lx) / ldx
+        t2 = (hx - lx) / ldx
+        if t1 > t2:
+            t1, t2 = t2, t1
+        tmin = max(tmin, t1)
+        tmax = min(tmax, t2)
+    elif lx < -hx or lx > hx:
+        return best
+    if ldy != 0.0:
+        t1 = (-hy - ly) / ldy
+        t2 = (hy - ly) / ldy
+        if t1 > t2:
+            t1, t2 = t2, t1
+        tmin = max(tmin, t1)
+        tmax = min(tmax, t2)
+    elif ly < -hy or ly > hy:
+        return best
+    if tmax < tmin or tmax < 0.0:
+        return best
+    t = tmin if tmin > 0.0 else 0.0          # origin inside: range 0
+    return t if t < best else best
+
+
+@numba.njit(cache=True, inline="always")
+def _ray_circle(x0, y0, dx, dy, circ, best):
+    fx = x0 - circ[0]
+    fy = y0 - circ[1]
+    r = circ[2]
+    cc = fx * fx + fy * fy - r * r
+    if cc <= 0.0:
+        return 0.0
+    b = fx * dx + fy * dy
+    if b >= 0.0:
+        return best
+    disc = b * b - cc
+    if disc < 0.0:
+        return best
+    # numerically stable smaller root of t^2 + 2bt + cc = 0
+    t = cc / (-b + math.sqrt(disc))
+    return t if t < best else best
+
+
+@numba.njit(cache=True)
+def _cast(px, py, pth, ox, oy, ang, rects, circles, max_range, out):
+    for i in range(px.shape[0]):
+        c = math.cos(pth[i])
+        s = math.sin(pth[i])
+        for j in range(ox.shape[0]):
+            x0 = px[i] + c * ox[j] - s * oy[j]
+            y0 = py[i] + s * ox[j] + c * oy[j]
+            a = pth[i] + ang[j]
+            dx = math.cos(a)
+            dy = math.sin(a)
+            best = max_range
+            for k in range(rects.shape[0]):
+                best = _ray_rect(x0, y0, dx, dy, rects[k], best)
+            for k in range(circles.shape[0]):
+                best = _ray_circle(x0, y0, dx, dy, circles[k], best)
+            out[i, j] = best
+
+
+@numba.njit(cache=True)
+def _reduce_min(rays, group, n_groups, out):
+    for i in range(rays.shape[0]):
+        for g in range(n_groups):
+            out[i, g] = np.inf
+        for j in range(rays.shape[1]):
+            g = group[j]
+            if rays[i, j] < out[i, g]:
+                out[i, g] = rays[i, j]
+
+
+@numba.njit(cache=True)
+def _seg_point_dist(ax, ay, bx, by, px, py):
+    ex = bx - ax
+    ey = by - ay
+    l2 = ex * ex + ey * ey
+    t = ((px - ax) * ex + (py - ay) * ey) / l2 if l2 > 0.0 else 0.0
+    t = min(1.0, max(0.0, t))
+    qx = ax + t * ex - px
+    qy = ay + t * ey - py
+    return math.sqrt(qx * qx + qy * qy)
+
+
+@numba.njit(cache=True)
+def _separated(P, Q):
+    """Separating-axis test for two convex polygons (vertices CCW)."""
+    for poly in (P, Q):
+        n = poly.shape[0]
+        for i in range(n):
+            ex = poly[(i + 1) % n, 0] - poly[i, 0]
+            ey = poly[(i + 1) % n, 1] - poly[i, 1]
+            nx, ny = ey, -ex
+            pmin = np.inf
+            pmax = -np.inf
+            for k in range(P.shape[0]):
+                v = P[k, 0] * nx + P[k, 1] * ny
+                pmin = min(pmin, v)
+                pmax = max(pmax, v)
+            qmin = np.inf
+            qmax = -np.inf
+            for k in range(Q.shape[0]):
+                v = Q[k, 0] * nx + Q[k, 1] * ny
+                qmin = min(qmin, v)
+                qmax = max(qmax, v)
+            if pmax < qmin or qmax < pmin:
+                return True
+    return False
+
+
+@numba.njit(cache=True)
+def _poly_poly_dist(P, Q):
+    if not _separated(P, Q):
+        return 0.0
+    best = np.inf
+    for A, B in ((P, Q), (Q, P)):
+        n = A.shape[0]
+        for i in range(n):
+            for k in range(B.shape[0]):
+                d = _seg_point_dist(A[i, 0], A[i, 1], A[(i + 1) % n, 0], A[(i + 1) % n, 1],
+                                    B[k, 0], B[k, 1])
+                best = min(best, d)
+    return best
+
+
+@numba.njit(cache=True)
+def _poly_point_dist(P, px, py):
+    """Distance from a point to a convex polygon (0 inside)."""
+    n = P.shape[0]
+    inside = True
+    best = np.inf
+    for i in range(n):
+        ax, ay = P[i, 0], P[i, 1]
+        bx, by = P[(i + 1) % n, 0], P[(i + 1) % n, 1]
+        if (bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0:
+            inside = False
+        best = min(best, _seg_point_dist(ax, ay, bx, by, px, py))
+    return 0.0 if inside else best
+
+
+@numba.njit(cache=True)
+def _clearance(poly, rect_polys, circles):
+    best = np.inf
+    for k in range(rect_polys.shape[0]):
+        best = min(best, _poly_poly_dist(poly, rect_polys[k]))
+    for k in range(circles.shape[0]):
+        d = _poly_point_dist(poly, circles[k, 0], circles[k, 1]) - circles[k, 2]
+        best = min(best, max(d, 0.0))
+    return best
+
+
+def rect_vertices(cx: float, cy: float, hx: float, hy: float, yaw: float) -> np.ndarray:
+    """Corners of an oriented rectangle, counter-clockwise, shape (4, 2)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+    return local @ np.array([[c, s], [-s, c]]) + np.array([cx, cy])
+
+
+def footprint_polygon(footprint: Sequence[float]) -> np.ndarray:
+    """Chair-frame footprint rectangle (x_min, x_max, y_min, y_max) as CCW vertices (4, 2)."""
+    x0, x1, y0, y1 = footprint
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+
+
+def transform(poly: np.ndarray, pose: Sequence[float]) -> np.ndarray:
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    return poly @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+
+
+@dataclass(frozen=True)
+class Map:
+    """Oriented rectangles ``rects`` (N, 8) and circles ``circles`` (K, 3) in the world frame."""
+    rects: np.ndarray
+    circles: np.ndarray
+
+    @classmethod
+    def from_obstacles(cls, obstacles: Iterable, known_only: bool = False) -> "Map":
+        rects, circles = [], []
+        for ob in obstacles:
+            if known_only and not ob.known:
+                continue
+            if ob.kind == "cylinder":
+                circles.append((ob.center[0], ob.center[1], ob.radius))
+                continue
+            if ob.kind == "wall":
+                (x0, y0), (x1, y1) = ob.start, ob.end
+                cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+                hx, hy = math.dist(ob.start, ob.end) / 2, ob.thickness / 2
+                yaw = math.atan2(y1 - y0, x1 - x0)
+            else:
+                (cx, cy), (hx, hy), yaw = ob.center, (ob.size[0] / 2, ob.size[1] / 2), ob.yaw
+            rects.append((cx, cy, hx, hy, math.cos(yaw), math.sin(yaw), math.hypot(hx, hy), yaw))
+        return cls(np.array(rects, dtype=float).reshape(-1, _RECT_COLS),
+                   np.array(circles, dtype=float).reshape(-1, 3))
+
+    @property
+    def rect_polygons(self) -> np.ndarray:
+        """(N, 4, 2) CCW corners of every rectangle."""
+        polys = getattr(self, "_polys", None)
+        if polys is None:
+            polys = np.array([rect_vertices(r[0], r[1], r[2], r[3], r[7]) for r in self.rects],
+                             dtype=float).reshape(-1, 4, 2)
+            object.__setattr__(self, "_polys", polys)
+        return polys
+
+    def cast(self, poses: np.ndarray, ox: np.ndarray, oy: np.ndarray, ang: np.ndarray,
+             max_range: float, out: np.ndarray | None = None) -> np.ndarray:
+        """Ranges (P, R) of rays from chair-frame origins (ox, oy) at chair-frame angles ``ang``,
+        for each of the P poses (x, y, theta); capped at ``max_range``."""
+        poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
+        if out is None:
+            out = np.empty((poses.shape[0], len(ox)))
+        _cast(poses[:, 0].copy(), poses[:, 1].copy(), poses[:, 2].copy(),
+              np.asarray(ox, float), np.asarray(oy, float), np.asarray(ang, float),
+              self.rects, self.circles, float(max_range), out)
+        return out
+
+    def clearance(self, poly: np.ndarray, pose: Sequence[float]) -> float:
+        """Distance from a chair-frame polygon placed at ``pose`` to the nearest obstacle (0 on contact)."""
+        return float(_clearance(transform(poly, pose), self.rect_polygons, self.circles))
+
+    def point_distance(self, x: float, y: float) -> float:
+        """Distance from a point to the nearest obstacle (0 inside one)."""
+        best = math.inf
+        for P in self.rect_polygons:
+            best = min(best, float(_poly_point_dist(P, x, y)))
+        for cx, cy, r in self.circles:
+            best = min(best, max(math.hypot(x - cx, y - cy) - r, 0.0))
+        return best
+
+    def contains_point(self, x: float, y: float) -> bool:
+        return self.point_distance(x, y) <= 0.0
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        pts = [self.rect_polygons.reshape(-1, 2)]
+        if len(self.circles):
+            c = self.circles
+            pts.append(np.concatenate([c[:, :2] - c[:, 2:], c[:, :2] + c[:, 2:]]))
+        allp = np.concatenate(pts) if pts else np.zeros((0, 2))
+        if len(allp) == 0:
+            return (0.0, 0.0, 0.0, 0.0)
+        return (float(allp[:, 0].min()), float(allp[:, 0].max()),
+                float(allp[:, 1].min()), float(allp[:, 1].max()))
+
+
+class Sonar:
+    """An array of ultrasonic sensors, each a cone of rays whose nearest echo is the reading."""
+
+    def __init__(self, layout, max_range: float, cone_half_angle: float, rays_per_cone: int):
+        self.names = [s.name for s in layout]
+        self.max_range = float(max_range)
+        self.x = np.array([s.x for s in layout], float)
+        self.y = np.array([s.y for s in layout], float)
+        self.bearing = np.array([s.bearing for s in layout], float)
+        k = int(rays_per_cone)
+        offsets = np.linspace(-cone_half_angle, cone_half_angle, k) if k > 1 else np.zeros(1)
+        self.ray_angle = (self.bearing[:, None] + offsets[None, :]).ravel()
+        self.ray_x = np.repeat(self.x, k)
+        self.ray_y = np.repeat(self.y, k)
+        self.group = np.repeat(np.arange(len(layout)), k).astype(np.int64)
+        self.n = len(layout)
+
+    @classmethod
+    def from_config(cls, sensors) -> "Sonar":
+        return cls(sensors.layout, sensors.max_range, sensors.cone_half_angle, sensors.rays_per_cone)
+
+    def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
+             out: np.ndarray | None = None) -> np.ndarray:
+        """Noise-free readings (P, S) of every sensor at every pose."""
+        poses = np.asarray(poses, float).reshape(-1, 3)
+        rays = world.cast(poses, self.ray_x, self.ray_y, self.ray_angle, self.max_range, rays_out)
+        if out is None:
+            out = np.empty((poses.shape[0], self.n))
+        _reduce_min(rays, self.group, self.n, out)
+        return out

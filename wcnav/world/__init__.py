@@ -1,0 +1,1 @@
+"""What is: environments built from scenarios (the kinematic reference and the MuJoCo physics)."""

@@ -1,0 +1,168 @@
+"""The paper's own simulator as a ``dm_env.Environment`` — the reference world.
+
+The true chair moves by the discrete unicycle of eq. (3) with its *true* wheel radii and track
+(``chair.errors`` scales them against the nominal values the agent believes), integrated in
+``kinematic_substep`` steps inside each control period. Sonar readings are the nearest echo of
+each sensor's cone against the whole map (known and unknown obstacles) plus Gaussian noise.
+
+========  ===========================================  ============================
+ obs key   content                                       spec
+========  ===========================================  ============================
+encoders  cumulative ticks of [left, right] wheels       int64 (2,)
+ranges    one reading per sonar, m (max range: no echo)  float64 (S,) in [0, max]
+time      simulated time, s                              float64 ()
+========  ===========================================  ============================
+
+Action: ``[left, right]`` drive-wheel angular speeds, rad/s, in +-``chair.max_wheel_speed``.
+The episode ends at the target (true position within tolerance), at a collision, or at the
+time limit. Ground truth is read through :meth:`ground_truth`, never in the observation.
+"""
+from __future__ import annotations
+
+import collections
+import math
+
+import dm_env
+import numpy as np
+from dm_env import specs
+
+from wcnav import geometry
+from wcnav.config import Scenario
+from wcnav.world import sensors
+
+
+def start_pose(scenario: Scenario, world: geometry.Map, draw) -> np.ndarray:
+    """The true start: the believed start perturbed by ``initial_pose_std`` (redrawn if it overlaps)."""
+    s, std = scenario.start, np.asarray(scenario.chair.errors.initial_pose_std)
+    fp = geometry.footprint_polygon(scenario.chair.footprint)
+    base = np.array([s.x, s.y, s.theta])
+    for _ in range(100):
+        pose = base + draw(3) * std
+        if world.clearance(fp, pose) > 0.0:
+            return pose
+    return base
+
+
+def observation_spec(scenario: Scenario) -> collections.OrderedDict:
+    n = len(scenario.sensors.layout)
+    return collections.OrderedDict(
+        encoders=specs.Array((2,), np.int64, name="encoders"),
+        ranges=specs.BoundedArray((n,), np.float64, 0.0, scenario.sensors.max_range, name="ranges"),
+        time=specs.Array((), np.float64, name="time"),
+    )
+
+
+def action_spec(scenario: Scenario) -> specs.BoundedArray:
+    w = scenario.chair.max_wheel_speed
+    return specs.BoundedArray((2,), np.float64, -w, w, name="wheel_speeds")
+
+
+class KinematicWorld(dm_env.Environment):
+    """Equation (3) with true parameters; see the module docstring for the specs."""
+
+    def __init__(self, scenario: Scenario, seed: int = 0):
+        self.scenario = scenario
+        self.map = geometry.Map.from_obstacles(scenario.obstacles)
+        self.sonar = geometry.Sonar.from_config(scenario.sensors)
+        self.footprint = geometry.footprint_polygon(scenario.chair.footprint)
+        c, e = scenario.chair, scenario.chair.errors
+        self.true_radius = np.array([c.wheel_radius * e.left_radius_scale,
+                                     c.wheel_radius * e.right_radius_scale])
+        self.true_track = c.track * e.track_scale
+        self.period = scenario.agent.control_period
+        self.n_sub = max(1, int(round(self.period / scenario.kinematic_substep)))
+        self.dt = self.period / self.n_sub
+        self._rng = np.random.default_rng(seed)
+        self._target = np.array([scenario.target.x, scenario.target.y])
+        self._reset_next = True
+        self._state = None
+
+    # -- dm_env API
+    def reset(self) -> dm_env.TimeStep:
+        self._pose = start_pose(self.scenario, self.map, self._rng.standard_normal)
+        self._wheel_angle = np.zeros(2)
+        self._wheel_speed = np.zeros(2)
+        self._t = 0.0
+        self._steps = 0
+        self._contact = False
+        self._collisions = 0
+        self._max_slip = 0.0
+        self._clearance = self.map.clearance(self.footprint, self._pose)
+        self._min_clearance = self._clearance
+        self._reason = None
+        self._reset_next = False
+        return dm_env.restart(self._observe())
+
+    def step(self, action) -> dm_env.TimeStep:
+        if self._reset_next:
+            return self.reset()
+        w = self.scenario.chair.max_wheel_speed
+        omega = np.clip(np.asarray(action, dtype=float).reshape(2), -w, w)
+        slip_std = self.scenario.chair.errors.wheel_slip_std
+        L = self.true_track
+        max_slip = 0.0
+        for _ in range(self.n_sub):
+            slip = self._rng.standard_normal(2) * slip_std if slip_std > 0 else np.zeros(2)
+            v = omega * self.true_radius * (1.0 + slip)               # ground speed of each wheel
+            x, y, th = self._pose
+            self._pose = np.array([x + self.dt * (v[0] + v[1]) / 2 * math.cos(th),   # eq. (3)
+                                   y + self.dt * (v[0] + v[1]) / 2 * math.sin(th),
+                                   th + self.dt * (v[1] - v[0]) / L])
+            self._wheel_angle = self._wheel_angle + omega * self.dt
+            if np.any(omega != 0.0):
+                rim = np.abs(omega * self.true_radius)
+                max_slip = max(max_slip, float(np.max(np.abs(rim * slip) / np.maximum(rim, 1e-6))))
+            self._clearance = self.map.clearance(self.footprint, self._pose)
+            self._min_clearance = min(self._min_clearance, self._clearance)
+            contact = self._clearance <= 0.0
+            if contact and not self._contact:
+                self._collisions += 1
+            self._contact = contact
+            if contact:
+                break
+        self._pose[2] = math.remainder(self._pose[2], 2 * math.pi)
+        self._wheel_speed = omega
+        self._max_slip = max_slip
+        self._steps += 1
+        self._t = self._steps * self.period
+        obs = self._observe()
+        if self._contact:
+            self._reason, self._reset_next = "collision", True
+            return dm_env.termination(0.0, obs)
+        if math.dist(self._pose[:2], self._target) <= self.scenario.target.tolerance:
+            self._reason, self._reset_next = "reached_target", True
+            return dm_env.termination(1.0, obs)
+        if self._t >= self.scenario.time_limit - 1e-9:
+            self._reason, self._reset_next = "time_limit", True
+            return dm_env.truncation(0.0, obs)
+        return dm_env.transition(0.0, obs)
+
+    def observation_spec(self):
+        return observation_spec(self.scenario)
+
+    def action_spec(self):
+        return action_spec(self.scenario)
+
+    def reward_spec(self):
+        return specs.Array((), np.float64, name="reward")
+
+    # -- what the agent sees
+    def _observe(self) -> collections.OrderedDict:
+        true = self.sonar.read(self.map, self._pose)[0]
+        s = self.scenario.sensors
+        return collections.OrderedDict(
+            encoders=sensors.encoder_ticks(self._wheel_angle, self.scenario.chair.errors.encoder_ticks_per_rev),
+            ranges=sensors.noisy_ranges(true, self._rng, s.range_noise_std, s.max_range),
+            time=np.float64(self._t),
+        )
+
+    # -- what only the evaluator sees
+    def ground_truth(self) -> dict:
+        """True pose and velocities, contacts and clearance (never shown to the agent)."""
+        x, y, th = self._pose
+        v = self._wheel_speed * self.true_radius
+        return {"x": float(x), "y": float(y), "theta": float(th),
+                "v": float((v[0] + v[1]) / 2), "omega": float((v[1] - v[0]) / self.true_track),
+                "in_contact": bool(self._contact), "collisions": int(self._collisions),
+                "clearance": float(self._clearance), "min_clearance": float(self._min_clearance),
+                "max_wheel_slip": float(self._max_slip), "termination": self._reason}
