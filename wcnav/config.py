@@ -134,8 +134,8 @@ def _paper_layout() -> list[Sensor]:
 class Sensors(Strict):
     layout: list[Sensor] = Field(default_factory=_paper_layout, description="the ultrasonic sensors")
     max_range: PosFloat = Field(4.0, description="m; reading when there is no echo")
-    cone_half_angle: NonNeg = Field(0.2618, description="rad, half the beam width (15 deg)")
-    rays_per_cone: Annotated[int, Field(ge=1, le=31)] = Field(5, description="rays per sensor cone; nearest echo wins")
+    cone_half_angle: NonNeg = Field(0.3927, description="rad, half the beam width (22.5 deg: four cones tile the front)")
+    rays_per_cone: Annotated[int, Field(ge=1, le=31)] = Field(7, description="rays per sensor cone; nearest echo wins")
     range_noise_std: NonNeg = Field(0.01, description="m, Gaussian noise on each echo")
     height: PosFloat = Field(0.35, description="m above the floor (physics world)")
 
@@ -166,28 +166,33 @@ class Localization(Strict):
     resample_threshold: Annotated[float, Field(gt=0, le=1)] = Field(
         0.5, description="resample when N_eff < this * N (N_th)")
     motion_noise: tuple[NonNeg, NonNeg] = Field(
-        (0.02, 0.002), description="per-wheel distance noise: variance = a*|ds| + b*ds^2 ... a in m, b unitless")
-    motion_floor_std: NonNeg = Field(0.002, description="m, per-wheel noise floor per step")
+        (0.001, 0.0005), description="(a in m, b): per-wheel variance a|ds| + b ds^2 of each step's displacement ds")
+    motion_floor_std: NonNeg = Field(0.001, description="m, per-wheel noise floor per step")
 
 
 class DVZ(Strict):
     """Deformable virtual zone (paper sec. 3, eqs. 4-14)."""
-    lambda_cx: PosFloat = Field(0.6, description="s^2/m, lambda in c_x = lambda u^2 + c_x^min (eq. 5)")
-    cx_min: PosFloat = Field(0.75, description="m, c_x^min (eq. 5)")
+    lambda_cx: PosFloat = Field(0.5, description="s^2/m, lambda in c_x = lambda u^2 + c_x^min (eq. 5)")
+    cx_min: PosFloat = Field(1.0, description="m, c_x^min (eq. 5)")
     cy_ratio: PosFloat = Field(math.sqrt(5) / 3, description="c_y / c_x (eq. 5: sqrt(5)/3)")
     ax_ratio: float = Field(-2.0 / 3.0, description="a_x / c_x (eq. 5: -2/3)")
     k_u: PosFloat = Field(0.5, description="K_u, eq. 14")
-    k_r: PosFloat = Field(0.6, description="K_r, eq. 14")
+    k_r: PosFloat = Field(4.0, description="K_r, eq. 14")
+    sectors: Annotated[int, Field(ge=1, le=180)] = Field(18, description="bearing sectors of the intrusion quadrature (eq. 10)")
+    memory_time: NonNeg = Field(6.0, description="s an echo is remembered (in the odometry frame)")
+    memory_radius: PosFloat = Field(2.5, description="m; remembered echoes farther than this are forgotten")
     min_distance: PosFloat = Field(0.05, description="m, d(alpha) is floored here so I stays bounded")
     max_intrusion: PosFloat = Field(20.0, description="upper bound on I (sec. 3.3)")
     enter: NonNeg = Field(0.05, description="switch to avoidance when I exceeds this (hysteresis)")
     leave: NonNeg = Field(0.02, description="switch back when I stays below this ...")
-    leave_hold: NonNeg = Field(0.5, description="s ... for this long")
+    leave_hold: NonNeg = Field(2.0, description="s ... for this long")
     max_wheel_speed: PosFloat = Field(3.0, description="rad/s, wheel speed limit in avoidance mode")
     max_speed: PosFloat = Field(0.5, description="m/s, linear speed limit in avoidance mode")
     max_yaw_rate: PosFloat = Field(1.0, description="rad/s, yaw-rate limit in avoidance mode")
-    creep_speed: NonNeg = Field(0.15, description="m/s, least forward speed in avoidance while the front is clear")
-    stop_clearance: NonNeg = Field(0.3, description="m, front clearance below which avoidance stops and turns")
+    creep_speed: NonNeg = Field(0.3, description="m/s, least forward speed in avoidance while the front is clear")
+    stop_clearance: NonNeg = Field(0.2, description="m, front clearance below which avoidance stops and turns")
+    goal_fade: PosFloat = Field(0.3, description="in avoidance the go-to-goal yaw rate is added, scaled by max(0, 1 - I/goal_fade)")
+    path_margin: NonNeg = Field(0.05, description="m added to the chair's half-width for the blocked-ahead test")
     min_turn_rate: NonNeg = Field(0.3, description="rad/s, turn rate when blocked ahead and J_theta ~ 0")
 
 

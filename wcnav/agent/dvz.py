@@ -5,9 +5,11 @@ speed u (eq. 5): c_x = lambda u^2 + c_x^min, c_y = k c_x, a_x = m c_x, a_y = 0 w
 and m = -2/3. Its boundary distance d_h(beta) along bearing beta is the positive root of
 A d^2 + B d + C = 0 (eqs. 6-8, with the paper's sign of B: the centre sits -a_x ahead).
 
-Each sonar echo becomes an obstacle point (rho, beta) about the axle midpoint; d = min(rho, d_h)
-(eq. 9). The intrusion (eq. 10) is the quadrature I = sum_j w_j (d_h(beta_j) - d_j) / d_j with
-w_j = pi / S over the S sensors covering the front half plane, d_j floored at ``min_distance``
+Each sonar echo becomes an obstacle point about the axle midpoint; the navigator also keeps recent
+echoes for a few seconds, so that an obstacle that slides out of the front cones beside the chair
+still deforms the zone. The front half plane is cut into equal bearing sectors, each holding its
+nearest point (rho_j, beta_j); d_j = min(rho_j, d_h) (eq. 9). The intrusion (eq. 10) is the
+quadrature I = sum_j w_j (d_h(beta_j) - d_j) / d_j with w_j = pi / n_sectors, d_j floored at ``min_distance``
 and I capped at ``max_intrusion`` (the paper's bounded intrusion).
 
 Jacobians (derived in docs/paper-notes.md, checked against finite differences in the tests):
@@ -89,6 +91,23 @@ def obstacle_points(ranges, sonar, max_range: float):
     beta = np.arctan2(py, px)
     rho = np.where(ranges < max_range, rho, np.inf)
     return rho, np.where(np.isfinite(rho), beta, sonar.bearing)
+
+
+def polar_bins(px, py, n_bins: int):
+    """Discretise the front half plane into ``n_bins`` bearing sectors; each holds its nearest
+    point (rho, beta), or rho = inf at the sector's centre bearing when it is empty."""
+    edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
+    centre = 0.5 * (edges[:-1] + edges[1:])
+    rho_all = np.hypot(px, py)
+    beta_all = np.arctan2(py, px)
+    k = np.floor((beta_all + math.pi / 2) / (math.pi / n_bins)).astype(np.int64)
+    ok = (k >= 0) & (k < n_bins) & np.isfinite(rho_all)
+    rho = np.full(n_bins, np.inf)
+    beta = centre.copy()
+    for i in np.flatnonzero(ok):            # a few dozen points at most
+        if rho_all[i] < rho[k[i]]:
+            rho[k[i]], beta[k[i]] = rho_all[i], beta_all[i]
+    return rho, beta
 
 
 @dataclass

@@ -74,8 +74,7 @@ class FuzzyController:
 
     def infer(self, d, phi) -> np.ndarray:
         """(V_L, V_R) in m/s for arrays of d (m) and phi (rad); shape (..., 2)."""
-        d = np.asarray(d, dtype=float)
-        phi = np.asarray(phi, dtype=float)
+        d, phi = np.broadcast_arrays(np.asarray(d, dtype=float), np.asarray(phi, dtype=float))
         mu_d = np.stack([membership(d, *self.rules.d_terms[n]) for n in self._d_names])
         mu_p = np.stack([membership(phi, *self.rules.phi_terms[n]) for n in self._phi_names])
         w = mu_d[self._rd] * mu_p[self._rp]                        # (rules, ...)

@@ -32,6 +32,7 @@ class Navigator:
         self.radius, self.track = chair.wheel_radius, chair.track
         self.max_wheel = chair.max_wheel_speed
         self.front = chair.footprint[1]
+        self.half_width = max(-chair.footprint[2], chair.footprint[3])
         self.sonar = geometry.Sonar.from_config(scenario.sensors)
         self.known_map = geometry.Map.from_obstacles(scenario.obstacles, known_only=True)
         self.target = np.array([scenario.target.x, scenario.target.y])
@@ -52,6 +53,8 @@ class Navigator:
         self.done = False
         self.switches = 0
         self._below_since = None
+        self._turn = 0.0
+        self._memory = np.zeros((0, 3))
         self._t_prev = None
         self.u = 0.0
         self.r = 0.0
@@ -96,8 +99,9 @@ class Navigator:
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 
         # perception of the zone at the current speed
-        rho, beta = dvz.obstacle_points(obs["ranges"], self.sonar, self.sonar.max_range)
         p = self.cfg.dvz
+        px, py = self._obstacle_points(obs["ranges"], t)
+        rho, beta = dvz.polar_bins(px, py, p.sectors)
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
 
@@ -125,23 +129,47 @@ class Navigator:
         vl, vr, _, phi = self.fuzzy(self.estimate, self.target)
         if self.mode == GOAL:
             return self._command(vl, vr)
-        u, r = self._avoid(df, u_meas, dt, phi, rho, beta)
+        u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
         return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed)
 
-    def _avoid(self, df, u_meas, dt, phi, rho, beta) -> tuple[float, float]:
+    def _obstacle_points(self, ranges, t):
+        """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory)."""
+        p = self.cfg.dvz
+        ranges = np.asarray(ranges, float)
+        echo = ranges < self.sonar.max_range
+        cx = self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo])
+        cy = self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])
+        x, y, th = self.odometry.pose
+        c, s = math.cos(th), math.sin(th)
+        if p.memory_time > 0:
+            new = np.column_stack([x + c * cx - s * cy, y + s * cx + c * cy, np.full(len(cx), t)])
+            mem = np.concatenate([self._memory, new])
+            keep = (t - mem[:, 2] <= p.memory_time) & (np.hypot(mem[:, 0] - x, mem[:, 1] - y) <= p.memory_radius)
+            self._memory = mem[keep][-400:]
+            dx, dy = self._memory[:, 0] - x, self._memory[:, 1] - y
+            return c * dx + s * dy, -s * dx + c * dy
+        return cx, cy
+
+    def _avoid(self, df, u_meas, dt, phi, r_goal, rho, beta) -> tuple[float, float]:
         """Eq. (14) integrated over the period, with the chair's limits (docs/paper-notes.md)."""
         p = self.cfg.dvz
-        u_dot, r = dvz.control_law(df, u_meas, p)
+        u_dot, r_dvz = dvz.control_law(df, u_meas, p)
         u = min(max(u_meas + dt * u_dot, 0.0), p.max_speed)
-        ahead = np.abs(beta) < math.radians(45.0)
-        front_gap = float(np.min(np.where(ahead, rho * np.cos(beta), np.inf))) - self.front
-        blocked = front_gap < p.stop_clearance
-        if blocked:
+        r = r_dvz + max(0.0, 1.0 - df.I / p.goal_fade) * r_goal   # the target still pulls, fading with I
+        px, py = np.where(np.isfinite(rho), rho * np.cos(beta), np.inf), rho * np.sin(beta)
+        in_path = np.abs(py) < self.half_width + p.path_margin   # inside the swept corridor
+        front_gap = float(np.min(np.where(in_path, px, np.inf))) - self.front
+        if front_gap < p.stop_clearance:
+            # blocked: stop and turn on the spot. The direction is chosen once — away from the
+            # obstacle (the sign of the DVZ yaw rate), else towards the target — and kept until
+            # the way is clear, so that a symmetric scan cannot make the chair dither.
             u = 0.0
-            if abs(r) < p.min_turn_rate:
-                r = math.copysign(p.min_turn_rate, r if r != 0.0 else (phi if phi != 0.0 else 1.0))
-        elif u < p.creep_speed:
-            u = p.creep_speed
+            if self._turn == 0.0:
+                self._turn = math.copysign(1.0, r_dvz if abs(r_dvz) > 1e-3 else (phi if phi != 0.0 else 1.0))
+            r = self._turn * max(abs(r_dvz), p.min_turn_rate)
+        else:
+            self._turn = 0.0
+            u = max(u, p.creep_speed)
         r = min(max(r, -p.max_yaw_rate), p.max_yaw_rate)
         return u, r
 

@@ -1,0 +1,87 @@
+"""Scenario files: loading, overrides, hashing, and one-line errors with exit status 2."""
+import textwrap
+
+import pytest
+
+from wcnav import cli, config
+
+GOOD = textwrap.dedent("""
+    name = "t"
+    start = { x = 0.0, y = 0.0, theta = 0.0 }
+    target = { x = 4.0, y = 0.0 }
+    [[obstacles]]
+    kind = "wall"
+    start = [-1.0, 1.5]
+    end = [6.0, 1.5]
+""")
+
+
+def run_cli(capsys, *argv):
+    code = cli.main(list(argv))
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+@pytest.mark.parametrize("name", ["paper-fig3", "paper-fig4", "paper-fig5", "hallway"])
+def test_shipped_scenarios_load_and_hash_is_stable(name):
+    a, b = config.load_scenario(name), config.load_scenario(name)
+    assert config.config_hash(a) == config.config_hash(b)
+    assert a.description
+
+
+def test_overrides_change_the_value_and_the_hash():
+    base = config.load_scenario("paper-fig3")
+    sc = config.load_scenario("paper-fig3", {"agent.localization.particles": "200", "chair.errors.track_scale": 1.02})
+    assert sc.agent.localization.particles == 200 and sc.chair.errors.track_scale == 1.02
+    assert config.config_hash(sc) != config.config_hash(base)
+
+
+def test_round_trip_through_toml_keeps_the_hash(tmp_path):
+    sc = config.load_scenario("paper-fig5")
+    p = tmp_path / "s.toml"
+    p.write_text(config.to_toml(sc))
+    assert config.config_hash(config.load_scenario(p)) == config.config_hash(sc)
+
+
+BAD = {
+    "syntax": ("name = \"t\"\ntarget = {x = 1", "TOML syntax error"),
+    "unknown key": (GOOD + "\nspeed_of_light = 3\n", "speed_of_light: unknown key"),
+    "wrong type": (GOOD.replace("x = 4.0", 'x = "far"'), "target.x"),
+    "negative particles": (GOOD + "\n[agent.localization]\nparticles = -5\n", "agent.localization.particles"),
+    "target in obstacle": (GOOD.replace("x = 4.0, y = 0.0", "x = 4.0, y = 1.5"), "inside an obstacle"),
+    "start on a wall": (GOOD.replace("start = [-1.0, 1.5]", "start = [-1.0, 0.2]").replace("end = [6.0, 1.5]", "end = [6.0, 0.2]"),
+                        "overlaps an obstacle"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_is_one_line_and_exit_2(tmp_path, capsys, case):
+    text, expected = BAD[case]
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    code, out, err = run_cli(capsys, "check", str(p))
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert str(p) in err and expected in err
+
+
+def test_missing_file_and_unknown_name(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "check", str(tmp_path / "nope.toml"))
+    assert code == 2 and "no such file" in err and err.count("\n") == 1
+    code, _, err = run_cli(capsys, "run", "no-such-scenario", "--engine", "kinematic")
+    assert code == 2 and "no such scenario" in err and "paper-fig5" in err
+
+
+def test_bad_set_override_is_exit_2(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "run", "paper-fig3", "--engine", "kinematic", "--out", str(tmp_path),
+                           "--set", "agent.localization.particles=-1")
+    assert code == 2 and "agent.localization.particles" in err
+    code, _, err = run_cli(capsys, "run", "paper-fig3", "--engine", "kinematic", "--set", "novalue")
+    assert code == 2 and "KEY=VALUE" in err
+
+
+def test_scenarios_lists_the_shipped_ones(capsys):
+    code, out, _ = run_cli(capsys, "scenarios")
+    assert code == 0
+    for name in ("paper-fig3", "paper-fig4", "paper-fig5", "hallway"):
+        assert name in out

@@ -1,0 +1,155 @@
+"""The physics world of a scenario, built with PyMJCF: floor, friction patches, obstacles, the
+target marker and the wheelchair (``models/wheelchair/wheelchair.xml``) with its *true* wheel
+radii and track (``chair.errors``) and the scenario's sonar layout.
+
+Obstacles have the geometry of :meth:`wcnav.geometry.Map.from_obstacles` (a wall is a box of
+length |end - start| and width ``thickness`` with flat ends), standing on the floor.
+
+Geom groups (sonar rays see group 0 only):
+
+=====  ==========================================
+group  geoms
+=====  ==========================================
+0      obstacles (walls, boxes, cylinders)
+1      floor and friction patches
+2      chair visuals (no contact)
+3      chair collision geoms
+=====  ==========================================
+
+Contact friction is decided by the floor (priority 1) and the patches (priority 2), never by a
+max with the tyre's: a patch's friction really replaces the floor's under the wheels. A patch is
+a 1 mm mat, so a wheel on it does not also touch the floor (contact penetration is ~0.1 mm).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from dm_control import mjcf
+
+from wcnav import paths
+from wcnav.config import Scenario
+
+CHAIR_XML = "wheelchair/wheelchair.xml"
+OBSTACLE_GROUP, FLOOR_GROUP, CHAIR_VISUAL_GROUP, CHAIR_GROUP = 0, 1, 2, 3
+SONAR_GEOMGROUP = (1, 0, 0, 0, 0, 0)      # what the ultrasonic rays can see
+MODEL_AXLE_HEIGHT = 0.17                   # base height in wheelchair.xml (nominal wheel radius)
+PATCH_THICKNESS = 0.001                    # m
+TORSIONAL_FRICTION, ROLLING_FRICTION = 0.005, 0.002  # m, of every floor contact (README)
+WHEELS = ("left", "right")
+
+
+def chair_path():
+    return paths.models_dir() / CHAIR_XML
+
+
+def sonar_site_name(sensor: int, ray: int) -> str:
+    return f"sonar{sensor}_{ray}"
+
+
+def ray_offsets(cone_half_angle: float, rays_per_cone: int) -> np.ndarray:
+    """Ray bearings within a cone, as in :class:`wcnav.geometry.Sonar`."""
+    if rays_per_cone == 1:
+        return np.zeros(1)
+    return np.linspace(-cone_half_angle, cone_half_angle, rays_per_cone)
+
+
+def yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def chair_model(scenario: Scenario) -> mjcf.RootElement:
+    """wheelchair.xml with the scenario's nominal geometry, true errors and sonar layout."""
+    chair = mjcf.from_path(str(chair_path()))
+    c, e = scenario.chair, scenario.chair.errors
+    base = chair.find("body", "base")
+    chair.find("joint", "root").remove()          # the free joint goes on the attachment frame
+    # nominal axle height = nominal wheel radius; everything else keeps its height above the floor
+    dz = MODEL_AXLE_HEIGHT - c.wheel_radius
+    base.pos = [0.0, 0.0, c.wheel_radius]
+    wheel_bodies = {chair.find("body", f"{s}_wheel") for s in WHEELS}
+    for el in list(base.geom) + list(base.site) + [b for b in base.body if b not in wheel_bodies]:
+        el.pos = np.asarray(el.pos if el.pos is not None else np.zeros(3), float) + [0, 0, dz]
+    # true radii and track (the agent believes the nominal ones)
+    track = c.track * e.track_scale
+    for side, sign, scale in (("left", 1.0, e.left_radius_scale), ("right", -1.0, e.right_radius_scale)):
+        r = c.wheel_radius * scale
+        chair.find("body", f"{side}_wheel").pos = [0.0, sign * track / 2, r - c.wheel_radius]
+        geom = chair.find("geom", f"{side}_wheel")
+        geom.size = [r, chair.default.find("default", "drive_wheel").geom.size[1]]
+        chair.find("actuator", f"{side}_motor").ctrlrange = [-c.max_wheel_speed, c.max_wheel_speed]
+    # collision envelope = the footprint the geometry clearance uses
+    x0, x1, y0, y1 = c.footprint
+    bumper = chair.find("geom", "bumper")
+    bumper.pos = [(x0 + x1) / 2, (y0 + y1) / 2, bumper.pos[2]]
+    bumper.size = [(x1 - x0) / 2, (y1 - y0) / 2, bumper.size[2]]
+    _sonar_sites(chair, base, scenario)
+    return chair
+
+
+def _sonar_sites(chair: mjcf.RootElement, base, scenario: Scenario) -> None:
+    for site in list(base.site):
+        if site.name.startswith("sonar"):
+            site.remove()
+    s = scenario.sensors
+    z = s.height - scenario.chair.wheel_radius
+    offsets = ray_offsets(s.cone_half_angle, s.rays_per_cone)
+    for i, sensor in enumerate(s.layout):
+        for k, off in enumerate(offsets):
+            a = sensor.bearing + off
+            base.add("site", name=sonar_site_name(i, k), dclass="sonar",
+                     pos=[sensor.x, sensor.y, z], zaxis=[math.cos(a), math.sin(a), 0.0])
+
+
+def _floor_friction(mu: float) -> list[float]:
+    return [mu, TORSIONAL_FRICTION, ROLLING_FRICTION]
+
+
+def build(scenario: Scenario, pose=None) -> mjcf.RootElement:
+    """The arena MJCF with the chair attached at ``pose`` (default: the scenario start).
+
+    The chair's reference point (axle midpoint) is placed over (x, y) with heading theta."""
+    arena = mjcf.RootElement(model=scenario.name.replace("/", "_") or "arena")
+    arena.compiler.angle = "radian"
+    arena.compiler.autolimits = True
+    arena.option.integrator = "implicitfast"
+    arena.option.timestep = scenario.physics.timestep
+    arena.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    arena.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    wb = arena.worldbody
+    wb.add("light", pos=[0, 0, 6], dir=[0, 0, -1], directional=True)
+
+    fl = scenario.floor
+    wb.add("geom", name="floor", type="plane", size=[0, 0, 0.05], group=FLOOR_GROUP, condim=6,
+           priority=1, friction=_floor_friction(fl.friction), rgba=[0.55, 0.55, 0.5, 1])
+    for i, p in enumerate(fl.patches):
+        h = PATCH_THICKNESS / 2
+        wb.add("geom", name=f"patch_{i}", type="box", pos=[p.center[0], p.center[1], h],
+               size=[p.size[0] / 2, p.size[1] / 2, h], group=FLOOR_GROUP, condim=6, priority=2,
+               friction=_floor_friction(p.friction), rgba=[0.3, 0.5, 0.8, 1])
+
+    for i, ob in enumerate(scenario.obstacles):
+        kw = dict(name=f"obstacle_{i}", group=OBSTACLE_GROUP, rgba=[0.7, 0.6, 0.5, 1])
+        h = ob.height / 2
+        if ob.kind == "cylinder":
+            wb.add("geom", type="cylinder", pos=[ob.center[0], ob.center[1], h], size=[ob.radius, h], **kw)
+            continue
+        if ob.kind == "wall":
+            (xa, ya), (xb, yb) = ob.start, ob.end
+            center, half = ((xa + xb) / 2, (ya + yb) / 2), (math.dist(ob.start, ob.end) / 2, ob.thickness / 2)
+            yaw = math.atan2(yb - ya, xb - xa)
+        else:
+            center, half, yaw = ob.center, (ob.size[0] / 2, ob.size[1] / 2), ob.yaw
+        wb.add("geom", type="box", pos=[center[0], center[1], h], size=[half[0], half[1], h],
+               quat=yaw_quat(yaw), **kw)
+
+    t = scenario.target
+    wb.add("site", name="target", type="cylinder", pos=[t.x, t.y, 0.002], size=[t.tolerance, 0.002],
+           rgba=[0.1, 0.8, 0.2, 0.4])
+
+    x, y, th = (scenario.start.x, scenario.start.y, scenario.start.theta) if pose is None else pose
+    frame = wb.attach(chair_model(scenario))
+    frame.pos = [x, y, 0.0]
+    frame.quat = yaw_quat(th)
+    frame.add("freejoint", name="chair_root")
+    return arena

@@ -1,0 +1,329 @@
+"""The MuJoCo world: a dm_control ``Physics`` with wheelchair accessors, a ``Task`` and :func:`load`.
+
+The environment has the kinematic world's specs (:mod:`wcnav.world.kinematic`):
+
+========  ===========================================  ============================
+ obs key   content                                       spec
+========  ===========================================  ============================
+encoders  cumulative ticks of [left, right] wheels       int64 (2,)
+ranges    one reading per sonar, m (max range: no echo)  float64 (S,) in [0, max]
+time      simulated time, s                              float64 ()
+========  ===========================================  ============================
+
+Action: ``[left, right]`` drive-wheel speed commands, rad/s, in +-``chair.max_wheel_speed``,
+sent to the velocity actuators. Encoders are the wheel joint angles quantized by
+:func:`sensors.encoder_ticks`; ranges are the nearest echo of each cone of rays cast with
+``mj_multiRay`` against obstacles only (geom group 0: never the chair, never the floor), capped
+at the maximum range, plus noise from the task's random state (:func:`sensors.noisy_ranges`).
+
+Every physics step updates the ground truth: pose, wheel slip (DESIGN sec. 5:
+|rim speed - ground speed of the contact point| / max(|rim speed|, eps), along the wheel's
+heading), chair-obstacle contact (collisions are its rising edges) and clearance
+(:mod:`wcnav.geometry` on the true pose). A MuJoCo warning or a non-finite state ends the episode
+as ``"diverged"``, with the state rolled back to the last finite step.
+"""
+from __future__ import annotations
+
+import collections
+import math
+
+import mujoco as mj
+import numpy as np
+from dm_control import mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_env import specs
+
+from wcnav import geometry
+from wcnav.config import ConfigError, Scenario, load_scenario
+from wcnav.world import arena, kinematic, sensors
+
+PREFIX = "wheelchair/"
+SLIP_EPS = 0.05           # m/s: rim speeds below this count as this (slip of a stopped wheel)
+NEAR = 0.5                # m: within this clearance, clearance and contacts are checked every step
+SPEED_SAFETY = 2.0        # bound on any footprint point's speed = this x the rolling bound
+_GEOMGROUP = np.array(arena.SONAR_GEOMGROUP, dtype=np.uint8)
+
+
+class Physics(mujoco.Physics):
+    """MuJoCo physics of one arena, with small accessors for the chair and its sensors."""
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> "Physics":
+        model = arena.build(scenario)
+        physics = cls.from_xml_string(model.to_xml_string(), assets=model.get_assets())
+        physics._bind(scenario)
+        return physics
+
+    def _bind(self, scenario: Scenario) -> None:
+        m = self.model.ptr
+        name = lambda kind, n: mj.mj_name2id(m, kind, PREFIX + n)  # noqa: E731
+        self._root_qadr = m.jnt_qposadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, PREFIX + "chair_root/")]
+        self._base = name(mj.mjtObj.mjOBJ_BODY, "base")
+        self._wheel_qadr = np.array([m.jnt_qposadr[name(mj.mjtObj.mjOBJ_JOINT, f"{s}_wheel")]
+                                     for s in arena.WHEELS])
+        self._wheel_dadr = [int(m.jnt_dofadr[name(mj.mjtObj.mjOBJ_JOINT, f"{s}_wheel")])
+                            for s in arena.WHEELS]
+        self._wheel_body = np.array([name(mj.mjtObj.mjOBJ_BODY, f"{s}_wheel") for s in arena.WHEELS])
+        self.wheel_radius = [float(m.geom_size[name(mj.mjtObj.mjOBJ_GEOM, f"{s}_wheel"), 0])
+                             for s in arena.WHEELS]
+        self.track = float(m.body_pos[self._wheel_body[0], 1] - m.body_pos[self._wheel_body[1], 1])
+        adr = lambda n: m.sensor_adr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_SENSOR, PREFIX + n)]  # noqa: E731
+        self._hub_vel = [int(adr(f"{s}_hub_vel")) for s in arena.WHEELS]
+        self._axle_vel = slice(adr("axle_vel"), adr("axle_vel") + 3)
+        self._axle_angvel = adr("axle_angvel") + 2
+        # chair = every geom of the base subtree; obstacles = the arena's obstacle_<i> geoms
+        chair_bodies = [b for b in range(m.nbody) if self._in_subtree(b, self._base)]
+        self._chair_geom = np.isin(m.geom_bodyid, chair_bodies)
+        self._obstacle_geom = np.array([(mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) or "").startswith("obstacle_")
+                                        for g in range(m.ngeom)])
+        s = scenario.sensors
+        self.max_range = float(s.max_range)
+        self._sonar_sites = np.array([[mj.mj_name2id(m, mj.mjtObj.mjOBJ_SITE, PREFIX + arena.sonar_site_name(i, k))
+                                       for k in range(s.rays_per_cone)] for i in range(len(s.layout))])
+        self._ray_dist = np.empty(s.rays_per_cone)
+        self._ray_geom = np.empty(s.rays_per_cone, dtype=np.int32)
+        self._good = (np.empty(m.nq), np.empty(m.nv), np.empty(m.na), np.zeros(1))
+        self._warnings = self.data.ptr.warning.number        # a live view
+        self.divergence: str | None = None
+        self.after_substep = None     # callable(physics), run after every physics step
+
+    def _in_subtree(self, body: int, root: int) -> bool:
+        while body > 0:
+            if body == root:
+                return True
+            body = self.model.ptr.body_parentid[body]
+        return False
+
+    # -- stepping
+    def reset(self, keyframe_id=None):
+        self.divergence = None
+        super().reset(keyframe_id)
+
+    def step(self, nstep: int = 1) -> None:
+        """``nstep`` physics steps (as dm_control's legacy step: mj_step2 then mj_step1, so
+        positions, velocities and contacts are current), each followed by ``after_substep``.
+
+        A MuJoCo warning (bad qpos/qvel/qacc: MuJoCo also checks finiteness, ...) sets :attr:`divergence`, rolls the state
+        back to the last good step and stops stepping until the next reset."""
+        m, d = self.model.ptr, self.data.ptr
+        qpos, qvel, act, t = self._good
+        for _ in range(nstep):
+            if self.divergence is not None:
+                return
+            np.copyto(qpos, d.qpos), np.copyto(qvel, d.qvel), np.copyto(act, d.act)
+            t[0] = d.time
+            mj.mj_step2(m, d)
+            mj.mj_step1(m, d)
+            if self._warnings.any():      # zeroed by reset: any warning is a failed run
+                bad = [w.name for w, n in zip(mj.mjtWarning, self._warnings) if n]
+                self.divergence = f"MuJoCo warning {', '.join(bad)} at t={t[0]:.4f} s"
+                self._roll_back()
+                return
+            if self.after_substep is not None:
+                self.after_substep(self)
+
+    def _roll_back(self) -> None:
+        d = self.data.ptr
+        qpos, qvel, act, t = self._good
+        d.qpos[:], d.qvel[:], d.act[:], d.time = qpos, qvel, act, float(t[0])
+        with self.suppress_physics_errors():
+            mj.mj_forward(self.model.ptr, d)
+
+    # -- accessors
+    def chair_pose(self) -> np.ndarray:
+        """(x, y, theta) of the drive-axle midpoint; theta = heading of the chair's x axis."""
+        d = self.data.ptr
+        p, R = d.xpos[self._base], d.xmat[self._base]
+        return np.array([p[0], p[1], math.atan2(R[3], R[0])])
+
+    def set_chair_pose(self, pose) -> None:
+        """Put the chair level on the floor at (x, y, theta), at rest (call ``forward`` after)."""
+        x, y, th = pose
+        q = self.data.ptr.qpos
+        q[self._root_qadr:self._root_qadr + 7] = [x, y, 0.0, *arena.yaw_quat(th)]
+        self.data.ptr.qvel[:] = 0.0
+
+    def roll_pitch(self) -> tuple[float, float]:
+        """Roll and pitch of the chair, rad (ZYX Euler angles of the base)."""
+        R = self.data.ptr.xmat[self._base]
+        return math.atan2(R[7], R[8]), -math.asin(max(-1.0, min(1.0, R[6])))
+
+    def chair_velocity(self) -> tuple[float, float]:
+        """Forward speed (m/s) of the axle midpoint along the heading, and yaw rate (rad/s)."""
+        d = self.data.ptr
+        R = d.xmat[self._base]
+        v = d.sensordata[self._axle_vel]
+        return float(v[0] * R[0] + v[1] * R[3] + v[2] * R[6]), float(d.sensordata[self._axle_angvel])
+
+    def wheel_angles(self) -> np.ndarray:
+        """[left, right] drive-wheel joint angles, rad (positive rolls forward)."""
+        return self.data.ptr.qpos[self._wheel_qadr].copy()
+
+    def wheel_slip(self) -> tuple[float, float]:
+        """[left, right] |rim speed - ground speed of the contact point| / max(|rim speed|, eps);
+        the ground speed is the wheel centre's velocity along the chair's heading."""
+        d = self.data.ptr
+        R, sd, qv = d.xmat[self._base], d.sensordata, d.qvel
+        hx, hy, hz = R[0], R[3], R[6]
+        out = []
+        for dof, r, a in zip(self._wheel_dadr, self.wheel_radius, self._hub_vel):
+            rim = qv[dof] * r
+            ground = sd[a] * hx + sd[a + 1] * hy + sd[a + 2] * hz
+            out.append(abs(rim - ground) / max(abs(rim), SLIP_EPS))
+        return out[0], out[1]
+
+    def sonar_ranges(self) -> np.ndarray:
+        """Noise-free reading of every sensor: nearest echo of its cone, capped at max range."""
+        m, d = self.model.ptr, self.data.ptr
+        out = np.full(len(self._sonar_sites), self.max_range)
+        for i, sites in enumerate(self._sonar_sites):
+            vec = np.ascontiguousarray(d.site_xmat[sites][:, [2, 5, 8]]).ravel()
+            mj.mj_multiRay(m, d, d.site_xpos[sites[0]], vec, _GEOMGROUP, 1, -1,
+                           self._ray_geom, self._ray_dist, None, len(sites), self.max_range)
+            hits = self._ray_dist[self._ray_dist >= 0.0]
+            if hits.size:
+                out[i] = min(float(hits.min()), self.max_range)
+        return out
+
+    def chair_obstacle_contacts(self) -> int:
+        """Number of active contacts between a chair geom and an obstacle."""
+        d = self.data.ptr
+        if d.ncon == 0:
+            return 0
+        g = d.contact.geom
+        hit = (self._chair_geom[g[:, 0]] & self._obstacle_geom[g[:, 1]]) | \
+              (self._chair_geom[g[:, 1]] & self._obstacle_geom[g[:, 0]])
+        return int(hit.sum())
+
+
+class Navigate(base.Task):
+    """Drive to the scenario's target without collision (a dm_control suite ``Task``)."""
+
+    def __init__(self, scenario: Scenario, random=None):
+        super().__init__(random=random)
+        self.scenario = scenario
+        self.map = geometry.Map.from_obstacles(scenario.obstacles)
+        self.footprint = geometry.footprint_polygon(scenario.chair.footprint)
+        self._target = np.array([scenario.target.x, scenario.target.y])
+        self.termination: str | None = None
+        c = scenario.chair
+        v = c.max_wheel_speed * c.wheel_radius * max(c.errors.left_radius_scale, c.errors.right_radius_scale)
+        reach = float(np.hypot(self.footprint[:, 0], self.footprint[:, 1]).max())
+        self._speed_bound = SPEED_SAFETY * (v + 2 * v / (c.track * c.errors.track_scale) * reach)
+
+    def observation_spec(self, physics):
+        return kinematic.observation_spec(self.scenario)
+
+    def action_spec(self, physics):
+        return kinematic.action_spec(self.scenario)
+
+    def initialize_episode(self, physics: Physics):
+        """True start = believed start perturbed by ``initial_pose_std`` (task's random state)."""
+        pose = kinematic.start_pose(self.scenario, self.map, self.random.standard_normal)
+        physics.set_chair_pose(pose)
+        physics.forward()
+        physics.after_substep = self._after_substep
+        self.termination = None
+        self._collisions = 0
+        self._contact = False
+        self._max_slip = 0.0
+        self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
+        self._min_clearance = self._clearance
+        self._skip = 0
+        # (base.Task.initialize_episode only calls after_step, which here decides termination)
+
+    def before_step(self, action, physics: Physics):
+        w = self.scenario.chair.max_wheel_speed
+        physics.set_control(np.clip(np.asarray(action, dtype=float).reshape(2), -w, w))
+        self._max_slip = 0.0
+
+    def _after_substep(self, physics: Physics) -> None:
+        """Slip every physics step; clearance and contacts every step near obstacles."""
+        self._max_slip = max(self._max_slip, *physics.wheel_slip())
+        if self._skip > 0:
+            self._skip -= 1
+            return
+        self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
+        self._min_clearance = min(self._min_clearance, self._clearance)
+        # far from obstacles: skip the steps in which no footprint point can come within
+        # NEAR of one, moving at most point_speed_bound per second
+        self._skip = int(min((self._clearance - NEAR) / (self._speed_bound * physics.timestep()), 1e9))
+        contact = self._skip <= 0 and physics.chair_obstacle_contacts() > 0
+        if contact and not self._contact:
+            self._collisions += 1
+        self._contact = contact
+
+    def after_step(self, physics: Physics):
+        """Decide the termination once per control step (before reward and discount)."""
+        if self.termination is not None:
+            return
+        self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
+        self._min_clearance = min(self._min_clearance, self._clearance)
+        if physics.divergence is not None:
+            self.termination = "diverged"
+        elif self._collisions > 0:
+            self.termination = "collision"
+        elif math.dist(physics.chair_pose()[:2], self._target) <= self.scenario.target.tolerance:
+            self.termination = "reached_target"
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        s = self.scenario.sensors
+        return collections.OrderedDict(
+            encoders=sensors.encoder_ticks(physics.wheel_angles(), self.scenario.chair.errors.encoder_ticks_per_rev),
+            ranges=sensors.noisy_ranges(physics.sonar_ranges(), self.random, s.range_noise_std, s.max_range),
+            time=np.float64(physics.data.time),
+        )
+
+    def get_reward(self, physics) -> float:
+        return 1.0 if self.termination == "reached_target" else 0.0
+
+    def get_termination(self, physics):
+        return None if self.termination is None else 0.0
+
+    def ground_truth(self, physics: Physics) -> dict:
+        """True state for the evaluator (never shown to the agent)."""
+        x, y, th = physics.chair_pose()
+        v, omega = physics.chair_velocity()
+        roll, pitch = physics.roll_pitch()
+        return {"x": float(x), "y": float(y), "theta": float(th), "v": v, "omega": omega,
+                "in_contact": bool(self._contact), "collisions": int(self._collisions),
+                "clearance": float(self._clearance), "min_clearance": float(self._min_clearance),
+                "max_wheel_slip": float(self._max_slip), "termination": self.termination,
+                "roll": roll, "pitch": pitch, "time": float(physics.data.time),
+                "wheel_angles": physics.wheel_angles().tolist(), "divergence": physics.divergence}
+
+
+class Environment(control.Environment):
+    """``control.Environment`` that ends at the time limit after a whole number of control
+    steps (``ceil(time_limit / control_period)``) and exposes :meth:`ground_truth`."""
+
+    def __init__(self, physics: Physics, task: Navigate, time_limit: float, n_sub_steps: int):
+        period = physics.timestep() * n_sub_steps
+        steps = math.ceil(time_limit / period - 1e-9) if math.isfinite(time_limit) else math.inf
+        # half a step short: float rounding can never add or drop a step
+        super().__init__(physics, task, time_limit=(steps - 0.5) * period, n_sub_steps=n_sub_steps)
+
+    def step(self, action):
+        ts = super().step(action)
+        if ts.last() and self.task.termination is None:
+            self.task.termination = "time_limit"
+        return ts
+
+    def reward_spec(self):
+        return specs.Array((), np.float64, name="reward")
+
+    def ground_truth(self) -> dict:
+        return self.task.ground_truth(self.physics)
+
+
+def load(scenario, seed: int = 0, overrides: dict | None = None) -> Environment:
+    """The physics environment of ``scenario`` (a name, path or Scenario), seeded with ``seed``."""
+    sc = load_scenario(scenario, overrides, seed=seed)
+    try:
+        n_sub = control.compute_n_steps(sc.agent.control_period, sc.physics.timestep)
+    except ValueError:
+        raise ConfigError(f"{sc.name}: agent.control_period ({sc.agent.control_period}) must be a whole "
+                          f"multiple of physics.timestep ({sc.physics.timestep})") from None
+    physics = Physics.from_scenario(sc)
+    return Environment(physics, Navigate(sc, random=seed), sc.time_limit, n_sub)
