@@ -116,7 +116,7 @@ class Physics(mujoco.Physics):
             mj.mj_step2(m, d)
             mj.mj_step1(m, d)
             if self._warnings.any():      # zeroed by reset: any warning is a failed run
-                bad = [w.name for w, n in zip(mj.mjtWarning, self._warnings) if n]
+                bad = [mj.mjtWarning(i).name for i, n in enumerate(self._warnings) if n]
                 self.divergence = f"MuJoCo warning {', '.join(bad)} at t={t[0]:.4f} s"
                 self._roll_back()
                 return
@@ -226,7 +226,7 @@ class Navigate(base.Task):
         physics.after_substep = self._after_substep
         self.termination = None
         self._collisions = 0
-        self._contact = False
+        self._contact = self._touched = False
         self._max_slip = 0.0
         self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
         self._min_clearance = self._clearance
@@ -237,6 +237,7 @@ class Navigate(base.Task):
         w = self.scenario.chair.max_wheel_speed
         physics.set_control(np.clip(np.asarray(action, dtype=float).reshape(2), -w, w))
         self._max_slip = 0.0
+        self._touched = False
 
     def _after_substep(self, physics: Physics) -> None:
         """Slip every physics step; clearance and contacts every step near obstacles."""
@@ -253,6 +254,7 @@ class Navigate(base.Task):
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact
+        self._touched |= contact
 
     def after_step(self, physics: Physics):
         """Decide the termination once per control step (before reward and discount)."""
@@ -282,12 +284,13 @@ class Navigate(base.Task):
         return None if self.termination is None else 0.0
 
     def ground_truth(self, physics: Physics) -> dict:
-        """True state for the evaluator (never shown to the agent)."""
+        """True state for the evaluator (never shown to the agent). ``in_contact``: the chair
+        touched an obstacle during the last control step; ``max_wheel_slip``: over that step."""
         x, y, th = physics.chair_pose()
         v, omega = physics.chair_velocity()
         roll, pitch = physics.roll_pitch()
         return {"x": float(x), "y": float(y), "theta": float(th), "v": v, "omega": omega,
-                "in_contact": bool(self._contact), "collisions": int(self._collisions),
+                "in_contact": bool(self._touched), "collisions": int(self._collisions),
                 "clearance": float(self._clearance), "min_clearance": float(self._min_clearance),
                 "max_wheel_slip": float(self._max_slip), "termination": self.termination,
                 "roll": roll, "pitch": pitch, "time": float(physics.data.time),

@@ -1,0 +1,78 @@
+"""The particle filter: filterpy's residual resampling, normalized weights, convergence."""
+import numpy as np
+import pytest
+from filterpy.monte_carlo import residual_resample as filterpy_residual
+
+import wcnav
+from wcnav import geometry
+from wcnav.agent.particle_filter import ParticleFilter, residual_resample
+from wcnav.config import load_scenario
+
+
+def test_deterministic_copies_are_filterpys():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        w = rng.gamma(0.5, size=300)
+        w /= w.sum()
+        ours = residual_resample(w, np.random.default_rng(1))
+        theirs = filterpy_residual(w)
+        k = int(np.floor(len(w) * w).sum())
+        np.testing.assert_array_equal(ours[:k], theirs[:k])
+        assert len(ours) == len(w)
+
+
+def test_integer_weights_resample_exactly_like_filterpy():
+    w = np.array([0.25, 0.0, 0.5, 0.25])
+    np.testing.assert_array_equal(residual_resample(w, np.random.default_rng(0)), filterpy_residual(w))
+
+
+def test_residual_draws_follow_eq_23():
+    """The N_bar random picks are multinomial with p_i = (N w_i - floor(N w_i)) / N_bar (eq. 23)."""
+    w = np.array([0.13, 0.31, 0.07, 0.49])
+    n = len(w)
+    copies = np.floor(n * w)
+    p = (n * w - copies) / (n * w - copies).sum()
+    rng = np.random.default_rng(5)
+    counts = np.zeros(n)
+    trials = 20000
+    for _ in range(trials):
+        idx = residual_resample(w, rng)
+        counts += np.bincount(idx, minlength=n) - copies
+    n_bar = n - copies.sum()
+    expected = trials * n_bar * p
+    chi2 = float(np.sum((counts - expected) ** 2 / np.where(expected > 0, expected, 1)))
+    assert chi2 < 16.3        # chi-square, 3 dof, p = 0.001
+
+
+def make_filter(**over):
+    sc = load_scenario("paper-fig4", {f"agent.localization.{k}": v for k, v in over.items()})
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+    pose0 = np.array([sc.start.x, sc.start.y, sc.start.theta])
+    return ParticleFilter(sc.agent.localization, pose0, sc.chair.track, sonar, world, np.random.default_rng(0)), sonar, world, pose0
+
+
+@pytest.mark.parametrize("likelihood", ["sum", "product"])
+def test_weights_stay_normalized(likelihood):
+    pf, sonar, world, pose0 = make_filter(likelihood=likelihood, init_std=[0.3, 0.3, 0.1])
+    for k in range(10):
+        pf.predict(0.05, 0.05)
+        truth = pose0 + np.array([0.05 * (k + 1), 0.0, 0.0])
+        pf.update(sonar.read(world, truth)[0])
+        assert pf.weights.sum() == pytest.approx(1.0, abs=1e-12)
+        assert np.all(pf.weights >= 0)
+
+
+def test_update_on_detections_only_ignores_a_blank_scan():
+    pf, sonar, world, _ = make_filter()
+    before = pf.particles.copy()
+    assert not pf.update(np.full(sonar.n, sonar.max_range))
+    np.testing.assert_array_equal(pf.particles, before)
+
+
+def test_filter_converges_where_odometry_drifts():
+    over = {"chair.errors.left_radius_scale": 1.01, "chair.errors.track_scale": 1.05}
+    r = wcnav.run("paper-fig5", seed=0, engine="kinematic", overrides=over, log=False)
+    m = r["metrics"]
+    assert m["odom_final_error_m"] > 1.0
+    assert m["pf_final_error_m"] < 0.4 and m["pf_rmse_m"] < m["odom_rmse_m"] / 3
