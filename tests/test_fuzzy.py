@@ -65,3 +65,10 @@ def test_zero_at_the_target_and_turns_towards_it():
     assert phi > 0 and vr > vl and vr + vl > 0
     vl, vr = f.infer(5.0, 0.0)
     assert vl == vr > 0
+
+
+def test_scalar_path_equals_the_vectorized_one():
+    f = FuzzyController(RuleBase.load())
+    for d in np.linspace(0, 6, 23):
+        for phi in np.linspace(-3.1, 3.1, 29):
+            assert f.infer_one(d, phi) == pytest.approx(tuple(f.infer(d, phi)), abs=1e-12)

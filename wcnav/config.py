@@ -201,6 +201,7 @@ class Agent(Strict):
     rules: str = Field("default", description="fuzzy rule base: 'default' (shipped) or a TOML path")
     localization: Localization = Field(default_factory=Localization)
     dvz: DVZ = Field(default_factory=DVZ)
+    waypoint_radius: PosFloat = Field(0.5, description="m; a waypoint counts as passed this close")
     stop_radius: PosFloat = Field(0.1, description="m, the agent stops when it believes it is this close")
     use_estimate: bool = Field(True, description="feed the filter's estimate (not raw odometry) to the controllers")
 
@@ -236,6 +237,7 @@ class Scenario(Strict):
     time_limit: PosFloat = Field(60.0, description="s of simulated time")
     start: Pose = Field(default_factory=Pose, description="believed (nominal) start pose")
     target: Target
+    waypoints: list[Vec2] = Field(default_factory=list, description="m; intermediate goals visited in order before the target")
     obstacles: list[Obstacle] = Field(default_factory=list)
     floor: Floor = Field(default_factory=Floor)
     chair: Chair = Field(default_factory=Chair)

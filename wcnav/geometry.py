@@ -78,15 +78,20 @@ def _ray_circle(x0, y0, dx, dy, circ, best):
 
 @numba.njit(cache=True)
 def _cast(px, py, pth, ox, oy, ang, rects, circles, max_range, out):
+    n_rays = ox.shape[0]
+    ca = np.empty(n_rays)
+    sa = np.empty(n_rays)
+    for j in range(n_rays):
+        ca[j] = math.cos(ang[j])
+        sa[j] = math.sin(ang[j])
     for i in range(px.shape[0]):
         c = math.cos(pth[i])
         s = math.sin(pth[i])
-        for j in range(ox.shape[0]):
+        for j in range(n_rays):
             x0 = px[i] + c * ox[j] - s * oy[j]
             y0 = py[i] + s * ox[j] + c * oy[j]
-            a = pth[i] + ang[j]
-            dx = math.cos(a)
-            dy = math.sin(a)
+            dx = c * ca[j] - s * sa[j]          # cos(theta + angle), by the addition formula
+            dy = s * ca[j] + c * sa[j]
             best = max_range
             for k in range(rects.shape[0]):
                 best = _ray_rect(x0, y0, dx, dy, rects[k], best)
@@ -185,6 +190,17 @@ def _clearance(poly, rect_polys, circles):
     return best
 
 
+@numba.njit(cache=True)
+def _clearance_at(local, x, y, th, rect_polys, circles):
+    c = math.cos(th)
+    s = math.sin(th)
+    poly = np.empty_like(local)
+    for k in range(local.shape[0]):
+        poly[k, 0] = x + c * local[k, 0] - s * local[k, 1]
+        poly[k, 1] = y + s * local[k, 0] + c * local[k, 1]
+    return _clearance(poly, rect_polys, circles)
+
+
 def rect_vertices(cx: float, cy: float, hx: float, hy: float, yaw: float) -> np.ndarray:
     """Corners of an oriented rectangle, counter-clockwise, shape (4, 2)."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -254,7 +270,8 @@ class Map:
 
     def clearance(self, poly: np.ndarray, pose: Sequence[float]) -> float:
         """Distance from a chair-frame polygon placed at ``pose`` to the nearest obstacle (0 on contact)."""
-        return float(_clearance(transform(poly, pose), self.rect_polygons, self.circles))
+        return float(_clearance_at(poly, float(pose[0]), float(pose[1]), float(pose[2]),
+                                   self.rect_polygons, self.circles))
 
     def point_distance(self, x: float, y: float) -> float:
         """Distance from a point to the nearest obstacle (0 inside one)."""

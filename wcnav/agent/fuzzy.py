@@ -36,6 +36,16 @@ def membership(x: np.ndarray, shape: str, pts) -> np.ndarray:
     return np.minimum(rise, fall)
 
 
+def _mu(x: float, shape: str, pts) -> float:
+    """Scalar twin of :func:`membership`."""
+    a, b, c, d = (pts[0], pts[1], pts[1], pts[2]) if shape == "triangle" else pts
+    if x < b:
+        return 1.0 if math.isinf(a) else (max(0.0, (x - a) / (b - a)) if b > a else 0.0)
+    if x > c:
+        return 1.0 if math.isinf(d) else (max(0.0, (d - x) / (d - c)) if d > c else 0.0)
+    return 1.0
+
+
 @dataclass(frozen=True)
 class RuleBase:
     d_terms: dict            # name -> (shape, points)
@@ -83,10 +93,22 @@ class FuzzyController:
         out = np.where(total > 0, num / np.where(total > 0, total, 1.0), 0.0)
         return np.moveaxis(out, 0, -1)
 
+    def infer_one(self, d: float, phi: float) -> tuple[float, float]:
+        """The same inference for one (d, phi), in plain floats (the control loop's path)."""
+        mu_d = [_mu(d, *self.rules.d_terms[n]) for n in self._d_names]
+        mu_p = [_mu(phi, *self.rules.phi_terms[n]) for n in self._phi_names]
+        total = vl = vr = 0.0
+        for k in range(len(self._out)):
+            w = mu_d[self._rd[k]] * mu_p[self._rp[k]]
+            total += w
+            vl += w * self._out[k, 0]
+            vr += w * self._out[k, 1]
+        return (vl / total, vr / total) if total > 0 else (0.0, 0.0)
+
     def __call__(self, pose, target) -> tuple[float, float, float, float]:
         """Eqs. (1)-(2): (V_L, V_R, d, phi) from a pose (x, y, theta) and target (X_T, Y_T)."""
         dx, dy = target[0] - pose[0], target[1] - pose[1]
         d = math.hypot(dx, dy)
         phi = wrap(math.atan2(dy, dx) - pose[2])
-        vl, vr = self.infer(d, phi)
-        return float(vl), float(vr), d, phi
+        vl, vr = self.infer_one(d, phi)
+        return vl, vr, d, phi

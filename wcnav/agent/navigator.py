@@ -35,7 +35,8 @@ class Navigator:
         self.half_width = max(-chair.footprint[2], chair.footprint[3])
         self.sonar = geometry.Sonar.from_config(scenario.sensors)
         self.known_map = geometry.Map.from_obstacles(scenario.obstacles, known_only=True)
-        self.target = np.array([scenario.target.x, scenario.target.y])
+        self.goals = [np.array(w, dtype=float) for w in scenario.waypoints]
+        self.goals.append(np.array([scenario.target.x, scenario.target.y]))
         self.start = np.array([scenario.start.x, scenario.start.y, scenario.start.theta])
         self.rules = RuleBase.load(self.cfg.rules)
         self.fuzzy = FuzzyController(self.rules)
@@ -50,6 +51,7 @@ class Navigator:
         self.pf = ParticleFilter(self.cfg.localization, self.start, self.track, self.sonar,
                                  self.known_map, self.rng)
         self.mode = GOAL
+        self.goal_index = 0
         self.done = False
         self.switches = 0
         self._below_since = None
@@ -63,6 +65,15 @@ class Navigator:
         self.intrusion = 0.0
         self.estimate = self.start.copy()
         self.events: list[str] = []
+
+    @property
+    def target(self) -> np.ndarray:
+        """The current goal: the next waypoint, or the target."""
+        return self.goals[self.goal_index]
+
+    @property
+    def final_goal(self) -> bool:
+        return self.goal_index == len(self.goals) - 1
 
     # -- internals for logging
     @property
@@ -94,6 +105,7 @@ class Navigator:
         self.odometry.update(dl, dr)
         if not timestep.first():
             self.pf.predict(dl, dr)
+        self._ranges = obs["ranges"]
         self.pf.update(obs["ranges"])
         self.estimate = self.pf.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
@@ -105,8 +117,12 @@ class Navigator:
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
 
-        # target reached?
-        d_goal = float(np.hypot(*(self.target - self.estimate[:2])))
+        # waypoint passed? target reached?
+        while (self.goal_index < len(self.goals) - 1 and
+               np.hypot(*(self.goals[self.goal_index] - self.estimate[:2])) <= self.cfg.waypoint_radius):
+            self.events.append(f"waypoint {self.goal_index} passed")
+            self.goal_index += 1
+        d_goal = float(np.hypot(*(self.target - self.estimate[:2]))) if self.final_goal else np.inf
         if self.done or timestep.last() or d_goal <= self.cfg.stop_radius:
             if not self.done and d_goal <= self.cfg.stop_radius:
                 self.events.append("target reached (believed)")
@@ -156,10 +172,7 @@ class Navigator:
         u_dot, r_dvz = dvz.control_law(df, u_meas, p)
         u = min(max(u_meas + dt * u_dot, 0.0), p.max_speed)
         r = r_dvz + max(0.0, 1.0 - df.I / p.goal_fade) * r_goal   # the target still pulls, fading with I
-        px, py = np.where(np.isfinite(rho), rho * np.cos(beta), np.inf), rho * np.sin(beta)
-        in_path = np.abs(py) < self.half_width + p.path_margin   # inside the swept corridor
-        front_gap = float(np.min(np.where(in_path, px, np.inf))) - self.front
-        if front_gap < p.stop_clearance:
+        if self._blocked(self._ranges):
             # blocked: stop and turn on the spot. The direction is chosen once — away from the
             # obstacle (the sign of the DVZ yaw rate), else towards the target — and kept until
             # the way is clear, so that a symmetric scan cannot make the chair dither.
@@ -172,6 +185,21 @@ class Navigator:
             u = max(u, p.creep_speed)
         r = min(max(r, -p.max_yaw_rate), p.max_yaw_rate)
         return u, r
+
+    def _blocked(self, ranges) -> bool:
+        """Is the way ahead closed? An echo only locates an obstacle somewhere on its cone's arc, so
+        the chair counts as blocked when, for some sensor, the whole arc lies in the swept corridor
+        (|y| < half-width + path_margin) within stop_clearance of its front. A wide beam that
+        grazes a door jamb therefore does not close the door."""
+        p = self.cfg.dvz
+        r = np.repeat(np.asarray(ranges, float), len(self.sonar.ray_x) // self.sonar.n)
+        x = self.sonar.ray_x + r * np.cos(self.sonar.ray_angle)
+        y = self.sonar.ray_y + r * np.sin(self.sonar.ray_angle)
+        inside = (np.abs(y) < self.half_width + p.path_margin) & (x - self.front < p.stop_clearance) \
+            & (r < self.sonar.max_range)
+        per_sensor = np.ones(self.sonar.n, bool)
+        np.logical_and.at(per_sensor, self.sonar.group, inside)
+        return bool(per_sensor.any())
 
     def _set_mode(self, mode: str):
         if mode != self.mode:

@@ -99,20 +99,21 @@ class KinematicWorld(dm_env.Environment):
         w = self.scenario.chair.max_wheel_speed
         omega = np.clip(np.asarray(action, dtype=float).reshape(2), -w, w)
         slip_std = self.scenario.chair.errors.wheel_slip_std
-        L = self.true_track
+        L, dt = self.true_track, self.dt
+        r_l, r_r = float(self.true_radius[0]), float(self.true_radius[1])
+        w_l, w_r = float(omega[0]), float(omega[1])
+        x, y, th = (float(v) for v in self._pose)
         max_slip = 0.0
+        n_done = 0
         for _ in range(self.n_sub):
-            slip = self._rng.standard_normal(2) * slip_std if slip_std > 0 else np.zeros(2)
-            v = omega * self.true_radius * (1.0 + slip)               # ground speed of each wheel
-            x, y, th = self._pose
-            self._pose = np.array([x + self.dt * (v[0] + v[1]) / 2 * math.cos(th),   # eq. (3)
-                                   y + self.dt * (v[0] + v[1]) / 2 * math.sin(th),
-                                   th + self.dt * (v[1] - v[0]) / L])
-            self._wheel_angle = self._wheel_angle + omega * self.dt
-            if np.any(omega != 0.0):
-                rim = np.abs(omega * self.true_radius)
-                max_slip = max(max_slip, float(np.max(np.abs(rim * slip) / np.maximum(rim, 1e-6))))
-            self._clearance = self.map.clearance(self.footprint, self._pose)
+            n_done += 1
+            s_l, s_r = (self._rng.standard_normal(2) * slip_std) if slip_std > 0 else (0.0, 0.0)
+            v_l, v_r = w_l * r_l * (1.0 + s_l), w_r * r_r * (1.0 + s_r)   # ground speed of each wheel
+            v = 0.5 * (v_l + v_r)                                            # eq. (3)
+            x, y, th = x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * (v_r - v_l) / L
+            if w_l != 0.0 or w_r != 0.0:
+                max_slip = max(max_slip, abs(s_l) if w_l != 0.0 else 0.0, abs(s_r) if w_r != 0.0 else 0.0)
+            self._clearance = self.map.clearance(self.footprint, (x, y, th))
             self._min_clearance = min(self._min_clearance, self._clearance)
             contact = self._clearance <= 0.0
             if contact and not self._contact:
@@ -120,6 +121,8 @@ class KinematicWorld(dm_env.Environment):
             self._contact = contact
             if contact:
                 break
+        self._wheel_angle = self._wheel_angle + omega * (dt * n_done)
+        self._pose = np.array([x, y, th])
         self._pose[2] = math.remainder(self._pose[2], 2 * math.pi)
         self._wheel_speed = omega
         self._max_slip = max_slip

@@ -16,11 +16,12 @@ sent to the velocity actuators. Encoders are the wheel joint angles quantized by
 ``mj_multiRay`` against obstacles only (geom group 0: never the chair, never the floor), capped
 at the maximum range, plus noise from the task's random state (:func:`sensors.noisy_ranges`).
 
-Every physics step updates the ground truth: pose, wheel slip (DESIGN sec. 5:
-|rim speed - ground speed of the contact point| / max(|rim speed|, eps), along the wheel's
-heading), chair-obstacle contact (collisions are its rising edges) and clearance
-(:mod:`wcnav.geometry` on the true pose). A MuJoCo warning or a non-finite state ends the episode
-as ``"diverged"``, with the state rolled back to the last finite step.
+Ground truth is updated after every physics step: wheel slip (DESIGN sec. 5: |rim speed -
+ground speed of the contact point| / max(|rim speed|, eps), along the heading) always;
+chair-obstacle contact (collisions are its rising edges) and clearance (:mod:`wcnav.geometry`
+on the true pose) every step within ``NEAR`` of an obstacle, and farther away as often as a
+bound on the chair's speed requires to notice any approach. A MuJoCo warning ends the episode
+as ``"diverged"``, with the state rolled back to the last good step.
 """
 from __future__ import annotations
 
@@ -75,11 +76,11 @@ class Physics(mujoco.Physics):
         # chair = every geom of the base subtree; obstacles = the arena's obstacle_<i> geoms
         chair_bodies = [b for b in range(m.nbody) if self._in_subtree(b, self._base)]
         self._chair_geom = np.isin(m.geom_bodyid, chair_bodies)
-        self._obstacle_geom = np.array([(mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) or "").startswith("obstacle_")
-                                        for g in range(m.ngeom)])
+        geom_name = lambda g: mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) or ""  # noqa: E731
+        self._obstacle_geom = np.array([geom_name(g).startswith("obstacle_") for g in range(m.ngeom)])
         s = scenario.sensors
         self.max_range = float(s.max_range)
-        self._sonar_sites = np.array([[mj.mj_name2id(m, mj.mjtObj.mjOBJ_SITE, PREFIX + arena.sonar_site_name(i, k))
+        self._sonar_sites = np.array([[name(mj.mjtObj.mjOBJ_SITE, arena.sonar_site_name(i, k))
                                        for k in range(s.rays_per_cone)] for i in range(len(s.layout))])
         self._ray_dist = np.empty(s.rays_per_cone)
         self._ray_geom = np.empty(s.rays_per_cone, dtype=np.int32)
@@ -101,17 +102,20 @@ class Physics(mujoco.Physics):
         super().reset(keyframe_id)
 
     def step(self, nstep: int = 1) -> None:
-        """``nstep`` physics steps (as dm_control's legacy step: mj_step2 then mj_step1, so
-        positions, velocities and contacts are current), each followed by ``after_substep``.
+        """``nstep`` physics steps, each followed by ``after_substep``. Always dm_control's
+        legacy step (mj_step2 then mj_step1), so positions, velocities and contacts are current.
 
-        A MuJoCo warning (bad qpos/qvel/qacc: MuJoCo also checks finiteness, ...) sets :attr:`divergence`, rolls the state
-        back to the last good step and stops stepping until the next reset."""
+        A MuJoCo warning (bad qpos/qvel/qacc, which MuJoCo also raises for non-finite values;
+        full contact buffers) sets :attr:`divergence`, rolls the state back to the last good
+        step and stops stepping until the next reset."""
         m, d = self.model.ptr, self.data.ptr
         qpos, qvel, act, t = self._good
         for _ in range(nstep):
             if self.divergence is not None:
                 return
-            np.copyto(qpos, d.qpos), np.copyto(qvel, d.qvel), np.copyto(act, d.act)
+            np.copyto(qpos, d.qpos)
+            np.copyto(qvel, d.qvel)
+            np.copyto(act, d.act)
             t[0] = d.time
             mj.mj_step2(m, d)
             mj.mj_step1(m, d)
@@ -247,8 +251,8 @@ class Navigate(base.Task):
             return
         self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
         self._min_clearance = min(self._min_clearance, self._clearance)
-        # far from obstacles: skip the steps in which no footprint point can come within
-        # NEAR of one, moving at most point_speed_bound per second
+        # far from obstacles: skip the steps in which no footprint point, moving at most
+        # _speed_bound m/s, can come within NEAR of one
         self._skip = int(min((self._clearance - NEAR) / (self._speed_bound * physics.timestep()), 1e9))
         contact = self._skip <= 0 and physics.chair_obstacle_contacts() > 0
         if contact and not self._contact:
@@ -271,8 +275,9 @@ class Navigate(base.Task):
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
         s = self.scenario.sensors
+        ticks = self.scenario.chair.errors.encoder_ticks_per_rev
         return collections.OrderedDict(
-            encoders=sensors.encoder_ticks(physics.wheel_angles(), self.scenario.chair.errors.encoder_ticks_per_rev),
+            encoders=sensors.encoder_ticks(physics.wheel_angles(), ticks),
             ranges=sensors.noisy_ranges(physics.sonar_ranges(), self.random, s.range_noise_std, s.max_range),
             time=np.float64(physics.data.time),
         )
@@ -309,8 +314,11 @@ class Environment(control.Environment):
 
     def step(self, action):
         ts = super().step(action)
-        if ts.last() and self.task.termination is None:
-            self.task.termination = "time_limit"
+        if ts.last():
+            if self.task.termination is None:
+                self.task.termination = "time_limit"
+            elif ts.discount != 0.0:        # a real ending on the last step is still an ending
+                ts = ts._replace(discount=0.0)
         return ts
 
     def reward_spec(self):

@@ -1,0 +1,189 @@
+"""``wcnav info | plot | replay | render LOG.mcap`` (DESIGN section 5).
+
+Each takes the parsed ``args`` (``.log``, ``.out``, for replay ``.set``) and returns the exit
+status. A file that is missing or not MCAP raises :class:`wcnav.config.ConfigError`
+("<file>: <problem>"), which the CLI prints as one line and exits 2. A truncated log (a killed
+run) is not an error: what was flushed is read and the command says how much.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from wcnav import logs as L
+from wcnav.logs import reader
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+
+def _kb(n: int) -> str:
+    return f"{n / 1e6:.2f} MB" if n >= 1e6 else f"{n / 1e3:.1f} kB"
+
+
+def _recovered(log: reader.RunLog) -> str:
+    if log.complete:
+        return "complete"
+    t = log.end_ns
+    upto = f" up to t = {t / 1e9:.3f} s" if t is not None else ""
+    return (f"INCOMPLETE — recovered {log.message_count} messages in {log.chunks} chunks{upto} "
+            f"({log.good_bytes} of {log.size} bytes); {log.problem}")
+
+
+# --------------------------------------------------------------------------- info
+def info(args) -> int:
+    log = reader.read(args.log)
+    print(f"{log.path}: {_kb(log.size)}, {_recovered(log)}")
+    run = log.metadata.get("run")
+    if run:
+        print(f"run: {run.get('scenario')} · {run.get('engine')} · seed {run.get('seed')} · "
+              f"config {run.get('config_sha256', '')[:12]} · started {run.get('start_time')}")
+    else:
+        print("run: (no 'run' metadata: not a wcnav run log)")
+    t0, t1 = log.start_ns, log.end_ns
+    if t0 is not None:
+        dur = (t1 - t0) / 1e9
+        steps = log.topics.get(L.OBSERVATION)
+        print(f"duration: {dur:.3f} s of simulated time ({t0 / 1e9:.3f} .. {t1 / 1e9:.3f} s)"
+              + (f", {steps.count} control steps" if steps else ""))
+    else:
+        print("duration: no messages")
+    print(f"topics: {len(log.topics)}, messages: {log.message_count}")
+    w = max([len(t) for t in log.topics] + [5])
+    for name in sorted(log.topics):
+        ti = log.topics[name]
+        if ti.count > 1 and ti.last_ns > ti.first_ns:
+            rate = f"{(ti.count - 1) / ((ti.last_ns - ti.first_ns) / 1e9):8.2f} Hz"
+        else:
+            rate = "    once" if ti.count == 1 else "       -"
+        extra = f"  [{ti.metadata['subsample']}]" if "subsample" in ti.metadata else ""
+        print(f"  {name:{w}s}  {ti.schema:26s} {ti.count:7d} msgs {rate}{extra}")
+    if log.metadata:
+        print("metadata:")
+        for name, kv in log.metadata.items():
+            print(f"  {name}:")
+            for k, v in kv.items():
+                print(f"    {k} = {v}")
+    print("attachments:" if log.attachments else "attachments: none")
+    for name, a in log.attachments.items():
+        print(f"  {name:20s} {a.media_type:26s} {_kb(len(a.data))}")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- plot
+def _mode_spans(ax, t, modes):
+    colors = {"avoid": "tab:orange", "stopped": "0.6"}
+    start = 0
+    for i in range(1, len(modes) + 1):
+        if i == len(modes) or modes[i] != modes[start]:
+            c = colors.get(modes[start])
+            if c is not None:
+                t_end = t[i] if i < len(t) else t[-1]
+                ax.axvspan(t[start], t_end, color=c, alpha=0.15, lw=0)
+            start = i
+
+
+def plot(args) -> int:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from wcnav.evaluation import plots
+    log = reader.read(args.log, topics=[L.AGENT_STATE, L.GROUND_TRUTH, L.OBSERVATION])
+    run = log.run
+    sc = log.scenario()
+    tr = log.trace()
+    if not tr.t:
+        from wcnav.config import ConfigError
+        raise ConfigError(f"{log.path}: no control steps recovered: nothing to plot")
+    out = Path(args.out) if args.out else log.path.parent
+    out.mkdir(parents=True, exist_ok=True)
+    title = f"{sc.name} · {run.get('engine')} · seed {run.get('seed')}" + ("" if log.complete else " · INCOMPLETE LOG")
+    plots.trajectory(tr, sc, out / "trajectory.png", title=title)
+    a = tr.arrays()
+    t = a["t"]
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    e_od = np.hypot(*(a["odom"][:, :2] - a["truth"][:, :2]).T)
+    e_pf = np.hypot(*(a["estimate"][:, :2] - a["truth"][:, :2]).T)
+    _mode_spans(ax, t, list(a["mode"]))
+    ax.plot(t, e_od, "r-", lw=1.2, label=f"odometry (RMSE {math.sqrt(np.mean(e_od ** 2)):.3f} m)")
+    ax.plot(t, e_pf, "g-", lw=1.2, label=f"particle filter (RMSE {math.sqrt(np.mean(e_pf ** 2)):.3f} m)")
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [Patch(color="tab:orange", alpha=0.3, label="avoidance mode"),
+                Patch(color="0.6", alpha=0.3, label="stopped")]
+    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel("position error (m)")
+    ax.set_title(title + " · position error against ground truth", fontsize=10)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "errors.png", dpi=110)
+    plt.close(fig)
+
+    names = [s.name for s in sc.sensors.layout]
+    rng = np.asarray([r for r in a["ranges"]], float)
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    _mode_spans(ax, t, list(a["mode"]))
+    for j, n in enumerate(names[: rng.shape[1] if rng.ndim == 2 else 0]):
+        ax.plot(t, rng[:, j], lw=1.0, label=n)
+    ax.axhline(sc.sensors.max_range, color="k", ls="--", lw=0.8, label="max range (no echo)")
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel("range (m)")
+    ax.set_title(title + " · ultrasonic ranges", fontsize=10)
+    ax.legend(fontsize=8, ncol=min(6, len(names) + 1), loc="lower left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "ranges.png", dpi=110)
+    plt.close(fig)
+    if not log.complete:
+        print(f"note: {log.path}: {_recovered(log)}", file=sys.stderr)
+    print(f"wrote {out}/trajectory.png, {out}/errors.png, {out}/ranges.png")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- replay
+def replay(args) -> int:
+    from wcnav import config
+    from wcnav.logs import replay as rpl
+    overrides = config.parse_set_args(getattr(args, "set", None) or [])
+    rp = rpl.run(args.log, overrides)
+    meta = rp.log.run
+    what = f"{rp.scenario.name} ({meta.get('engine')}, seed {rp.seed})"
+    for n in rp.notes:
+        print(f"note: {n}")
+    if not rp.steps:
+        print(f"{rp.log.path}: no control steps to replay")
+        return EXIT_FAIL
+    if not overrides:
+        if rp.identical:
+            print(f"replayed {rp.steps} steps of {what}: estimates and commands identical to the log")
+            return EXIT_OK
+        m = rp.mismatch
+        print(f"replay of {what} DIFFERS from the log at step {m['step']} (t = {m['t']:.3f} s):")
+        for k in ("action", "estimate", "mode"):
+            if k in m:
+                print(f"  {k}: logged {m[k][0]}, replayed {m[k][1]}")
+        return EXIT_FAIL
+    out = Path(args.out) if getattr(args, "out", None) else rp.log.path.parent / "whatif"
+    res = rpl.what_if(rp, out)
+    lg, rp_m = res["metrics"]["logged"], res["metrics"]["replayed"]
+    ov = ", ".join(f"{k}={v}" for k, v in overrides.items())
+    print(f"what-if replay of {what}, {rp.steps} steps, with {ov} (open loop: logged observations)")
+    print(f"  {'':18s} {'logged':>10s} {'replayed':>10s}")
+    for k in ("pf_rmse_m", "pf_final_error_m", "odom_rmse_m", "odom_final_error_m"):
+        print(f"  {k:18s} {lg[k]:10.4f} {rp_m[k]:10.4f}")
+    cm = rp.command_mismatch
+    print("  commands: identical to the log" if cm is None else
+          f"  commands: first differ at t = {cm['t']:.3f} s (the world would have reacted from there on)")
+    print(f"  wrote {out}/result.json, {out}/whatif.png")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- render
+def render(args) -> int:
+    from wcnav.config import ConfigError
+    raise ConfigError("render: not implemented yet")
