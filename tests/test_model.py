@@ -89,3 +89,26 @@ def test_friction_patch_replaces_floor_contact():
     names = {(m.geom(c.geom1).name, m.geom(c.geom2).name) for c in d.contact[:d.ncon]}
     assert names and all("patch_0" in pair for pair in names)
     assert all(c.friction[0] == pytest.approx(0.2) for c in d.contact[:d.ncon])
+
+
+def test_arena_applies_true_errors_nominal_geometry_and_sensor_layout():
+    over = {"chair.wheel_radius": 0.2, "sensors.height": 0.5, "sensors.rays_per_cone": 3,
+            "sensors.layout": [{"name": "front", "x": 0.7, "y": 0.0, "bearing": 0.0}]}
+    for overrides in ({}, over):
+        sc = load_scenario("paper-fig5", overrides)
+        c, e = sc.chair, sc.chair.errors
+        m = mujoco.MjModel.from_xml_string(arena.build(sc).to_xml_string())
+        d = mujoco.MjData(m)
+        mujoco.mj_step(m, d, 250)
+        left, right = m.geom("wheelchair/left_wheel"), m.geom("wheelchair/right_wheel")
+        assert left.size[0] == pytest.approx(c.wheel_radius * e.left_radius_scale)
+        assert right.size[0] == pytest.approx(c.wheel_radius * e.right_radius_scale)
+        dy = d.xpos[m.body("wheelchair/left_wheel").id] - d.xpos[m.body("wheelchair/right_wheel").id]
+        assert np.linalg.norm(dy[:2]) == pytest.approx(c.track * e.track_scale, abs=1e-4)
+        base = m.body("wheelchair/base").id
+        assert d.xpos[base, 2] == pytest.approx(c.wheel_radius, abs=1e-3)     # level on the floor
+        assert abs(d.xmat[base, 6]) < 1e-3 and abs(d.xmat[base, 7]) < 1e-3
+        sonar = [j for j in range(m.nsite) if m.site(j).name.startswith("wheelchair/sonar")]
+        assert len(sonar) == len(sc.sensors.layout) * sc.sensors.rays_per_cone
+        assert all(d.site_xpos[j, 2] == pytest.approx(sc.sensors.height, abs=2e-3) for j in sonar)
+        assert not d.warning.number.any()

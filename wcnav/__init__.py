@@ -5,9 +5,23 @@ believes), ``wcnav.evaluation`` and ``wcnav.logs`` (what we learn).
 """
 from __future__ import annotations
 
+import ctypes.util
+import os
 from typing import Any
 
 __version__ = "0.1.0"
+
+
+def _headless_gl():
+    """Pick an offscreen OpenGL for MuJoCo before dm_control is imported (no display here)."""
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        for backend, lib in (("egl", "EGL"), ("osmesa", "OSMesa")):
+            if ctypes.util.find_library(lib):
+                os.environ["MUJOCO_GL"] = backend
+                break
+
+
+_headless_gl()
 
 ENGINES = ("physics", "kinematic")
 

@@ -246,14 +246,17 @@ class Scenario(Strict):
     physics: Physics = Field(default_factory=Physics)
     kinematic_substep: PosFloat = Field(0.01, description="s, integration step of the kinematic world")
     generator: Generator | None = None
+    generated_seed: int | None = Field(None, description="set by the generator: the seed whose field this is")
     pass_: PassCriteria = Field(default_factory=PassCriteria, alias="pass")
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
 
     @model_validator(mode="after")
     def _feasible(self):
-        if self.agent.control_period < self.physics.timestep:
-            raise ValueError("agent.control_period must be at least physics.timestep")
+        ratio = self.agent.control_period / self.physics.timestep
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(f"agent.control_period ({self.agent.control_period} s) must be a whole "
+                             f"multiple of physics.timestep ({self.physics.timestep} s)")
         from wcnav import geometry  # geometry depends on config types only through duck typing
         world = geometry.Map.from_obstacles(self.obstacles)
         fp = geometry.footprint_polygon(self.chair.footprint)
@@ -377,8 +380,6 @@ def resolve(name_or_path: str | Path, kind: Literal["scenario", "suite"]) -> Pat
 
 
 def scenario_from_dict(data: dict, source: str = "<scenario>") -> Scenario:
-    if "generator" in data and data["generator"]:
-        pass  # generated obstacles are added by wcnav.world.generators at load time
     try:
         return Scenario.model_validate(data)
     except ValidationError as e:
@@ -389,7 +390,8 @@ def load_scenario(scenario: "str | Path | Scenario", overrides: dict[str, Any] |
                   seed: int | None = None) -> Scenario:
     """Load, override, (for generator families, generate with ``seed``) and validate a scenario."""
     if isinstance(scenario, Scenario):
-        if not overrides and not (scenario.generator and seed is not None):
+        pending = scenario.generator is not None and scenario.generated_seed is None and seed is not None
+        if not overrides and not pending:
             return scenario
         data, source = scenario.model_dump(by_alias=True, mode="json"), scenario.name
     else:
@@ -397,7 +399,7 @@ def load_scenario(scenario: "str | Path | Scenario", overrides: dict[str, Any] |
         data, source = read_toml(path), str(path)
     data = apply_overrides(data, overrides, source)
     gen = data.get("generator")
-    if gen and seed is not None:
+    if gen and seed is not None and data.get("generated_seed") is None:
         from wcnav.world import generators
         try:
             data = generators.generate(data, seed)

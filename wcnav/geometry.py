@@ -201,6 +201,19 @@ def _clearance_at(local, x, y, th, rect_polys, circles):
     return _clearance(poly, rect_polys, circles)
 
 
+@numba.njit(cache=True)
+def _points_distance(points, rect_polys, circles, out):
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        best = np.inf
+        for k in range(rect_polys.shape[0]):
+            best = min(best, _poly_point_dist(rect_polys[k], px, py))
+        for k in range(circles.shape[0]):
+            d = math.sqrt((px - circles[k, 0]) ** 2 + (py - circles[k, 1]) ** 2) - circles[k, 2]
+            best = min(best, max(d, 0.0))
+        out[i] = best
+
+
 def rect_vertices(cx: float, cy: float, hx: float, hy: float, yaw: float) -> np.ndarray:
     """Corners of an oriented rectangle, counter-clockwise, shape (4, 2)."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -275,12 +288,13 @@ class Map:
 
     def point_distance(self, x: float, y: float) -> float:
         """Distance from a point to the nearest obstacle (0 inside one)."""
-        best = math.inf
-        for P in self.rect_polygons:
-            best = min(best, float(_poly_point_dist(P, x, y)))
-        for cx, cy, r in self.circles:
-            best = min(best, max(math.hypot(x - cx, y - cy) - r, 0.0))
-        return best
+        return float(self.points_distance(np.array([[x, y]], dtype=float))[0])
+
+    def points_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distances (N,) from points (N, 2) to the nearest obstacle (0 inside one)."""
+        out = np.empty(len(points))
+        _points_distance(np.ascontiguousarray(points, dtype=float), self.rect_polygons, self.circles, out)
+        return out
 
     def contains_point(self, x: float, y: float) -> bool:
         return self.point_distance(x, y) <= 0.0

@@ -52,7 +52,7 @@
       </default>
     </default>
     <default class="motor">
-      <!-- speed-controlled wheel motor: 30 N m/(rad/s) loop gain, 30 N m stall torque -->
+      <!-- speed-controlled wheel motor: 100 N m/(rad/s) loop gain, 30 N m torque limit at the wheel -->
       <velocity kv="100" ctrlrange="-6 6" forcerange="-30 30"/>
     </default>
   </default>

@@ -17,9 +17,13 @@ class Diverged(RuntimeError):
     """The simulation produced a non-finite state."""
 
 
+class OverBudget(RuntimeError):
+    """The run took more wall time than its budget."""
+
+
 def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, overrides=None,
                 log: bool = True, log_particles: str = "every", progress=None, plot: bool = True,
-                criteria=None) -> dict:
+                criteria=None, wall_budget: float | None = None) -> dict:
     """Run ``scenario`` once and return the result.json object; write files under ``out``."""
     sc = load_scenario(scenario, overrides, seed=seed)
     env = wcnav.load(sc, engine=engine, seed=seed)
@@ -51,6 +55,9 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
                 progress(float(ts.observation["time"]), sc.time_limit)
             if ts.last() or agent.done:
                 break
+            if wall_budget is not None and time.perf_counter() - wall0 > wall_budget:
+                raise OverBudget(f"{sc.name}: over its wall-time budget of {wall_budget:g} s "
+                                 f"at t={float(ts.observation['time']):.1f} s of simulated time")
             ts = env.step(action)
         gt = env.ground_truth()
         if gt.get("termination") == "diverged":
@@ -67,6 +74,9 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
               "config_sha256": config_hash(sc), "log": "run.mcap" if writer is not None else None}
     if out is not None:
         (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+        a = trace.arrays()
+        np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
+                            estimate=a["estimate"], mode=a["mode"].astype("U8"))
         if plot:
             from wcnav.evaluation import plots
             plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")

@@ -15,7 +15,8 @@ integer nanoseconds. Foxglove opens it (protobuf schemas of ``foxglove-schemas-p
  /chair/odometry          foxglove.PoseInFrame       dead-reckoning pose
  /chair/estimate          foxglove.PoseInFrame       particle-filter estimate
  /pf/particles            foxglove.PosesInFrame      all particles, or an evenly spaced subsample
-                                                     (channel metadata ``subsample``); absent
+                                                     (channel metadata ``subsample``), at float32
+                                                     precision (half the size compressed); absent
                                                      with ``log_particles="none"``
  /sonar/<name>            foxglove.LaserScan         the reading across the sensor's cone, frame
                                                      ``sonar/<name>``; intensity 1 = echo, 0 = none

@@ -37,7 +37,12 @@ from wcnav.config import config_hash, to_toml
 _F64 = struct.Struct("<Bd")
 
 
+_SMALL = [bytes([i]) for i in range(128)]
+
+
 def _varint(n: int) -> bytes:
+    if n < 128:
+        return _SMALL[n]
     out = bytearray()
     while n > 0x7F:
         out.append((n & 0x7F) | 0x80)
@@ -315,7 +320,8 @@ class RunLogWriter:
         self._ch_truth = channel(L.TRUTH, proto(PoseInFrame), frame="world")
         self._ch_odom = channel(L.ODOMETRY, proto(PoseInFrame), frame="world")
         self._ch_est = channel(L.ESTIMATE, proto(PoseInFrame), frame="world")
-        self._ch_particles = (channel(L.PARTICLES, proto(PosesInFrame), subsample=subsample)
+        self._ch_particles = (channel(L.PARTICLES, proto(PosesInFrame), subsample=subsample,
+                                       precision="float32 (positions and yaw rounded; the filter keeps float64)")
                               if self._pidx is not None else None)
         sonar = agent.sonar
         self._sonar_names = list(sonar.names)
@@ -494,8 +500,10 @@ class RunLogWriter:
             rec = self._precs
             if len(rec) != len(p):
                 rec = self._precs = _pose_records(len(p))
-            half = 0.5 * p[:, 2]
-            rec["x"], rec["y"], rec["qz"], rec["qw"] = p[:, 0], p[:, 1], np.sin(half), np.cos(half)
+            # float32 precision (~1 um at 10 m): half the bytes after compression
+            p32 = p.astype(np.float32)
+            half = np.float32(0.5) * p32[:, 2]
+            rec["x"], rec["y"], rec["qz"], rec["qw"] = p32[:, 0], p32[:, 1], np.sin(half), np.cos(half)
             add(self._ch_particles, t_ns, stamp + self._world + rec.tobytes(), t_ns, seq)
 
         # sonar: the reading across the cone

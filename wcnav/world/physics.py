@@ -61,8 +61,6 @@ class Physics(mujoco.Physics):
         name = lambda kind, n: mj.mj_name2id(m, kind, PREFIX + n)  # noqa: E731
         self._root_qadr = m.jnt_qposadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, PREFIX + "chair_root/")]
         self._base = name(mj.mjtObj.mjOBJ_BODY, "base")
-        self._wheel_qadr = np.array([m.jnt_qposadr[name(mj.mjtObj.mjOBJ_JOINT, f"{s}_wheel")]
-                                     for s in arena.WHEELS])
         self._wheel_dadr = [int(m.jnt_dofadr[name(mj.mjtObj.mjOBJ_JOINT, f"{s}_wheel")])
                             for s in arena.WHEELS]
         self._wheel_body = np.array([name(mj.mjtObj.mjOBJ_BODY, f"{s}_wheel") for s in arena.WHEELS])
@@ -70,6 +68,7 @@ class Physics(mujoco.Physics):
                              for s in arena.WHEELS]
         self.track = float(m.body_pos[self._wheel_body[0], 1] - m.body_pos[self._wheel_body[1], 1])
         adr = lambda n: m.sensor_adr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_SENSOR, PREFIX + n)]  # noqa: E731
+        self._encoder = np.array([adr(f"{s}_wheel_angle") for s in arena.WHEELS])
         self._hub_vel = [int(adr(f"{s}_hub_vel")) for s in arena.WHEELS]
         self._axle_vel = slice(adr("axle_vel"), adr("axle_vel") + 3)
         self._axle_angvel = adr("axle_angvel") + 2
@@ -161,8 +160,9 @@ class Physics(mujoco.Physics):
         return float(v[0] * R[0] + v[1] * R[3] + v[2] * R[6]), float(d.sensordata[self._axle_angvel])
 
     def wheel_angles(self) -> np.ndarray:
-        """[left, right] drive-wheel joint angles, rad (positive rolls forward)."""
-        return self.data.ptr.qpos[self._wheel_qadr].copy()
+        """[left, right] drive-wheel angles from the encoder (jointpos) sensors, rad; positive
+        rolls forward."""
+        return self.data.ptr.sensordata[self._encoder]
 
     def wheel_slip(self) -> tuple[float, float]:
         """[left, right] |rim speed - ground speed of the contact point| / max(|rim speed|, eps);

@@ -1,0 +1,289 @@
+"""MCAP run logs (DESIGN section 6): real runs of the kinematic engine, real files, no mocks."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+import wcnav
+from wcnav import cli
+from wcnav import logs as L
+from wcnav.config import config_hash, scenario_from_dict
+from wcnav.logs import reader
+from wcnav.logs.writer import RunLogWriter
+
+SCHEMAS = {
+    "/tf": "foxglove.FrameTransforms",
+    "/chair/truth": "foxglove.PoseInFrame", "/chair/odometry": "foxglove.PoseInFrame",
+    "/chair/estimate": "foxglove.PoseInFrame",
+    "/pf/particles": "foxglove.PosesInFrame",
+    "/dvz/zone": "foxglove.SceneUpdate", "/map": "foxglove.SceneUpdate",
+    "/log": "foxglove.Log",
+    "/encoders": "wcnav.Observation", "/agent/state": "wcnav.AgentState",
+    "/world/ground_truth": "wcnav.GroundTruth",
+}
+
+
+def _run(tmp_path, name="run", **kw):
+    out = tmp_path / name
+    res = wcnav.run("paper-fig3", engine="kinematic", out=out, overrides={"time_limit": 8}, seed=kw.pop("seed", 0),
+                    plot=False, **kw)
+    return out / "run.mcap", res
+
+
+@pytest.fixture(scope="module")
+def fig3(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("logs"))
+
+
+def _raw_messages(path):
+    """topic -> [(log_time, publish_time, bytes)] with the plain mcap reader."""
+    out = defaultdict(list)
+    with open(path, "rb") as f:
+        for _, ch, m in make_reader(f).iter_messages(log_time_order=False):
+            out[ch.topic].append((m.log_time, m.publish_time, bytes(m.data)))
+    return out
+
+
+def test_every_topic_decodes_with_foxglove_schemas(fig3):
+    path, res = fig3
+    steps = round(res["metrics"]["sim_time_s"] / 0.1) + 1
+    sc = wcnav.config.load_scenario("paper-fig3")
+    sonar = [s.name for s in sc.sensors.layout]
+    seen = defaultdict(list)
+    with open(path, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = r.get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        for schema, ch, m, msg in r.iter_decoded_messages(
+                topics=[t for t in summary_topics(summary) if t not in JSON_TOPICS]):
+            assert schema.name == SCHEMAS.get(ch.topic, "foxglove.LaserScan"), ch.topic
+            seen[ch.topic].append((m.log_time, msg))
+        for schema, ch, m in r.iter_messages(topics=list(JSON_TOPICS)):
+            assert schema.encoding == "jsonschema" and ch.message_encoding == "json"
+            assert schema.name == SCHEMAS[ch.topic]
+            seen[ch.topic].append((m.log_time, json.loads(m.data)))
+    assert set(seen) == set(SCHEMAS) | {f"/sonar/{n}" for n in sonar}
+    for topic in set(seen) - {"/map", "/log"}:
+        assert len(seen[topic]) == steps, topic
+    assert len(seen["/map"]) == 1
+    # log time = simulation time in integer nanoseconds, the same on every per-step topic
+    times = [t for t, _ in seen["/encoders"]]
+    assert times == [round(i * 0.1 * 1e9) for i in range(steps)]
+    for topic in ("/chair/truth", "/tf", "/pf/particles", "/agent/state"):
+        assert [t for t, _ in seen[topic]] == times
+    # contents agree across topics, and the Foxglove stamps match the log times
+    for (t, est), (_, st), (_, tf), (_, gt), (_, pts), (_, obs) in zip(
+            seen["/chair/estimate"], seen["/agent/state"], seen["/tf"], seen["/world/ground_truth"],
+            seen["/pf/particles"], seen["/encoders"]):
+        assert est.timestamp.ToNanoseconds() == t and est.frame_id == "world"
+        assert (est.pose.position.x, est.pose.position.y) == tuple(st["estimate"][:2])
+        assert math.isclose(2 * math.atan2(est.pose.orientation.z, est.pose.orientation.w),
+                            st["estimate"][2], abs_tol=1e-12)
+        frames = {(x.parent_frame_id, x.child_frame_id): x for x in tf.transforms}
+        assert {("world", "chair"), ("world", "odom"), ("world", "estimate")} <= set(frames)
+        assert {("chair", f"sonar/{n}") for n in sonar} <= set(frames)
+        assert frames["world", "chair"].translation.x == gt["x"]
+        assert len(pts.poses) == 1000
+        assert all(k in st for k in ("mode", "intrusion", "u", "r", "V_L", "V_R", "N_eff", "action", "estimate"))
+        assert len(obs["ranges"]) == len(sonar) and len(obs["encoders"]) == 2
+    scan = seen[f"/sonar/{sonar[0]}"][10][1]
+    assert scan.frame_id == f"sonar/{sonar[0]}" and len(scan.ranges) == sc.sensors.rays_per_cone
+    assert scan.ranges[0] == seen["/encoders"][10][1]["ranges"][0]
+    scene = seen["/map"][0][1]
+    assert len([e for e in scene.entities if e.id.startswith("obstacle/")]) == len(sc.obstacles)
+    zone = seen["/dvz/zone"][5][1].entities[0]
+    assert zone.frame_id == "chair" and len(zone.lines) == 2 and len(zone.lines[0].points) > 10
+    assert [s["step_type"] for _, s in seen["/encoders"]][:2] == [0, 1]
+    assert seen["/encoders"][-1][1]["step_type"] == 2
+    assert any("episode ended" in m.message for _, m in seen["/log"])
+
+
+JSON_TOPICS = ("/encoders", "/agent/state", "/world/ground_truth")
+
+
+def summary_topics(summary):
+    return [c.topic for c in summary.channels.values()]
+
+
+def test_particles_match_the_filter(tmp_path):
+    """The hand-encoded PosesInFrame decode to the filter's particles (float32 precision)."""
+    sc = wcnav.config.load_scenario("paper-fig3", {"time_limit": 2})
+    env, agent = wcnav.load(sc, engine="kinematic"), wcnav.make_agent(sc)
+    w = RunLogWriter(tmp_path / "p.mcap", sc, 0, "kinematic", env, agent, "50")
+    kept = []
+    try:
+        ts = env.reset()
+        for _ in range(5):
+            a = agent(ts)
+            w.step(ts, a, agent, env.ground_truth())
+            kept.append(agent.particles.copy())
+            ts = env.step(a)
+    finally:
+        w.close()
+    log = reader.read(tmp_path / "p.mcap", topics=["/pf/particles"])
+    assert log.topics["/pf/particles"].metadata["subsample"].startswith("50 of 1000")
+    idx = np.unique(np.linspace(0, 999, 50).round().astype(int))
+    for (_, msg), p in zip(log.series("/pf/particles"), kept):
+        got = np.array([[q.position.x, q.position.y, 2 * math.atan2(q.orientation.z, q.orientation.w)]
+                        for q in msg.poses])
+        want = p[idx].astype(np.float32).astype(float)
+        assert np.array_equal(got[:, :2], want[:, :2])
+        assert np.allclose(np.angle(np.exp(1j * (got[:, 2] - p[idx, 2]))), 0, atol=1e-6)
+
+
+def test_metadata_and_attachments(fig3):
+    path, res = fig3
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        meta = {m.name: m.metadata for m in r.iter_metadata()}
+        att = {a.name: a for a in r.iter_attachments()}
+    run = meta["run"]
+    assert run["scenario"] == "paper-fig3" and run["seed"] == "0" and run["engine"] == "kinematic"
+    assert run["config_sha256"] == res["config_sha256"]
+    for k in ("wcnav_version", "mujoco_version", "numpy_version", "start_time"):
+        assert run[k]
+    assert meta["end"]["steps"] == str(81) and meta["end"]["termination"] == "time_limit"
+    sc = scenario_from_dict(tomllib.loads(att["scenario.toml"].data.decode()))
+    assert config_hash(sc) == res["config_sha256"]
+    assert att["fuzzy_rules.toml"].data.decode() == wcnav.make_agent(sc).rules.text
+    assert att["scenario.toml"].media_type == "application/toml"
+    assert "model.xml" not in att          # kinematic engine: no MJCF
+
+
+def test_same_seed_same_messages(tmp_path):
+    a, _ = _run(tmp_path, "a")
+    b, _ = _run(tmp_path, "b")
+    ma, mb = _raw_messages(a), _raw_messages(b)
+    assert ma.keys() == mb.keys()
+    for topic in ma:
+        assert ma[topic] == mb[topic], topic
+    c, _ = _run(tmp_path, "c", seed=1)
+    assert _raw_messages(c)["/encoders"] != ma["/encoders"]
+
+
+def test_replay_without_overrides_is_exact(fig3, capsys):
+    path, _ = fig3
+    assert cli.main(["replay", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "identical" in out
+    from wcnav.logs import replay
+    rp = replay.run(path)
+    assert rp.identical and rp.steps == 81
+
+
+def test_replay_what_if(fig3, tmp_path, capsys):
+    path, _ = fig3
+    out = tmp_path / "whatif"
+    assert cli.main(["replay", str(path), "--set", "agent.localization.particles=200", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "pf_rmse_m" in text and "logged" in text
+    res = json.loads((out / "result.json").read_text())
+    assert res["overrides"] == {"agent.localization.particles": "200"}
+    for side in ("logged", "replayed"):
+        assert {"pf_rmse_m", "pf_final_error_m"} <= set(res["metrics"][side])
+    assert (out / "whatif.png").stat().st_size > 0
+
+
+def test_info_and_plot(fig3, tmp_path, capsys):
+    path, _ = fig3
+    assert cli.main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "complete" in out and "/pf/particles" in out and "scenario.toml" in out and "10.00 Hz" in out
+    assert cli.main(["plot", str(path), "--out", str(tmp_path)]) == 0
+    for name in ("trajectory.png", "errors.png", "ranges.png"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_killed_run_leaves_a_readable_prefix(tmp_path, capsys):
+    out = tmp_path / "killed"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "wcnav.cli", "run", "paper-fig5", "--engine", "kinematic",
+                             "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    mcap = out / "run.mcap"
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if mcap.exists() and mcap.stat().st_size > 700_000:      # a few simulated seconds flushed
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    log = reader.read(mcap, topics="all")
+    assert not log.complete and log.problem
+    assert log.metadata["run"]["scenario"] == "paper-fig5" and L.SCENARIO_ATTACHMENT in log.attachments
+    t_end = log.end_ns
+    assert t_end >= 1_000_000_000 and log.chunks >= 2
+    # every message up to the last flush: whole control steps, identical to an uninterrupted run
+    obs_times = [t for t, _ in log.series("/encoders")]
+    assert obs_times == [round(i * 0.1 * 1e9) for i in range(len(obs_times))] and obs_times[-1] == t_end
+    ref = tmp_path / "ref"
+    wcnav.run("paper-fig5", engine="kinematic", out=ref, plot=False,
+              overrides={"time_limit": math.ceil(t_end / 1e9) + 3})
+    full = _raw_messages(ref / "run.mcap")
+    cut = defaultdict(list)
+    with open(mcap, "rb") as f:
+        from mcap.stream_reader import StreamReader
+        from mcap.records import Channel, Message
+        channels = {}
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec.topic
+                elif isinstance(rec, Message):
+                    cut[channels[rec.channel_id]].append((rec.log_time, rec.publish_time, bytes(rec.data)))
+        except Exception:  # noqa: BLE001 - the cut tail
+            pass
+    assert set(cut) <= set(full)
+    for topic, msgs in full.items():
+        assert cut.get(topic, []) == [m for m in msgs if m[0] <= t_end], topic
+    # info reads what was flushed, says so, exit 0
+    assert cli.main(["info", str(mcap)]) == 0
+    text = capsys.readouterr().out
+    assert "INCOMPLETE" in text and f"recovered {log.message_count} messages" in text
+    # and replay works on the recovered prefix
+    assert cli.main(["replay", str(mcap)]) == 0
+
+
+@pytest.mark.parametrize("content", [b"", b"hello, not a log at all\n" * 10, b"\x89MCAP0\r\n" + b"\xff" * 40, None])
+def test_bad_file_is_one_line_and_exit_2(tmp_path, capsys, content):
+    path = tmp_path / "bad.mcap"
+    if content is not None:
+        path.write_bytes(content)
+    for cmd in ("info", "replay", "plot"):
+        assert cli.main([cmd, str(path)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(f"wcnav: error: {path}: "), err
+
+
+def test_foreign_mcap_is_not_a_run_log(tmp_path, capsys):
+    from mcap.writer import Writer
+    path = tmp_path / "foreign.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        s = w.register_schema("x", "jsonschema", b"{}")
+        c = w.register_channel("/x", "json", s)
+        w.add_message(c, 5, b"{}", 5)
+        w.finish()
+    assert cli.main(["info", str(path)]) == 0           # a valid MCAP: summarized
+    assert "not a wcnav run log" in capsys.readouterr().out
+    assert cli.main(["replay", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a wcnav run log" in err

@@ -1,0 +1,136 @@
+"""Random scenario families: a ``[generator]`` section and a seed give a different obstacle field
+per seed, always solvable: start and target are kept clear and connected for the chair.
+
+- ``clutter``: a walled room of ``room`` metres with ``obstacles`` boxes and cylinders of sizes in
+  ``size_range``, none within ``keep_clear`` of the start or the target;
+- ``doorways``: a 2.4 m corridor from the start to the target crossed by ``doors`` walls, each with
+  one opening of ``door_width`` at a random place (the hardest case for a wheelchair).
+
+Solvability is checked on an occupancy grid of the obstacles inflated by the chair's half-width:
+a breadth-first search must connect start and target. A field that fails is drawn again.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from wcnav import geometry
+
+_KEY = 0xC1A77E          # the generator's stream, independent of the world's and the agent's
+
+
+def _room_walls(x0, y0, x1, y1, t=0.15):
+    return [{"kind": "wall", "start": [x0, y0], "end": [x1, y0], "thickness": t},
+            {"kind": "wall", "start": [x1, y0], "end": [x1, y1], "thickness": t},
+            {"kind": "wall", "start": [x1, y1], "end": [x0, y1], "thickness": t},
+            {"kind": "wall", "start": [x0, y1], "end": [x0, y0], "thickness": t}]
+
+
+def connected(obstacles: list[dict], start, target, inflate: float, bounds, cell: float = 0.1) -> bool:
+    """Can a disc of radius ``inflate`` move from start to target among the obstacles?"""
+    from wcnav.config import Box, Cylinder, Wall
+    kinds = {"wall": Wall, "box": Box, "cylinder": Cylinder}
+    world = geometry.Map.from_obstacles([kinds[o["kind"]](**o) for o in obstacles])
+    x0, x1, y0, y1 = bounds
+    xs = np.arange(x0, x1 + cell, cell)
+    ys = np.arange(y0, y1 + cell, cell)
+    gx, gy = np.meshgrid(xs, ys)
+    free = (world.points_distance(np.column_stack([gx.ravel(), gy.ravel()])) > inflate).reshape(gx.shape)
+
+    def idx(p):
+        return int(round((p[1] - y0) / cell)), int(round((p[0] - x0) / cell))
+
+    s, g = idx(start), idx(target)
+    if not (free[s] and free[g]):
+        return False
+    seen = np.zeros_like(free)
+    seen[s] = True
+    todo = deque([s])
+    while todo:
+        i, j = todo.popleft()
+        if (i, j) == g:
+            return True
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            a, b = i + di, j + dj
+            if 0 <= a < free.shape[0] and 0 <= b < free.shape[1] and free[a, b] and not seen[a, b]:
+                seen[a, b] = True
+                todo.append((a, b))
+    return False
+
+
+def _clutter(g: dict, start, target, rng, half_width):
+    w, h = g.get("room", (10.0, 10.0))
+    n = int(g.get("obstacles", 8))
+    lo, hi = g.get("size_range", (0.3, 0.8))
+    keep = float(g.get("keep_clear", 1.2))
+    cx, cy = (start[0] + target[0]) / 2, (start[1] + target[1]) / 2
+    x0, y0, x1, y1 = cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2
+    obs = []
+    while len(obs) < n:
+        size = rng.uniform(lo, hi)
+        p = rng.uniform([x0 + size, y0 + size], [x1 - size, y1 - size])
+        if min(math.dist(p, start), math.dist(p, target)) < keep + size:
+            continue
+        if rng.random() < 0.5:
+            obs.append({"kind": "cylinder", "center": [float(p[0]), float(p[1])], "radius": float(size / 2)})
+        else:
+            obs.append({"kind": "box", "center": [float(p[0]), float(p[1])],
+                        "size": [float(size), float(rng.uniform(lo, hi))], "yaw": float(rng.uniform(-math.pi, math.pi))})
+    return _room_walls(x0, y0, x1, y1) + obs, (x0, x1, y0, y1)
+
+
+def _doorways(g: dict, start, target, rng, half_width):
+    """A corridor along the start->target line, walls across it with one door each."""
+    doors = int(g.get("doors", 3))
+    width = float(g.get("door_width", 0.9))
+    length = math.dist(start, target)
+    if length < 2.0 * (doors + 1):
+        raise ValueError(f"doorways: start and target are {length:.1f} m apart, too close for {doors} doors")
+    ux, uy = (target[0] - start[0]) / length, (target[1] - start[1]) / length
+    half = 1.2
+
+    def at(s, lateral):
+        return [start[0] + ux * s - uy * lateral, start[1] + uy * s + ux * lateral]
+
+    t = 0.15
+    obs = [{"kind": "wall", "start": at(-1.0, half), "end": at(length + 1.0, half), "thickness": t},
+           {"kind": "wall", "start": at(-1.0, -half), "end": at(length + 1.0, -half), "thickness": t},
+           {"kind": "wall", "start": at(-1.0, -half), "end": at(-1.0, half), "thickness": t},
+           {"kind": "wall", "start": at(length + 1.0, -half), "end": at(length + 1.0, half), "thickness": t}]
+    spacing = length / (doors + 1)
+    for k in range(doors):
+        s = spacing * (k + 1)
+        c = rng.uniform(-half + width / 2 + 0.1, half - width / 2 - 0.1)
+        if c + width / 2 < half - 0.01:
+            obs.append({"kind": "wall", "start": at(s, c + width / 2), "end": at(s, half), "thickness": t})
+        if c - width / 2 > -half + 0.01:
+            obs.append({"kind": "wall", "start": at(s, -half), "end": at(s, c - width / 2), "thickness": t})
+    pts = np.array([at(-1.0, half), at(-1.0, -half), at(length + 1, half), at(length + 1, -half)])
+    return obs, (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+
+
+FAMILIES = {"clutter": _clutter, "doorways": _doorways}
+
+
+def generate(data: dict, seed: int, tries: int = 200) -> dict:
+    """Raw scenario data with the generated obstacles appended (the generator section is kept)."""
+    g = dict(data["generator"])
+    kind = g.get("kind")
+    if kind not in FAMILIES:
+        raise ValueError(f"kind: expected one of {', '.join(FAMILIES)} (got {kind!r})")
+    s, t = data.get("start", {}), data.get("target", {})
+    start = (float(s.get("x", 0.0)), float(s.get("y", 0.0)))
+    target = (float(t["x"]), float(t["y"]))
+    fp = data.get("chair", {}).get("footprint", (-0.30, 0.75, -0.33, 0.33))
+    half_width = max(-fp[2], fp[3])
+    rng = np.random.default_rng([int(seed), _KEY])
+    for _ in range(tries):
+        obs, bounds = FAMILIES[kind](g, start, target, rng, half_width)
+        if connected(obs, start, target, half_width + 0.1, bounds):
+            out = dict(data)
+            out["obstacles"] = list(data.get("obstacles", [])) + obs
+            out["generated_seed"] = int(seed)
+            return out
+    raise ValueError(f"no solvable {kind} field in {tries} tries for seed {seed}: fewer or smaller obstacles?")
