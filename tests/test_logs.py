@@ -261,6 +261,26 @@ def test_killed_run_leaves_a_readable_prefix(tmp_path, capsys):
     assert cli.main(["replay", str(mcap)]) == 0
 
 
+@pytest.mark.parametrize("cut", [0.3, 0.77, 0.999])
+def test_truncated_or_damaged_file_recovers_a_prefix(fig3, tmp_path, capsys, cut):
+    full = Path(fig3[0]).read_bytes()
+    n_full = reader.read(fig3[0]).message_count
+    for kind in ("truncated", "damaged"):
+        path = tmp_path / f"{kind}.mcap"
+        data = bytearray(full[: int(len(full) * cut)])
+        if kind == "damaged":
+            data = bytearray(full)
+            i = int(len(full) * cut)
+            data[i:i + 64] = b"\x00" * 64
+        path.write_bytes(bytes(data))
+        log = reader.read(path)
+        if kind == "truncated":
+            assert not log.complete and log.problem
+        assert 0 < log.message_count <= n_full
+        assert cli.main(["info", str(path)]) == 0
+        capsys.readouterr()
+
+
 @pytest.mark.parametrize("content", [b"", b"hello, not a log at all\n" * 10, b"\x89MCAP0\r\n" + b"\xff" * 40, None])
 def test_bad_file_is_one_line_and_exit_2(tmp_path, capsys, content):
     path = tmp_path / "bad.mcap"
@@ -287,3 +307,29 @@ def test_foreign_mcap_is_not_a_run_log(tmp_path, capsys):
     assert cli.main(["replay", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a wcnav run log" in err
+
+
+def test_physics_log_has_state_model_and_renders(tmp_path, capsys):
+    out = tmp_path / "phys"
+    wcnav.run("paper-fig3", engine="physics", out=out, overrides={"time_limit": 2}, plot=False)
+    path = out / "run.mcap"
+    log = reader.read(path, topics=[L.PHYSICS_STATE])
+    states = log.series(L.PHYSICS_STATE)
+    assert len(states) == log.topics[L.OBSERVATION].count == 21
+    assert {"qpos", "qvel", "time"} <= set(states[0][1])
+    assert L.MJCF_ATTACHMENT in log.attachments and "<mujoco" in log.text_attachment(L.MJCF_ATTACHMENT)
+    assert cli.main(["replay", str(path)]) == 0
+    capsys.readouterr()
+    video = tmp_path / "v.mp4"
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        assert cli.main(["render", str(path), "--out", str(video)]) == 2
+        assert "no MP4 encoder" in capsys.readouterr().err
+        assert len(list((tmp_path / "v_frames").glob("*.png"))) == 21
+    else:
+        assert cli.main(["render", str(path), "--out", str(video)]) == 0
+        assert video.stat().st_size > 1000
+    # a kinematic log has nothing to render
+    kin, _ = _run(tmp_path, "kin")
+    assert cli.main(["render", str(kin), "--out", str(video)]) == 2

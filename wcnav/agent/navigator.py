@@ -189,16 +189,19 @@ class Navigator:
     def _blocked(self, ranges) -> bool:
         """Is the way ahead closed? An echo only locates an obstacle somewhere on its cone's arc, so
         the chair counts as blocked when, for some sensor, the whole arc lies in the swept corridor
-        (|y| < half-width + path_margin) within stop_clearance of its front. A wide beam that
+        (|y| < half-width + path_margin) and comes within stop_clearance of its front. A wide beam that
         grazes a door jamb therefore does not close the door."""
         p = self.cfg.dvz
         r = np.repeat(np.asarray(ranges, float), len(self.sonar.ray_x) // self.sonar.n)
         x = self.sonar.ray_x + r * np.cos(self.sonar.ray_angle)
         y = self.sonar.ray_y + r * np.sin(self.sonar.ray_angle)
-        inside = (np.abs(y) < self.half_width + p.path_margin) & (x - self.front < p.stop_clearance) \
-            & (r < self.sonar.max_range)
-        per_sensor = np.ones(self.sonar.n, bool)
-        np.logical_and.at(per_sensor, self.sonar.group, inside)
+        lateral = np.abs(y) < self.half_width + p.path_margin
+        near = (x - self.front < p.stop_clearance) & (r < self.sonar.max_range)
+        whole_arc_in_path = np.ones(self.sonar.n, bool)
+        np.logical_and.at(whole_arc_in_path, self.sonar.group, lateral)
+        some_ray_near = np.zeros(self.sonar.n, bool)
+        np.logical_or.at(some_ray_near, self.sonar.group, near)
+        per_sensor = whole_arc_in_path & some_ray_near
         return bool(per_sensor.any())
 
     def _set_mode(self, mode: str):

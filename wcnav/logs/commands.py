@@ -134,7 +134,8 @@ def plot(args) -> int:
     ax.set_xlabel("simulated time (s)")
     ax.set_ylabel("range (m)")
     ax.set_title(title + " · ultrasonic ranges", fontsize=10)
-    ax.legend(fontsize=8, ncol=min(6, len(names) + 1), loc="lower left")
+    ax.set_ylim(0.0, sc.sensors.max_range * 1.2)
+    ax.legend(fontsize=8, ncol=min(6, len(names) + 1), loc="upper right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "ranges.png", dpi=110)
@@ -184,6 +185,91 @@ def replay(args) -> int:
 
 
 # --------------------------------------------------------------------------- render
-def render(args) -> int:
+def _load_model(log: reader.RunLog):
+    """The compiled model: the MJB attachment when this MuJoCo wrote it, else the MJCF."""
+    import tempfile
+    from importlib import metadata
+
+    import mujoco
+    mjb = log.attachments.get(L.MJB_ATTACHMENT)
+    if mjb is not None and log.run.get("mujoco_version") == metadata.version("mujoco"):
+        with tempfile.TemporaryDirectory() as d:
+            p = Path(d) / "model.mjb"
+            p.write_bytes(bytes(mjb.data))
+            return mujoco.MjModel.from_binary_path(str(p))
+    xml = log.text_attachment(L.MJCF_ATTACHMENT)
+    if xml is None:
+        from wcnav.config import ConfigError
+        raise ConfigError(f"{log.path}: no compiled model attached ({L.MJCF_ATTACHMENT}): cannot render")
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+def render(args, width: int = 640, height: int = 480) -> int:
+    """Re-pose the logged MuJoCo model from /physics/state and render it offscreen to MP4."""
+    import os
+
     from wcnav.config import ConfigError
-    raise ConfigError("render: not implemented yet")
+    os.environ.setdefault("MUJOCO_GL", "egl")           # headless; must precede importing mujoco
+    log = reader.read(args.log, topics=[L.PHYSICS_STATE])
+    run = log.run
+    states = log.series(L.PHYSICS_STATE)
+    if run.get("engine") != "physics" or not states:
+        raise ConfigError(f"{log.path}: not a physics log (engine {run.get('engine')}, no {L.PHYSICS_STATE}): "
+                          "nothing to render")
+    out = Path(args.out)
+    import mujoco
+    model = _load_model(log)
+    data = mujoco.MjData(model)
+    width = min(width, model.vis.global_.offwidth) // 2 * 2
+    height = min(height, model.vis.global_.offheight) // 2 * 2
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    cam = mujoco.MjvCamera()
+    if free:                               # follow the chair
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = int(model.jnt_bodyid[free[0]])
+    else:
+        mujoco.mjv_defaultFreeCamera(model, cam)
+    cam.distance, cam.elevation, cam.azimuth = 5.0, -35.0, -135.0
+    if free:                               # look along the chair's initial heading, from behind
+        w_, x_, y_, z_ = states[0][1]["qpos"][model.jnt_qposadr[free[0]] + 3:][:4]
+        cam.azimuth = math.degrees(math.atan2(2 * (w_ * z_ + x_ * y_), 1 - 2 * (y_ * y_ + z_ * z_)))
+    fps = max(1, round(1.0 / float(run.get("control_period", 0.1))))
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        imageio_ffmpeg = None
+    renderer = mujoco.Renderer(model, height, width)
+    frames_dir = out.with_name(out.stem + "_frames")
+    writer = None
+    n = 0
+    try:
+        if imageio_ffmpeg is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            writer = imageio_ffmpeg.write_frames(str(out), (width, height), fps=fps, codec="libx264",
+                                                 pix_fmt_out="yuv420p", quality=7, macro_block_size=2)
+            writer.send(None)
+        else:
+            frames_dir.mkdir(parents=True, exist_ok=True)
+        for _, st in states:
+            data.qpos[:] = st["qpos"]
+            data.qvel[:] = st["qvel"]
+            data.time = st["time"]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, cam)
+            img = renderer.render()
+            if writer is not None:
+                writer.send(np.ascontiguousarray(img))
+            else:
+                import matplotlib.pyplot as plt
+                plt.imsave(frames_dir / f"{n:05d}.png", img)
+            n += 1
+    finally:
+        if writer is not None:
+            writer.close()
+        renderer.close()
+    note = "" if log.complete else f" (from an incomplete log: {log.problem})"
+    if writer is None:
+        raise ConfigError(f"{out}: no MP4 encoder available (pip install imageio-ffmpeg); "
+                          f"wrote {n} frames as PNG to {frames_dir}{note}")
+    print(f"wrote {out}: {n} frames at {fps} fps, {width}x{height}{note}")
+    return EXIT_OK

@@ -1,0 +1,187 @@
+"""Suite reports: summary.md (a table per scenario), plots, JUnit XML, and the terminal table."""
+from __future__ import annotations
+
+import statistics
+import xml.etree.ElementTree as ET
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+# metric -> which end is worst
+METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
+           "odom_rmse_m": max, "odom_final_error_m": max, "pf_rmse_m": max, "pf_final_error_m": max,
+           "max_wheel_slip": max, "real_time_factor": min}
+
+
+def _groups(results):
+    g = defaultdict(list)
+    for r in results:
+        g[(r["scenario"], r["engine"])].append(r)
+    return g
+
+
+def _fmt(v):
+    if v is None:
+        return "–"
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def summary_rows(results):
+    """(scenario, engine, runs, passed, {metric: (median, worst)})."""
+    rows = []
+    for (scenario, engine), rs in sorted(_groups(results).items()):
+        stats = {}
+        for m, worst in METRICS.items():
+            vals = [r["metrics"].get(m) for r in rs if r["metrics"].get(m) is not None]
+            stats[m] = (statistics.median(vals), worst(vals)) if vals else (None, None)
+        rows.append((scenario, engine, len(rs), sum(r["passed"] for r in rs), stats))
+    return rows
+
+
+def summary_md(results, suite) -> str:
+    lines = [f"# Suite `{suite.name}`", "", suite.description or "", "",
+             f"{len(results)} runs, {sum(r['passed'] for r in results)} passed.", ""]
+    by_scenario = defaultdict(list)
+    for row in summary_rows(results):
+        by_scenario[row[0]].append(row)
+    for scenario, rows in by_scenario.items():
+        lines += [f"## {scenario}", "", "| engine | runs | pass rate | " + " | ".join(
+            f"{m} (median / worst)" for m in METRICS) + " |",
+            "|---|---|---|" + "---|" * len(METRICS)]
+        for _, engine, n, ok, stats in rows:
+            cells = " | ".join(f"{_fmt(a)} / {_fmt(b)}" for a, b in stats.values())
+            lines.append(f"| {engine} | {n} | {ok / n:.0%} | {cells} |")
+        lines.append("")
+        fails = [r for r in results if r["scenario"] == scenario and not r["passed"]]
+        if fails:
+            lines += ["Failed runs:", ""]
+            for r in fails:
+                why = "; ".join(f"{f['criterion']} (value {_fmt(f['value'])}, bound {_fmt(f['bound'])})"
+                                for f in r["failures"])
+                lines.append(f"- `{r['run_id']}`: {why}")
+            lines.append("")
+    lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.", ""]
+    return "\n".join(lines)
+
+
+def junit_xml(results, suite) -> str:
+    root = ET.Element("testsuites")
+    ts = ET.SubElement(root, "testsuite", name=f"wcnav.{suite.name}", tests=str(len(results)),
+                       failures=str(sum(not r["passed"] for r in results)), errors="0")
+    for r in results:
+        tc = ET.SubElement(ts, "testcase", classname=f"wcnav.{suite.name}.{r['scenario']}", name=r["run_id"],
+                           time=f"{r['metrics'].get('wall_time_s', 0.0):.3f}")
+        if not r["passed"]:
+            msg = "; ".join(f"{f['criterion']}: value {_fmt(f['value'])}, bound {_fmt(f['bound'])}"
+                            for f in r["failures"])
+            ET.SubElement(tc, "failure", message=msg, type="criteria").text = msg
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def plots(results, suite, suite_path: Path, out: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from wcnav import config
+    from wcnav.evaluation import plots as traj_plots
+    from wcnav.evaluation.suite import _scenario_ref
+
+    # pass/fail grid: rows scenario x engine, columns matrix point x seed
+    rows = sorted({(r["scenario"], r["engine"]) for r in results})
+    col_of = sorted({(tuple(sorted(r.get("overrides", {}).items(), key=str)), r["seed"]) for r in results}, key=str)
+    grid = np.full((len(rows), len(col_of)), np.nan)
+    for r in results:
+        key = (tuple(sorted(r.get("overrides", {}).items(), key=str)), r["seed"])
+        grid[rows.index((r["scenario"], r["engine"])), col_of.index(key)] = 1.0 if r["passed"] else 0.0
+    fig, ax = plt.subplots(figsize=(max(4, 0.35 * len(col_of) + 2), max(2, 0.4 * len(rows) + 1)))
+    ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+    ax.set_yticks(range(len(rows)), [f"{s} ({e})" for s, e in rows], fontsize=7)
+    ax.set_xticks(range(len(col_of)), [(" ".join(f"{k.split('.')[-1]}={v}" for k, v in o) + f" s{s}").strip()
+                                       for o, s in col_of], rotation=90, fontsize=6)
+    ax.set_title(f"{suite.name}: pass (green) / fail (red)")
+    fig.tight_layout()
+    fig.savefig(out / "pass_fail.png", dpi=100)
+    plt.close(fig)
+
+    # localization error distributions
+    groups = _groups(results)
+    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(groups) + 2), 4))
+    labels, odom, pf = [], [], []
+    for (s, e), rs in sorted(groups.items()):
+        labels.append(f"{s}\n{e}")
+        odom.append([r["metrics"].get("odom_final_error_m", np.nan) for r in rs])
+        pf.append([r["metrics"].get("pf_final_error_m", np.nan) for r in rs])
+    pos = np.arange(len(labels))
+    ax.boxplot([np.asarray(o)[np.isfinite(o)] for o in odom], positions=pos - 0.18, widths=0.3,
+               patch_artist=True, boxprops={"facecolor": "tab:red", "alpha": 0.5})
+    ax.boxplot([np.asarray(p)[np.isfinite(p)] for p in pf], positions=pos + 0.18, widths=0.3,
+               patch_artist=True, boxprops={"facecolor": "tab:green", "alpha": 0.5})
+    ax.set_xticks(pos, labels, fontsize=7)
+    ax.set_ylabel("final position error (m): odometry red, filter green")
+    ax.set_yscale("symlog", linthresh=0.1)
+    fig.tight_layout()
+    fig.savefig(out / "localization_errors.png", dpi=100)
+    plt.close(fig)
+
+    # all trajectories of a scenario overlaid
+    for scenario in sorted({r["scenario"] for r in results}):
+        rs = [r for r in results if r["scenario"] == scenario and (out / "runs" / r["run_id"] / "trace.npz").exists()]
+        if not rs:
+            continue
+        first = rs[0]
+        sc = None
+        for ref in suite.scenarios:
+            try:
+                cand = config.load_scenario(_scenario_ref(ref, suite_path), first.get("overrides") or None,
+                                            seed=first["seed"])
+            except config.ConfigError:
+                continue
+            if cand.name == scenario:
+                sc = cand
+                break
+        fig, ax = plt.subplots(figsize=(7, 7))
+        if sc is not None:
+            traj_plots.draw_map(ax, sc)
+            ax.plot(sc.target.x, sc.target.y, "b*", ms=12)
+        for r in rs:
+            tr = np.load(out / "runs" / r["run_id"] / "trace.npz")["truth"]
+            ax.plot(tr[:, 0], tr[:, 1], "-", lw=0.9, color="tab:green" if r["passed"] else "tab:red", alpha=0.7)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{scenario}: {len(rs)} runs (green passed, red failed)")
+        fig.tight_layout()
+        fig.savefig(out / f"trajectories_{scenario}.png", dpi=100)
+        plt.close(fig)
+
+
+def write_all(results, suite, suite_path: Path, out: Path, junit: str | None = None):
+    (out / "summary.md").write_text(summary_md(results, suite))
+    if junit:
+        Path(junit).parent.mkdir(parents=True, exist_ok=True)
+        Path(junit).write_text(junit_xml(results, suite))
+    if results:
+        plots(results, suite, suite_path, out)
+
+
+def print_table(results, rich_terminal: bool):
+    rows = summary_rows(results)
+    cols = ("final_distance_m", "collisions", "min_clearance_m", "odom_rmse_m", "pf_rmse_m", "pf_final_error_m")
+    if rich_terminal:
+        from rich.console import Console
+        from rich.table import Table
+        t = Table(title="verdicts (median / worst)")
+        for c in ("scenario", "engine", "runs", "passed") + cols:
+            t.add_column(c)
+        for s, e, n, ok, stats in rows:
+            t.add_row(s, e, str(n), f"[{'green' if ok == n else 'red'}]{ok}/{n}[/]",
+                      *(f"{_fmt(stats[c][0])} / {_fmt(stats[c][1])}" for c in cols))
+        Console().print(t)
+        return
+    print(f"{'scenario':14s} {'engine':9s} {'passed':>7s}  " + "  ".join(f"{c:>18s}" for c in cols))
+    for s, e, n, ok, stats in rows:
+        print(f"{s:14s} {e:9s} {ok:>3d}/{n:<3d}  " + "  ".join(
+            f"{_fmt(stats[c][0]) + ' / ' + _fmt(stats[c][1]):>18s}" for c in cols))
