@@ -6,6 +6,7 @@ no traceback unless --debug), 3 internal error.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -174,6 +175,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"wcnav: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:              # `wcnav info LOG | head`
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return EXIT_PASS
     except KeyboardInterrupt:
         print("wcnav: interrupted", file=sys.stderr)
         return 130

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 import wcnav
-from wcnav.config import config_hash, load_scenario
+from wcnav.config import ConfigError, config_hash, load_scenario
 from wcnav.evaluation import metrics
 
 
@@ -25,6 +25,8 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
                 log: bool = True, log_particles: str = "every", progress=None, plot: bool = True,
                 criteria=None, wall_budget: float | None = None) -> dict:
     """Run ``scenario`` once and return the result.json object; write files under ``out``."""
+    if not (log_particles in ("every", "none") or str(log_particles).isdigit()):
+        raise ConfigError(f"log_particles: expected 'every', 'none' or a number (got {log_particles!r})")
     sc = load_scenario(scenario, overrides, seed=seed)
     env = wcnav.load(sc, engine=engine, seed=seed)
     agent = wcnav.make_agent(sc, seed=seed)
