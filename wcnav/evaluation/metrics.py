@@ -2,7 +2,9 @@
 
 collision = a rising edge of chair-obstacle contact; clearance = distance from the footprint to
 the nearest obstacle; RMSE = root mean square position error over the run (absolute trajectory
-error); wheel slip = |rim speed - contact-point ground speed| / max(|rim speed|, eps).
+error); wheel slip = |rim speed - contact-point ground speed| / max(|rim speed|, eps), the max
+over each control step; ``max_wheel_slip`` is dominated by nearly stopped wheels (a pivot), so
+``p95_wheel_slip`` (95th percentile over the steps) is reported beside it.
 """
 from __future__ import annotations
 
@@ -72,6 +74,7 @@ def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
         "pf_final_error_m": float(e_pf[-1]),
         "mode_switches": switches,
         "max_wheel_slip": float(np.max(a["slip"])) if len(a["slip"]) else 0.0,
+        "p95_wheel_slip": float(np.percentile(a["slip"], 95)) if len(a["slip"]) else 0.0,
         "max_accel_mps2": float(np.max(accel)) if len(accel) else 0.0,
         "sim_time_s": sim_time,
         "wall_time_s": float(wall_time),
