@@ -151,6 +151,27 @@ class Sensors(Strict):
 
 # --------------------------------------------------------------------------- the agent
 
+class MotionModel(Strict):
+    """Odometry error model of the filter's prediction (eq. 17; docs/odometry.md).
+
+    ``kind = "wheel"``: per-wheel displacement noise with the variance of
+    ``agent.localization.motion_noise`` and ``motion_floor_std`` (the default).
+    ``kind = "thrun"``: Thrun, Burgard & Fox's odometry model (Probabilistic Robotics, Table 5.6);
+    ``alpha`` are coefficients of VARIANCES, not of standard deviations (ros-planning/navigation#20).
+    The scales are Borenstein's systematic corrections (UMBmark): the agent's odometry and filter use
+    wheel radii ``wheel_radius * left/right_radius_scale`` and track ``track * track_scale``."""
+    kind: Literal["wheel", "thrun"] = Field("wheel", description="per-wheel noise or Thrun's rot1-trans-rot2 model")
+    alpha: tuple[NonNeg, NonNeg, NonNeg, NonNeg] = Field(
+        (0.01, 0.0005, 0.001, 0.0001),
+        description="thrun: a1 (rad^2/rad^2), a2 (rad^2/m^2), a3 (m^2/m^2), a4 (m^2/rad^2): "
+                    "var(rot) = a1 rot^2 + a2 trans^2, var(trans) = a3 trans^2 + a4 (rot1^2 + rot2^2)")
+    floor_std: tuple[NonNeg, NonNeg] = Field(
+        (0.0005, 0.001), description="thrun: m, rad; noise floor of each step's translation and rotations")
+    left_radius_scale: PosFloat = Field(1.0, description="believed / nominal left wheel radius (Borenstein c_L)")
+    right_radius_scale: PosFloat = Field(1.0, description="believed / nominal right wheel radius (Borenstein c_R)")
+    track_scale: PosFloat = Field(1.0, description="believed / nominal track (Borenstein E_b)")
+
+
 class Localization(Strict):
     """Particle filter (paper sec. 4)."""
     particles: Annotated[int, Field(ge=1, le=200000)] = Field(1000, description="N, eq. 16")
@@ -168,6 +189,7 @@ class Localization(Strict):
     motion_noise: tuple[NonNeg, NonNeg] = Field(
         (0.001, 0.0005), description="(a in m, b): per-wheel variance a|ds| + b ds^2 of each step's displacement ds")
     motion_floor_std: NonNeg = Field(0.001, description="m, per-wheel noise floor per step")
+    motion_model: MotionModel = Field(default_factory=MotionModel, description="odometry error model and corrections")
 
 
 class DVZ(Strict):
@@ -206,8 +228,28 @@ class Agent(Strict):
     use_estimate: bool = Field(True, description="feed the filter's estimate (not raw odometry) to the controllers")
 
 
+class Disturbances(Strict):
+    """Seeded sources of non-systematic odometry error in the physics world (docs/odometry.md).
+    Every draw comes from the run's seed; all are off by default."""
+    roughness_height: NonNeg = Field(0.0, description="m, peak-to-peak height of the floor bumps (a heightfield); 0 = flat")
+    roughness_length: PosFloat = Field(0.15, description="m, correlation length (bump size) of the rough floor")
+    area: tuple[float, float, float, float] | None = Field(
+        None, description="m, (x_min, x_max, y_min, y_max) of the rough floor and random patches; "
+                          "default: around start, target, waypoints and obstacles, 3 m margin")
+    random_patches: Annotated[int, Field(ge=0, le=500)] = Field(0, description="number of random friction patches")
+    patch_size: tuple[PosFloat, PosFloat] = Field((0.3, 1.5), description="m, range of a random patch's side")
+    patch_friction: tuple[PosFloat, PosFloat] = Field((0.4, 1.0), description="range of a random patch's friction")
+    caster_swivel: NonNeg = Field(0.0, description="rad; initial swivel of each caster uniform in +-this (pi: any)")
+    occupant_mass: PosFloat = Field(80.0, description="kg, occupant mass (inertia scales with it)")
+    occupant_com: tuple[float, float, float] = Field(
+        (0.05, 0.0, 0.70), description="m, occupant CoM: ahead of the axle, left of the centre line, above the floor")
+    occupant_mass_std: NonNeg = Field(0.0, description="kg, per-seed spread of the occupant mass")
+    occupant_com_std: tuple[NonNeg, NonNeg, NonNeg] = Field((0.0, 0.0, 0.0), description="m, per-seed spread of the CoM")
+
+
 class Physics(Strict):
     timestep: PosFloat = Field(0.002, description="s, MuJoCo timestep")
+    disturbances: Disturbances = Field(default_factory=Disturbances, description="non-systematic error sources")
 
 
 class PassCriteria(Strict):

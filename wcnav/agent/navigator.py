@@ -16,7 +16,7 @@ from wcnav import geometry
 from wcnav.agent import dvz
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse, wrap
-from wcnav.agent.odometry import Odometry
+from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
@@ -41,7 +41,8 @@ class Navigator:
         self.rules = RuleBase.load(self.cfg.rules)
         self.fuzzy = FuzzyController(self.rules)
         self.seed = seed
-        self.odometry = Odometry(self.start, self.radius, self.track, chair.errors.encoder_ticks_per_rev)
+        self.odometry = Odometry(self.start, self.radius, self.track, chair.errors.encoder_ticks_per_rev,
+                                 scales(self.cfg.localization.motion_model))   # UMBmark corrections
         self.reset()
 
     def reset(self):

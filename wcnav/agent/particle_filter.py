@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from wcnav.agent.kinematics import step, wrap
-from wcnav.agent.odometry import WheelNoise
+from wcnav.agent.odometry import noise_model
 
 
 def residual_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -40,11 +40,11 @@ class ParticleFilter:
     def __init__(self, cfg, pose0, track: float, sonar, known_map, rng: np.random.Generator):
         self.cfg = cfg
         self.n = cfg.particles
-        self.track = float(track)
+        self.track = float(track) * cfg.motion_model.track_scale     # Borenstein's E_b correction
         self.sonar = sonar
         self.map = known_map
         self.rng = rng
-        self.noise = WheelNoise(cfg.motion_noise[0], cfg.motion_noise[1], cfg.motion_floor_std)
+        self.noise = noise_model(cfg)            # cfg.motion_model.kind: per-wheel or Thrun's
         self._pred = np.empty((self.n, sonar.n))
         self._rays = np.empty((self.n, len(sonar.ray_x)))
         self.reset(pose0)
@@ -65,10 +65,8 @@ class ParticleFilter:
         return w / w.sum()
 
     def predict(self, d_left: float, d_right: float):
-        """Eq. (17) with per-particle wheel noise."""
-        dl, dr = self.noise.sample(d_left, d_right, self.n, self.rng)
-        self.particles = step(self.particles, dl, dr, self.track)
-        self.particles[:, 2] = wrap(self.particles[:, 2])
+        """Eq. (17) with per-particle noise from the motion model (wcnav.agent.odometry)."""
+        self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng)
 
     def update(self, ranges: np.ndarray) -> bool:
         """Eqs. (18)-(21). Returns False (and leaves the weights) when no reading is used."""

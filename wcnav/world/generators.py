@@ -4,7 +4,10 @@ per seed, always solvable: start and target are kept clear and connected for the
 - ``clutter``: a walled room of ``room`` metres with ``obstacles`` boxes and cylinders of sizes in
   ``size_range``, none within ``keep_clear`` of the start or the target;
 - ``doorways``: a 2.4 m corridor from the start to the target crossed by ``doors`` walls, each with
-  one opening of ``door_width`` at a random place (the hardest case for a wheelchair).
+  one opening of ``door_width`` at a random place (the hardest case for a wheelchair). A reactive
+  method cannot *find* a door off its straight line (the chair circles in front of the wall), so
+  the family also gives a route: a waypoint 1 m before each door's centre and one 0.6 m after it.
+  What it tests is passing the door.
 
 Solvability is checked on an occupancy grid of the obstacles inflated by the chair's half-width:
 a breadth-first search must connect start and target. A field that fails is drawn again.
@@ -78,7 +81,7 @@ def _clutter(g: dict, start, target, rng, half_width):
         else:
             obs.append({"kind": "box", "center": [float(p[0]), float(p[1])],
                         "size": [float(size), float(rng.uniform(lo, hi))], "yaw": float(rng.uniform(-math.pi, math.pi))})
-    return _room_walls(x0, y0, x1, y1) + obs, (x0, x1, y0, y1)
+    return _room_walls(x0, y0, x1, y1) + obs, (x0, x1, y0, y1), []
 
 
 def _doorways(g: dict, start, target, rng, half_width):
@@ -100,15 +103,17 @@ def _doorways(g: dict, start, target, rng, half_width):
            {"kind": "wall", "start": at(-1.0, -half), "end": at(-1.0, half), "thickness": t},
            {"kind": "wall", "start": at(length + 1.0, -half), "end": at(length + 1.0, half), "thickness": t}]
     spacing = length / (doors + 1)
+    waypoints = []
     for k in range(doors):
         s = spacing * (k + 1)
         c = rng.uniform(-half + width / 2 + 0.1, half - width / 2 - 0.1)
+        waypoints += [at(s - 1.0, c), at(s + 0.6, c)]      # line up before the door, then through
         if c + width / 2 < half - 0.01:
             obs.append({"kind": "wall", "start": at(s, c + width / 2), "end": at(s, half), "thickness": t})
         if c - width / 2 > -half + 0.01:
             obs.append({"kind": "wall", "start": at(s, -half), "end": at(s, c - width / 2), "thickness": t})
     pts = np.array([at(-1.0, half), at(-1.0, -half), at(length + 1, half), at(length + 1, -half)])
-    return obs, (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+    return obs, (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max()), waypoints
 
 
 FAMILIES = {"clutter": _clutter, "doorways": _doorways}
@@ -127,10 +132,12 @@ def generate(data: dict, seed: int, tries: int = 200) -> dict:
     half_width = max(-fp[2], fp[3])
     rng = np.random.default_rng([int(seed), _KEY])
     for _ in range(tries):
-        obs, bounds = FAMILIES[kind](g, start, target, rng, half_width)
+        obs, bounds, waypoints = FAMILIES[kind](g, start, target, rng, half_width)
         if connected(obs, start, target, half_width + 0.1, bounds):
             out = dict(data)
             out["obstacles"] = list(data.get("obstacles", [])) + obs
+            if waypoints and not data.get("waypoints"):
+                out["waypoints"] = waypoints
             out["generated_seed"] = int(seed)
             return out
     raise ValueError(f"no solvable {kind} field in {tries} tries for seed {seed}: fewer or smaller obstacles?")
