@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wcnav.agent.kinematics import step, wrap
+from wcnav.agent.kinematics import wrap
 from wcnav.agent.odometry import noise_model
 
 

@@ -105,10 +105,78 @@ def _floor_friction(mu: float) -> list[float]:
     return [mu, TORSIONAL_FRICTION, ROLLING_FRICTION]
 
 
-def build(scenario: Scenario, pose=None) -> mjcf.RootElement:
+def disturbance_area(scenario: Scenario) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of the rough floor and the random patches."""
+    d = scenario.physics.disturbances
+    if d.area is not None:
+        return d.area
+    pts = [(scenario.start.x, scenario.start.y), (scenario.target.x, scenario.target.y), *scenario.waypoints]
+    for ob in scenario.obstacles:
+        pts += [ob.start, ob.end] if ob.kind == "wall" else [ob.center]
+    p = np.asarray(pts, float)
+    m = 3.0
+    return (float(p[:, 0].min() - m), float(p[:, 0].max() + m), float(p[:, 1].min() - m), float(p[:, 1].max() + m))
+
+
+def rough_floor(scenario: Scenario, rng: np.random.Generator):
+    """Heights in [0, 1] on a grid of spacing ~length/3: white noise smoothed by a Gaussian of
+    the correlation length, normalized (min 0, max 1). Returns (heights (nrow, ncol), area)."""
+    from scipy.ndimage import gaussian_filter
+    d = scenario.physics.disturbances
+    x0, x1, y0, y1 = disturbance_area(scenario)
+    spacing = max(d.roughness_length / 3.0, max(x1 - x0, y1 - y0) / 1000.0)
+    ncol, nrow = int(math.ceil((x1 - x0) / spacing)) + 1, int(math.ceil((y1 - y0) / spacing)) + 1
+    z = gaussian_filter(rng.standard_normal((nrow, ncol)), d.roughness_length / spacing / 2.0, mode="wrap")
+    z = (z - z.min()) / max(z.max() - z.min(), 1e-12)
+    return z, (x0, x1, y0, y1)
+
+
+def _disturbances(wb, arena, scenario: Scenario, seed: int) -> None:
+    """physics.disturbances: rough floor (heightfield), random friction patches, occupant."""
+    d = scenario.physics.disturbances
+    if d.roughness_height > 0.0:
+        z, (x0, x1, y0, y1) = rough_floor(scenario, np.random.default_rng([seed, 0x4F1E]))
+        arena.asset.add("hfield", name="rough_floor", nrow=z.shape[0], ncol=z.shape[1],
+                        size=[(x1 - x0) / 2, (y1 - y0) / 2, d.roughness_height, 0.01],
+                        elevation=np.round(z, 5).ravel().tolist())
+        wb.add("geom", name="rough_floor", type="hfield", hfield="rough_floor",
+               pos=[(x0 + x1) / 2, (y0 + y1) / 2, 0.0], group=FLOOR_GROUP, condim=6, priority=1,
+               friction=_floor_friction(scenario.floor.friction), rgba=[0.5, 0.5, 0.45, 1])
+    if d.random_patches > 0:
+        rng = np.random.default_rng([seed, 0xF11C])
+        x0, x1, y0, y1 = disturbance_area(scenario)
+        h = PATCH_THICKNESS / 2
+        for i in range(d.random_patches):
+            size = rng.uniform(*d.patch_size, 2)
+            mu = rng.uniform(*d.patch_friction)
+            c = rng.uniform([x0, y0], [x1, y1])
+            wb.add("geom", name=f"random_patch_{i}", type="box", pos=[c[0], c[1], h],
+                   size=[size[0] / 2, size[1] / 2, h], group=FLOOR_GROUP, condim=6, priority=2,
+                   friction=_floor_friction(mu), rgba=[0.3, 0.5, 0.8, 0.6])
+
+
+def _occupant(chair: mjcf.RootElement, scenario: Scenario, seed: int) -> None:
+    """Occupant mass and CoM (physics.disturbances), with their per-seed spread."""
+    d = scenario.physics.disturbances
+    com0 = np.array([0.05, 0.0, 0.70])                     # wheelchair.xml's occupant
+    spread = d.occupant_mass_std > 0 or any(d.occupant_com_std)
+    if d.occupant_mass == 80.0 and np.array_equal(d.occupant_com, com0) and not spread:
+        return
+    rng = np.random.default_rng([seed, 0x0CC0])
+    mass = max(d.occupant_mass + rng.standard_normal() * d.occupant_mass_std, 1.0)
+    com = np.asarray(d.occupant_com) + rng.standard_normal(3) * np.asarray(d.occupant_com_std)
+    body = chair.find("body", "occupant")
+    inertial = body.inertial
+    inertial.mass = mass
+    inertial.diaginertia = (np.array([4.8, 5.1, 2.4]) * mass / 80.0).tolist()
+    inertial.pos = (com - com0).tolist()
+
+
+def build(scenario: Scenario, pose=None, seed: int = 0) -> mjcf.RootElement:
     """The arena MJCF with the chair attached at ``pose`` (default: the scenario start).
 
-    The chair's reference point (axle midpoint) is placed over (x, y) with heading theta."""
+    The chair's reference point (axle midpoint) is placed over (x, y) with heading theta.
+    ``seed`` draws the disturbances of ``physics.disturbances`` (none by default)."""
     arena = mjcf.RootElement(model=scenario.name.replace("/", "_") or "arena")
     arena.compiler.angle = "radian"
     arena.compiler.autolimits = True
@@ -127,6 +195,8 @@ def build(scenario: Scenario, pose=None) -> mjcf.RootElement:
         wb.add("geom", name=f"patch_{i}", type="box", pos=[p.center[0], p.center[1], h],
                size=[p.size[0] / 2, p.size[1] / 2, h], group=FLOOR_GROUP, condim=6, priority=2,
                friction=_floor_friction(p.friction), rgba=[0.3, 0.5, 0.8, 1])
+
+    _disturbances(wb, arena, scenario, seed)
 
     for i, ob in enumerate(scenario.obstacles):
         kw = dict(name=f"obstacle_{i}", group=OBSTACLE_GROUP, rgba=[0.7, 0.6, 0.5, 1])
@@ -148,7 +218,9 @@ def build(scenario: Scenario, pose=None) -> mjcf.RootElement:
            rgba=[0.1, 0.8, 0.2, 0.4])
 
     x, y, th = (scenario.start.x, scenario.start.y, scenario.start.theta) if pose is None else pose
-    frame = wb.attach(chair_model(scenario))
+    chair = chair_model(scenario)
+    _occupant(chair, scenario, seed)
+    frame = wb.attach(chair)
     frame.pos = [x, y, 0.0]
     frame.quat = yaw_quat(th)
     frame.add("freejoint", name="chair_root")

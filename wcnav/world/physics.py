@@ -50,8 +50,8 @@ class Physics(mujoco.Physics):
     """MuJoCo physics of one arena, with small accessors for the chair and its sensors."""
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "Physics":
-        model = arena.build(scenario)
+    def from_scenario(cls, scenario: Scenario, seed: int = 0) -> "Physics":
+        model = arena.build(scenario, seed=seed)
         physics = cls.from_xml_string(model.to_xml_string(), assets=model.get_assets())
         physics._bind(scenario)
         return physics
@@ -226,6 +226,12 @@ class Navigate(base.Task):
         """True start = believed start perturbed by ``initial_pose_std`` (task's random state)."""
         pose = kinematic.start_pose(self.scenario, self.map, self.random.standard_normal)
         physics.set_chair_pose(pose)
+        d = self.scenario.physics.disturbances
+        if d.caster_swivel > 0.0:           # drawn only when asked: the default stream is unchanged
+            for side, a in zip(arena.WHEELS, self.random.uniform(-d.caster_swivel, d.caster_swivel, 2)):
+                physics.named.data.qpos[f"{PREFIX}{side}_caster_swivel"] = a
+        if d.roughness_height > 0.0:        # start above the bumps
+            physics.data.qpos[physics._root_qadr + 2] = d.roughness_height
         physics.forward()
         physics.after_substep = self._after_substep
         self.termination = None
@@ -336,5 +342,5 @@ def load(scenario, seed: int = 0, overrides: dict | None = None) -> Environment:
     except ValueError:
         raise ConfigError(f"{sc.name}: agent.control_period ({sc.agent.control_period}) must be a whole "
                           f"multiple of physics.timestep ({sc.physics.timestep})") from None
-    physics = Physics.from_scenario(sc)
+    physics = Physics.from_scenario(sc, seed=seed)
     return Environment(physics, Navigate(sc, random=seed), sc.time_limit, n_sub)
