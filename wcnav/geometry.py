@@ -18,39 +18,26 @@ _RECT_COLS = 8   # cx, cy, hx, hy, cos(yaw), sin(yaw), bounding radius, spare
 
 
 @numba.njit(cache=True, inline="always")
-def _ray_rect(x0, y0, dx, dy, rect, best):
-    cx, cy, hx, hy, c, s, rb = rect[0], rect[1], rect[2], rect[3], rect[4], rect[5], rect[6]
-    rx = x0 - cx
-    ry = y0 - cy
-    # cheap cull: the ray passes the bounding circle farther than the best hit so far
-    proj = -(rx * dx + ry * dy)
-    if rx * rx + ry * ry - rb * rb > 0.0:
-        if proj < 0.0 or proj - rb > best:
-            return best
-    lx = c * rx + s * ry
-    ly = -s * rx + c * ry
-    ldx = c * dx + s * dy
-    ldy = -s * dx + c * dy
-    tmin = -np.inf
-    tmax = np.inf
-    if ldx != 0.0:
-        t1 = (-hx - lx) / ldx
-        t2 = (hx - lx) / ldx
+def _slab(lo, ld, h, tmin, tmax):
+    """Clip [tmin, tmax] by the slab |lo + t ld| <= h; empty when tmin > tmax."""
+    if ld != 0.0:
+        t1 = (-h - lo) / ld
+        t2 = (h - lo) / ld
         if t1 > t2:
             t1, t2 = t2, t1
-        tmin = max(tmin, t1)
-        tmax = min(tmax, t2)
-    elif lx < -hx or lx > hx:
+        return max(tmin, t1), min(tmax, t2)
+    if lo < -h or lo > h:
+        return 1.0, -1.0
+    return tmin, tmax
+
+
+@numba.njit(cache=True, inline="always")
+def _ray_rect_local(lx, ly, ldx, ldy, hx, hy, best):
+    """Ray from (lx, ly) along (ldx, ldy) in the rectangle's frame (slab method)."""
+    tmin, tmax = _slab(lx, ldx, hx, -np.inf, np.inf)
+    if tmin > tmax:
         return best
-    if ldy != 0.0:
-        t1 = (-hy - ly) / ldy
-        t2 = (hy - ly) / ldy
-        if t1 > t2:
-            t1, t2 = t2, t1
-        tmin = max(tmin, t1)
-        tmax = min(tmax, t2)
-    elif ly < -hy or ly > hy:
-        return best
+    tmin, tmax = _slab(ly, ldy, hy, tmin, tmax)
     if tmax < tmin or tmax < 0.0:
         return best
     t = tmin if tmin > 0.0 else 0.0          # origin inside: range 0
@@ -58,10 +45,8 @@ def _ray_rect(x0, y0, dx, dy, rect, best):
 
 
 @numba.njit(cache=True, inline="always")
-def _ray_circle(x0, y0, dx, dy, circ, best):
-    fx = x0 - circ[0]
-    fy = y0 - circ[1]
-    r = circ[2]
+def _ray_circle(fx, fy, dx, dy, r, best):
+    """Ray from (fx, fy) relative to the circle's centre along the unit (dx, dy)."""
     cc = fx * fx + fy * fy - r * r
     if cc <= 0.0:
         return 0.0
@@ -76,28 +61,52 @@ def _ray_circle(x0, y0, dx, dy, circ, best):
     return t if t < best else best
 
 
-@numba.njit(cache=True)
-def _cast(px, py, pth, ox, oy, ang, rects, circles, max_range, out):
+def _cast_body(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
+    """Rays are grouped by origin: rays first[g]..first[g+1]-1 start at (ox, oy)[first[g]].
+    Per particle and origin, each shape is moved into its own frame once for all its rays."""
     n_rays = ox.shape[0]
     ca = np.empty(n_rays)
     sa = np.empty(n_rays)
     for j in range(n_rays):
         ca[j] = math.cos(ang[j])
         sa[j] = math.sin(ang[j])
-    for i in range(px.shape[0]):
+    for i in numba.prange(px.shape[0]):
         c = math.cos(pth[i])
         s = math.sin(pth[i])
         for j in range(n_rays):
-            x0 = px[i] + c * ox[j] - s * oy[j]
-            y0 = py[i] + s * ox[j] + c * oy[j]
-            dx = c * ca[j] - s * sa[j]          # cos(theta + angle), by the addition formula
-            dy = s * ca[j] + c * sa[j]
-            best = max_range
+            out[i, j] = max_range
+        for g in range(first.shape[0] - 1):
+            j0, j1 = first[g], first[g + 1]
+            x0 = px[i] + c * ox[j0] - s * oy[j0]
+            y0 = py[i] + s * ox[j0] + c * oy[j0]
             for k in range(rects.shape[0]):
-                best = _ray_rect(x0, y0, dx, dy, rects[k], best)
+                rc, rs, rb = rects[k, 4], rects[k, 5], rects[k, 6]
+                rx = x0 - rects[k, 0]
+                ry = y0 - rects[k, 1]
+                outside = rx * rx + ry * ry > rb * rb
+                lx = rc * rx + rs * ry
+                ly = -rs * rx + rc * ry
+                for j in range(j0, j1):
+                    dx = c * ca[j] - s * sa[j]          # cos(theta + angle), by the addition formula
+                    dy = s * ca[j] + c * sa[j]
+                    if outside:                          # cull: passes the bounding circle beyond best
+                        proj = -(rx * dx + ry * dy)
+                        if proj < 0.0 or proj - rb > out[i, j]:
+                            continue
+                    out[i, j] = _ray_rect_local(lx, ly, rc * dx + rs * dy, -rs * dx + rc * dy,
+                                                rects[k, 2], rects[k, 3], out[i, j])
             for k in range(circles.shape[0]):
-                best = _ray_circle(x0, y0, dx, dy, circles[k], best)
-            out[i, j] = best
+                fx = x0 - circles[k, 0]
+                fy = y0 - circles[k, 1]
+                for j in range(j0, j1):
+                    dx = c * ca[j] - s * sa[j]
+                    dy = s * ca[j] + c * sa[j]
+                    out[i, j] = _ray_circle(fx, fy, dx, dy, circles[k, 2], out[i, j])
+
+
+_cast = numba.njit(cache=True)(_cast_body)
+_cast_parallel = numba.njit(cache=True, parallel=True)(_cast_body)   # same arithmetic, particles split
+PARALLEL_MIN_POSES = 64
 
 
 @numba.njit(cache=True)
@@ -276,9 +285,12 @@ class Map:
         poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
         if out is None:
             out = np.empty((poses.shape[0], len(ox)))
-        _cast(poses[:, 0].copy(), poses[:, 1].copy(), poses[:, 2].copy(),
-              np.asarray(ox, float), np.asarray(oy, float), np.asarray(ang, float),
-              self.rects, self.circles, float(max_range), out)
+        ox, oy = np.asarray(ox, float), np.asarray(oy, float)
+        new_origin = np.flatnonzero(np.r_[True, (np.diff(ox) != 0) | (np.diff(oy) != 0)])
+        first = np.r_[new_origin, len(ox)].astype(np.int64)
+        kernel = _cast_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else _cast
+        kernel(poses[:, 0].copy(), poses[:, 1].copy(), poses[:, 2].copy(), ox, oy,
+              np.asarray(ang, float), first, self.rects, self.circles, float(max_range), out)
         return out
 
     def clearance(self, poly: np.ndarray, pose: Sequence[float]) -> float:

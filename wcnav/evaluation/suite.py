@@ -57,9 +57,14 @@ def expand(suite: config.Suite, suite_path: Path) -> list[RunSpec]:
     return specs
 
 
-def run_one(spec: RunSpec, out_dir: str, log: bool, criteria: dict | None, budget: float) -> dict:
-    """Run one spec in a worker; never raises — a failure is a result with its reason."""
+def run_one(spec: RunSpec, out_dir: str, log: bool, criteria: dict | None, budget: float,
+            threads: int = 1) -> dict:
+    """Run one spec in a worker; never raises — a failure is a result with its reason.
+    ``threads`` caps the ray caster's threads so that parallel workers do not oversubscribe."""
+    import numba
+
     from wcnav.evaluation.runner import run_episode
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     run_out = Path(out_dir) / "runs" / spec.run_id
     crit = config.PassCriteria.model_validate(criteria) if criteria else None
     t0 = time.perf_counter()
@@ -139,7 +144,9 @@ def run_suite(suite_ref, out: Path, jobs: int = 1, backend: str = "local", sched
     if todo:
         executor, close = _executor(backend, jobs, scheduler)
         try:
-            futures = {executor.submit(run_one, s, str(out), log, criteria, suite.time_budget): s for s in todo}
+            threads = max(1, (os.cpu_count() or 1) // jobs) if backend == "local" else 1
+            futures = {executor.submit(run_one, s, str(out), log, criteria, suite.time_budget, threads): s
+                       for s in todo}
             for fut in cf.as_completed(futures):
                 spec = futures[fut]
                 try:

@@ -177,6 +177,6 @@ def calibrate(scenario, side: float, runs: int, seeds, engine: str = "physics", 
 
 
 def compose(estimates) -> tuple[float, float]:
-    """E_d and E_b relative to the nominal chair after the calibration experiments (not the check)."""
+    """E_d and E_b relative to the nominal chair: the scales of the last (check) experiment."""
     cl, cr, eb = estimates[-1].scales
     return cr / cl, eb
