@@ -223,6 +223,12 @@ def _points_distance(points, rect_polys, circles, out):
         out[i] = best
 
 
+def origin_groups(ox: np.ndarray, oy: np.ndarray) -> np.ndarray:
+    """Start indices of the runs of rays that share an origin, and the end (for the kernel)."""
+    new_origin = np.flatnonzero(np.r_[True, (np.diff(ox) != 0) | (np.diff(oy) != 0)])
+    return np.r_[new_origin, len(ox)].astype(np.int64)
+
+
 def rect_vertices(cx: float, cy: float, hx: float, hy: float, yaw: float) -> np.ndarray:
     """Corners of an oriented rectangle, counter-clockwise, shape (4, 2)."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -279,15 +285,15 @@ class Map:
         return polys
 
     def cast(self, poses: np.ndarray, ox: np.ndarray, oy: np.ndarray, ang: np.ndarray,
-             max_range: float, out: np.ndarray | None = None) -> np.ndarray:
+             max_range: float, out: np.ndarray | None = None, first: np.ndarray | None = None) -> np.ndarray:
         """Ranges (P, R) of rays from chair-frame origins (ox, oy) at chair-frame angles ``ang``,
         for each of the P poses (x, y, theta); capped at ``max_range``."""
         poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
         if out is None:
             out = np.empty((poses.shape[0], len(ox)))
         ox, oy = np.asarray(ox, float), np.asarray(oy, float)
-        new_origin = np.flatnonzero(np.r_[True, (np.diff(ox) != 0) | (np.diff(oy) != 0)])
-        first = np.r_[new_origin, len(ox)].astype(np.int64)
+        if first is None:
+            first = origin_groups(ox, oy)
         kernel = _cast_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else _cast
         kernel(poses[:, 0].copy(), poses[:, 1].copy(), poses[:, 2].copy(), ox, oy,
               np.asarray(ang, float), first, self.rects, self.circles, float(max_range), out)
@@ -338,6 +344,7 @@ class Sonar:
         self.ray_x = np.repeat(self.x, k)
         self.ray_y = np.repeat(self.y, k)
         self.group = np.repeat(np.arange(len(layout)), k).astype(np.int64)
+        self.first = origin_groups(self.ray_x, self.ray_y)
         self.n = len(layout)
 
     @classmethod
@@ -348,7 +355,7 @@ class Sonar:
              out: np.ndarray | None = None) -> np.ndarray:
         """Noise-free readings (P, S) of every sensor at every pose."""
         poses = np.asarray(poses, float).reshape(-1, 3)
-        rays = world.cast(poses, self.ray_x, self.ray_y, self.ray_angle, self.max_range, rays_out)
+        rays = world.cast(poses, self.ray_x, self.ray_y, self.ray_angle, self.max_range, rays_out, self.first)
         if out is None:
             out = np.empty((poses.shape[0], self.n))
         _reduce_min(rays, self.group, self.n, out)

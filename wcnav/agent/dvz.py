@@ -104,9 +104,12 @@ def polar_bins(px, py, n_bins: int):
     ok = (k >= 0) & (k < n_bins) & np.isfinite(rho_all)
     rho = np.full(n_bins, np.inf)
     beta = centre.copy()
-    for i in np.flatnonzero(ok):            # a few dozen points at most
-        if rho_all[i] < rho[k[i]]:
-            rho[k[i]], beta[k[i]] = rho_all[i], beta_all[i]
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        order = idx[np.lexsort((rho_all[idx], k[idx]))]     # by sector, then nearest first (stable)
+        ks = k[order]
+        nearest = order[np.r_[True, ks[1:] != ks[:-1]]]
+        rho[k[nearest]], beta[k[nearest]] = rho_all[nearest], beta_all[nearest]
     return rho, beta
 
 

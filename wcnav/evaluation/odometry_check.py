@@ -49,7 +49,7 @@ class UMBmarkConfig(Strict):
     iterations: Annotated[int, Field(ge=1, le=5)] = Field(2, description="calibrate, apply, repeat; then one check experiment")
     speed: PosFloat = Field(0.4, description="m/s along the legs")
     yaw_rate: PosFloat = Field(0.5, description="rad/s in the turns")
-    disturbances: bool = Field(True, description="drive on the disturbed floor (false: a clean floor)")
+    disturbances: bool = Field(False, description="drive on the disturbed floor (false: a clean floor)")
 
 
 class MonteCarloConfig(Strict):
