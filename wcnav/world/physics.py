@@ -21,7 +21,7 @@ ground speed of the contact point| / max(|rim speed|, eps), along the heading) a
 chair-obstacle contact (collisions are its rising edges) and clearance (:mod:`wcnav.geometry`
 on the true pose) every step within ``NEAR`` of an obstacle, and farther away as often as a
 bound on the chair's speed requires to notice any approach. A MuJoCo warning ends the episode
-as ``"diverged"``, with the state rolled back to the last good step.
+as ``"diverged"``, with the state rolled back to the start of that control step.
 """
 from __future__ import annotations
 
@@ -29,6 +29,7 @@ import collections
 import math
 
 import mujoco as mj
+import numba
 import numpy as np
 from dm_control import mujoco
 from dm_control.rl import control
@@ -44,6 +45,17 @@ SLIP_EPS = 0.05           # m/s: rim speeds below this count as this (slip of a 
 NEAR = 0.5                # m: within this clearance, clearance and contacts are checked every step
 SPEED_SAFETY = 2.0        # bound on any footprint point's speed = this x the rolling bound
 _GEOMGROUP = np.array(arena.SONAR_GEOMGROUP, dtype=np.uint8)
+
+
+@numba.njit(cache=True)
+def _slip(qvel, sensordata, xmat, base, index, radius, eps, out):
+    """Slip of both wheels (DESIGN sec. 5); index rows: (wheel dof, hub-velocity sensor address)."""
+    hx, hy, hz = xmat[base, 0], xmat[base, 3], xmat[base, 6]
+    for w in range(2):
+        dof, a = index[w, 0], index[w, 1]
+        rim = qvel[dof] * radius[w]
+        ground = sensordata[a] * hx + sensordata[a + 1] * hy + sensordata[a + 2] * hz
+        out[w] = abs(rim - ground) / max(abs(rim), eps)
 
 
 class Physics(mujoco.Physics):
@@ -84,6 +96,9 @@ class Physics(mujoco.Physics):
         self._ray_dist = np.empty(s.rays_per_cone)
         self._ray_geom = np.empty(s.rays_per_cone, dtype=np.int32)
         self._good = (np.empty(m.nq), np.empty(m.nv), np.empty(m.na), np.zeros(1))
+        self._slip_index = np.array([[dof, a] for dof, a in zip(self._wheel_dadr, self._hub_vel)], np.int64)
+        self._slip_radius = np.array(self.wheel_radius, float)
+        self._slip_out = np.empty(2)
         self._warnings = self.data.ptr.warning.number        # a live view
         self.divergence: str | None = None
         self.after_substep = None     # callable(physics), run after every physics step
@@ -105,26 +120,27 @@ class Physics(mujoco.Physics):
         legacy step (mj_step2 then mj_step1), so positions, velocities and contacts are current.
 
         A MuJoCo warning (bad qpos/qvel/qacc, which MuJoCo also raises for non-finite values;
-        full contact buffers) sets :attr:`divergence`, rolls the state back to the last good
-        step and stops stepping until the next reset."""
+        full contact buffers) sets :attr:`divergence`, rolls the state back to where this call
+        began (the last good control step) and stops stepping until the next reset."""
         m, d = self.model.ptr, self.data.ptr
+        if self.divergence is not None:
+            return
         qpos, qvel, act, t = self._good
+        np.copyto(qpos, d.qpos)
+        np.copyto(qvel, d.qvel)
+        np.copyto(act, d.act)
+        t[0] = d.time
+        warnings, after = self._warnings, self.after_substep
         for _ in range(nstep):
-            if self.divergence is not None:
-                return
-            np.copyto(qpos, d.qpos)
-            np.copyto(qvel, d.qvel)
-            np.copyto(act, d.act)
-            t[0] = d.time
             mj.mj_step2(m, d)
             mj.mj_step1(m, d)
-            if self._warnings.any():      # zeroed by reset: any warning is a failed run
+            if any(warnings):             # zeroed by reset: any warning is a failed run
                 bad = [mj.mjtWarning(i).name for i, n in enumerate(self._warnings) if n]
                 self.divergence = f"MuJoCo warning {', '.join(bad)} at t={t[0]:.4f} s"
                 self._roll_back()
                 return
-            if self.after_substep is not None:
-                self.after_substep(self)
+            if after is not None:
+                after(self)
 
     def _roll_back(self) -> None:
         d = self.data.ptr
@@ -168,14 +184,16 @@ class Physics(mujoco.Physics):
         """[left, right] |rim speed - ground speed of the contact point| / max(|rim speed|, eps);
         the ground speed is the wheel centre's velocity along the chair's heading."""
         d = self.data.ptr
-        R, sd, qv = d.xmat[self._base], d.sensordata, d.qvel
-        hx, hy, hz = R[0], R[3], R[6]
-        out = []
-        for dof, r, a in zip(self._wheel_dadr, self.wheel_radius, self._hub_vel):
-            rim = qv[dof] * r
-            ground = sd[a] * hx + sd[a + 1] * hy + sd[a + 2] * hz
-            out.append(abs(rim - ground) / max(abs(rim), SLIP_EPS))
-        return out[0], out[1]
+        out = np.empty(2)
+        _slip(d.qvel, d.sensordata, d.xmat, self._base, self._slip_index, self._slip_radius, SLIP_EPS, out)
+        return float(out[0]), float(out[1])
+
+    def max_wheel_slip(self) -> float:
+        """The larger of :meth:`wheel_slip` (the per-physics-step path: one compiled call)."""
+        d = self.data.ptr
+        _slip(d.qvel, d.sensordata, d.xmat, self._base, self._slip_index, self._slip_radius, SLIP_EPS,
+              self._slip_out)
+        return max(self._slip_out[0], self._slip_out[1])
 
     def sonar_ranges(self) -> np.ndarray:
         """Noise-free reading of every sensor: nearest echo of its cone, capped at max range."""
@@ -251,7 +269,7 @@ class Navigate(base.Task):
 
     def _after_substep(self, physics: Physics) -> None:
         """Slip every physics step; clearance and contacts every step near obstacles."""
-        self._max_slip = max(self._max_slip, *physics.wheel_slip())
+        self._max_slip = max(self._max_slip, physics.max_wheel_slip())
         if self._skip > 0:
             self._skip -= 1
             return
