@@ -89,10 +89,11 @@ def _cmd_check(args) -> int:
     path = Path(args.file)
     data = config.read_toml(path)
     if "scenarios" in data:
+        from wcnav.evaluation.suite import expand
         suite, _ = config.load_suite(path)
-        for sc in suite.scenarios:
-            config.load_scenario(sc if not Path(sc).suffix else (path.parent / sc if not Path(sc).is_absolute() else sc))
-        print(f"{path}: a valid suite ({len(suite.scenarios)} scenarios x {len(suite.seeds)} seeds)")
+        runs = expand(suite, path)               # resolves and validates every run
+        print(f"{path}: a valid suite ({len(runs)} runs: {len(suite.scenarios)} scenarios x "
+              f"{len(suite.seeds)} seeds x the matrix and engines)")
     else:
         sc = config.load_scenario(path, seed=0)
         print(f"{path}: a valid scenario ({sc.name}, config {config.config_hash(sc)[:12]})")
