@@ -311,25 +311,43 @@ def test_foreign_mcap_is_not_a_run_log(tmp_path, capsys):
 
 def test_physics_log_has_state_model_and_renders(tmp_path, capsys):
     out = tmp_path / "phys"
-    wcnav.run("paper-fig3", engine="physics", out=out, overrides={"time_limit": 2}, plot=False)
+    wcnav.run("paper-fig3", engine="physics", out=out, overrides={"time_limit": 3.0}, plot=False)
     path = out / "run.mcap"
     log = reader.read(path, topics=[L.PHYSICS_STATE])
     states = log.series(L.PHYSICS_STATE)
-    assert len(states) == log.topics[L.OBSERVATION].count == 21
+    assert len(states) == log.topics[L.OBSERVATION].count == 31
     assert {"qpos", "qvel", "time"} <= set(states[0][1])
     assert L.MJCF_ATTACHMENT in log.attachments and "<mujoco" in log.text_attachment(L.MJCF_ATTACHMENT)
     assert cli.main(["replay", str(path)]) == 0
     capsys.readouterr()
     video = tmp_path / "v.mp4"
     try:
-        import imageio_ffmpeg  # noqa: F401
+        import imageio_ffmpeg
     except ImportError:
         assert cli.main(["render", str(path), "--out", str(video)]) == 2
         assert "no MP4 encoder" in capsys.readouterr().err
-        assert len(list((tmp_path / "v_frames").glob("*.png"))) == 21
+        import matplotlib.pyplot as plt
+        frames = [plt.imread(p) for p in sorted((tmp_path / "v_frames").glob("*.png"))]
+        assert len(frames) == 31
     else:
         assert cli.main(["render", str(path), "--out", str(video)]) == 0
+        assert "1280x480 (follow | top view)" in capsys.readouterr().out
         assert video.stat().st_size > 1000
+        reader_ = imageio_ffmpeg.read_frames(str(video))
+        meta = next(reader_)
+        assert tuple(meta["size"]) == (1280, 480)
+        frames = [np.frombuffer(f, np.uint8).reshape(480, 1280, 3) for f in reader_]
+        assert len(frames) == 31
+    for img in (frames[0], frames[-1]):
+        img = np.asarray(img)[..., :3].astype(float)
+        if img.max() <= 1.0:
+            img *= 255.0
+        left, right = img[:, : img.shape[1] // 2], img[:, img.shape[1] // 2:]
+        assert np.abs(left - right).mean() > 10.0           # two different views, not one twice
+        # the DVZ is drawn in both: orange (undeformed) and red (deformed) pixels
+        for half in (left, right):
+            r, g, b = half[..., 0], half[..., 1], half[..., 2]
+            assert np.count_nonzero((r > 150) & (g < 110) & (b < 80)) > 100
     # a kinematic log has nothing to render
     kin, _ = _run(tmp_path, "kin")
     assert cli.main(["render", str(kin), "--out", str(video)]) == 2

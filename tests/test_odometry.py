@@ -106,8 +106,9 @@ def test_borenstein_formulas_recover_type_a_and_b_errors(alpha, beta):
             th += s * (math.pi / 2 - alpha)
         return x
     a, b, E_d, E_b = umbmark.borenstein(ret("cw"), ret("ccw"), L, 0.56)
-    assert a == pytest.approx(alpha, abs=0.05 * abs(alpha) + 2e-4)
-    assert b == pytest.approx(beta, abs=0.05 * abs(beta) + 2e-4)
+    tol = 0.05 * max(abs(alpha), abs(beta)) + 2e-4        # first order: small cross terms
+    assert a == pytest.approx(alpha, abs=tol)
+    assert b == pytest.approx(beta, abs=tol)
     assert (E_b > 1) == (alpha > 0) or alpha == 0
     assert (E_d > 1) == (beta > 0) or beta == 0
 
@@ -151,13 +152,18 @@ def test_fitted_model_is_consistent_and_an_overconfident_one_is_not_in_physics()
 
 
 def test_kinematic_fit_recovers_the_injected_slip_and_passes_held_out():
-    over = {"chair.errors.wheel_slip_std": 0.03}
-    runs, cfg = _mc("kinematic", range(24), ["straight", "arc"], over)
+    over = {"chair.errors.wheel_slip_std": 0.03, "chair.errors.left_radius_scale": 1.0,
+            "chair.errors.right_radius_scale": 1.0, "chair.errors.track_scale": 1.0}
+    runs, cfg = _mc("kinematic", range(24), ["straight", "spin"], over)     # no arc: eq. (3) is Euler (see docs)
     seeds = np.array([r["seed"] for r in runs])
     fit_i, test_i = np.flatnonzero(seeds % 2 == 0), np.flatnonzero(seeds % 2 == 1)
     res = odometry_check.analyse(runs, "wheel", fit_i, test_i, None, cfg.montecarlo)
-    b_true = 0.03 ** 2 / 10                               # sigma^2 / substeps per control period
-    assert res["params"][1] == pytest.approx(b_true, rel=0.5)
+    # the world's noise is a per-wheel model with a = 0, b = sigma^2 / substeps per control period;
+    # at cruise a|ds| and b ds^2 are collinear, so compare the predicted covariances, not (a, b)
+    truth = error_model.covariances([0.0, 0.03 ** 2 / 10, 0.0], res["B"])
+    fitted = error_model.covariances(res["params"], res["B"])
+    ratio = np.trace(fitted, axis1=1, axis2=2) / np.trace(truth, axis1=1, axis2=2)
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), (res["params"], ratio)
     assert res["fitted"].passed, res["fitted"]
     assert res["overconfident"].verdict == "too confident"
 

@@ -75,6 +75,7 @@ class Driver:
         self._phase = "move"
         self._paused = 0.0
         self._t_prev = None
+        self._turn_seg = None
         self.done = not self.segments
 
     @property
@@ -137,14 +138,13 @@ class Driver:
         if seg.kind == WAIT:
             self._paused += dt
             return self._paused >= seg.duration, 0.0, 0.0
+        turned = self._turned(th)
         if seg.kind == TURN:
-            target = wrap(th0 + seg.angle)
-            rem = wrap(target - th)
-            turned = wrap(th - th0)
-            # past the target (overshoot) or within half a step of it: stop
-            if abs(rem) <= 0.5 * abs(self.r) * dt + 1e-4 or (abs(turned) > abs(seg.angle) * 0.5 and rem * seg.angle < 0):
+            # turned so far counts every step's heading change, so half turns are unambiguous
+            rem = abs(seg.angle) - math.copysign(1.0, seg.angle) * turned
+            if rem <= 0.5 * abs(self.r) * dt + 1e-4:           # there, past it, or within half a step
                 return True, 0.0, 0.0
-            self.r = math.copysign(self._profile(self.r, abs(rem), self.yaw_rate, self.yaw_accel, dt, 0.03), rem)
+            self.r = math.copysign(self._profile(self.r, rem, self.yaw_rate, self.yaw_accel, dt, 0.03), seg.angle)
             return False, 0.0, self.r
         c, s = math.cos(th0), math.sin(th0)
         if seg.kind == LINE:
@@ -161,7 +161,6 @@ class Driver:
         # arc: constant curvature, feedback on the distance to the centre and on the heading
         R = seg.length / seg.angle
         cx, cy = x0 - R * s, y0 + R * c
-        turned = wrap(th - th0) if abs(seg.angle) < math.pi else self._unwrap_turn(th)
         rem_angle = abs(seg.angle) - math.copysign(1.0, seg.angle) * turned
         rem = rem_angle * abs(R)
         if rem <= 0.5 * abs(self.u) * dt + 1e-4:
@@ -169,16 +168,17 @@ class Driver:
         self.u = self._profile(self.u, rem, self.speed, self.accel, dt, 0.02)
         radial = math.hypot(x - cx, y - cy) - abs(R)
         heading_ref = math.atan2(y - cy, x - cx) + math.copysign(math.pi / 2, seg.angle)
-        r = self.u / R - math.copysign(1.0, seg.angle) * 1.0 * radial - 1.5 * wrap(th - heading_ref)
+        r = self.u / R + math.copysign(1.0, seg.angle) * 1.0 * radial - 1.5 * wrap(th - heading_ref)   # outside: turn in
         return False, self.u, r
 
-    def _unwrap_turn(self, th):
-        prev = getattr(self, "_arc_turn", None)
-        if prev is None or self._arc_seg != self.index:
-            self._arc_seg, self._arc_turn, self._arc_th = self.index, 0.0, self.ref[2]
-        self._arc_turn += wrap(th - self._arc_th)
-        self._arc_th = th
-        return self._arc_turn
+    def _turned(self, th) -> float:
+        """Heading change (odometry) since the current segment began, unwrapped step by step."""
+        if self._turn_seg != self.index:
+            self._turn_seg, self._turn_acc, self._turn_th = self.index, wrap(th - self.ref[2]), th
+        else:
+            self._turn_acc += wrap(th - self._turn_th)
+            self._turn_th = th
+        return self._turn_acc
 
     def _command(self, u: float, r: float) -> np.ndarray:
         vl, vr = inverse(u, r, self.track)

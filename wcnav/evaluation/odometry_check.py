@@ -15,7 +15,7 @@
 Writes ``odometry.md``, ``motion_model.toml`` (a table to paste into a scenario, or ``--set``
 flags), ``ellipses.png``, ``error_vs_distance.png`` and ``results.json`` under ``--out``.
 
-The config file (``suites/odometry.toml`` by default) is a TOML table checked by
+The config file (``suites/odometry/default.toml`` by default) is a TOML table checked by
 :class:`OdometryConfig`. ``--set KEY=VALUE`` overrides it: keys starting with ``umbmark.``,
 ``montecarlo.``, ``localization.`` or a top-level field change the check; any other key is a
 scenario override applied to every run (``--set chair.errors.track_scale=1.05``).
@@ -60,8 +60,8 @@ class MonteCarloConfig(Strict):
     arc_angle: PosFloat = Field(math.pi, description="rad")
     spin_angle: PosFloat = Field(2 * math.pi, description="rad, turned on the spot (in two halves)")
     square_side: PosFloat = Field(3.0, description="m")
-    speed: PosFloat = Field(0.5, description="m/s")
-    yaw_rate: PosFloat = Field(0.6, description="rad/s")
+    speed: PosFloat = Field(0.4, description="m/s (like UMBmark's: the effective track depends on the turn rate)")
+    yaw_rate: PosFloat = Field(0.5, description="rad/s")
     scenario_particles: Annotated[int, Field(ge=1)] = Field(200, description="filter size in the scenario's own path (speed)")
     confidence: Annotated[float, Field(gt=0, lt=1)] = Field(0.95, description="two-sided chi-square interval of the NEES test")
     overconfidence: PosFloat = Field(25.0, description="the too-confident model: fitted variances / this")
@@ -86,7 +86,7 @@ class OdometryConfig(Strict):
 
 
 def load_config(path=None, sets: dict[str, str] | None = None) -> OdometryConfig:
-    path = Path(path) if path else paths.suites_dir() / "odometry.toml"
+    path = Path(path) if path else paths.suites_dir() / "odometry" / "default.toml"
     data = config.read_toml(path)
     for k, v in (sets or {}).items():
         v = config.parse_value(v) if isinstance(v, str) else v
@@ -451,7 +451,7 @@ def report(out: Path, cfg, ctx: dict) -> str:
             lines.append(f"| fitted, {name} only | {_c(c)} |")
         lines.append("")
     best = ctx["best"]
-    lines += [f"Chosen for `motion_model.toml`: the **{best['kind']}** model (lower held-out NLL). "
+    lines += [f"Chosen for `motion_model.toml`: the **{best['kind']}** model (consistent first, then the lower held-out NLL). "
               f"Consistency verdict: **{best['fitted'].verdict}** (average NEES {best['fitted'].anees:.2f}, "
               f"bounds {best['fitted'].lo:.2f}–{best['fitted'].hi:.2f}); the too-confident model: "
               f"**{best['overconfident'].verdict}** ({best['overconfident'].anees:.1f}).", "",
@@ -508,7 +508,8 @@ def run_check(cfg: OdometryConfig, out: Path, progress=print) -> dict:
         naive = np.array([loc0.motion_noise[0], loc0.motion_noise[1], loc0.motion_floor_std ** 2])
         models = [analyse(runs, "wheel", fit_idx, test_idx, naive, cfg.montecarlo),
                   analyse(runs, "thrun", fit_idx, test_idx, None, cfg.montecarlo)]
-        best = min(models, key=lambda m: m["nll_test"])
+        # consistent models first, then the better held-out likelihood
+        best = min(models, key=lambda m: (not m["fitted"].passed, m["nll_test"]))
         fitted_over = model_overrides(scales, best["kind"], best["params"])
         ctx = {"umbmark": um, "scenario": sc, "effective": eff, "spins": spins, "summary": summary(runs),
                "models": models, "best": best, "naive": naive, "fitted_over": fitted_over}
