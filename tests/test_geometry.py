@@ -105,3 +105,14 @@ def test_point_inside_and_outside():
     assert world.contains_point(0.5, 0.5) and world.contains_point(5.0, 0.2)
     assert not world.contains_point(3.0, 3.0)
     assert world.point_distance(3.0, 0.0) == pytest.approx(Polygon(world.rect_polygons[0]).distance(Point(3.0, 0.0)))
+
+
+def test_reading_a_subset_of_sensors_equals_those_columns_of_the_full_read():
+    sc = config.load_scenario("paper-fig5")
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles)
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(-6, 9, 200), rng.uniform(-6, 11, 200), rng.uniform(-3, 3, 200)])
+    full = sonar.read(world, poses)
+    for mask in ([True, False, True, False], [False, False, False, True], [True, True, True, True]):
+        np.testing.assert_array_equal(sonar.read(world, poses, sensors=np.array(mask)), full[:, mask])

@@ -346,17 +346,35 @@ class Sonar:
         self.group = np.repeat(np.arange(len(layout)), k).astype(np.int64)
         self.first = origin_groups(self.ray_x, self.ray_y)
         self.n = len(layout)
+        self._subsets: dict = {}
 
     @classmethod
     def from_config(cls, sensors) -> "Sonar":
         return cls(sensors.layout, sensors.max_range, sensors.cone_half_angle, sensors.rays_per_cone)
 
     def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
-             out: np.ndarray | None = None) -> np.ndarray:
-        """Noise-free readings (P, S) of every sensor at every pose."""
+             out: np.ndarray | None = None, sensors: np.ndarray | None = None) -> np.ndarray:
+        """Noise-free readings (P, S) of every sensor at every pose; with a boolean ``sensors``
+        mask, (P, S_used) of those sensors only (their rays alone are cast)."""
         poses = np.asarray(poses, float).reshape(-1, 3)
-        rays = world.cast(poses, self.ray_x, self.ray_y, self.ray_angle, self.max_range, rays_out, self.first)
-        if out is None:
-            out = np.empty((poses.shape[0], self.n))
-        _reduce_min(rays, self.group, self.n, out)
+        ray_x, ray_y, ray_angle, group, first, n = self._subset(sensors)
+        if rays_out is not None:
+            rays_out = rays_out[:, :len(ray_x)]
+        rays = world.cast(poses, ray_x, ray_y, ray_angle, self.max_range, rays_out, first)
+        out = np.empty((poses.shape[0], n)) if out is None else out[:, :n]
+        _reduce_min(rays, group, n, out)
         return out
+
+    def _subset(self, sensors):
+        if sensors is None or np.all(sensors):
+            return self.ray_x, self.ray_y, self.ray_angle, self.group, self.first, self.n
+        key = tuple(bool(b) for b in sensors)
+        cached = self._subsets.get(key)
+        if cached is None:
+            keep = np.asarray(sensors, bool)[self.group]
+            ids = np.flatnonzero(sensors)
+            group = np.searchsorted(ids, self.group[keep]).astype(np.int64)
+            rx, ry = self.ray_x[keep].copy(), self.ray_y[keep].copy()
+            cached = (rx, ry, self.ray_angle[keep].copy(), group, origin_groups(rx, ry), len(ids))
+            self._subsets[key] = cached
+        return cached

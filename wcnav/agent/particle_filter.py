@@ -76,8 +76,8 @@ class ParticleFilter:
         self.resampled = False
         if not self.updated:
             return False
-        pred = self.sonar.read(self.map, self.particles, self._rays, self._pred)
-        e = (ranges[None, use] - pred[:, use]) / self.cfg.sigma                # eq. (18)
+        pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
+        e = (ranges[None, use] - pred) / self.cfg.sigma                        # eq. (18)
         log_p = -0.5 * e * e                                                   # eq. (19)
         if self.cfg.likelihood == "product":
             self.log_w = self.log_w + log_p.sum(axis=1)
