@@ -43,6 +43,7 @@ from wcnav.world import arena, kinematic, sensors
 PREFIX = "wheelchair/"
 SLIP_EPS = 0.05           # m/s: rim speeds below this count as this (slip of a stopped wheel)
 NEAR = 0.5                # m: within this clearance, clearance and contacts are checked every step
+CONTACT_GATE = 0.02       # m: MuJoCo's contact list is read only below this footprint clearance
 SPEED_SAFETY = 2.0        # bound on any footprint point's speed = this x the rolling bound
 _GEOMGROUP = np.array(arena.SONAR_GEOMGROUP, dtype=np.uint8)
 
@@ -252,6 +253,7 @@ class Navigate(base.Task):
             physics.data.qpos[physics._root_qadr + 2] = d.roughness_height
         physics.forward()
         physics.after_substep = self._after_substep
+        self._dt = physics.timestep()
         self.termination = None
         self._collisions = 0
         self._contact = self._touched = False
@@ -277,8 +279,10 @@ class Navigate(base.Task):
         self._min_clearance = min(self._min_clearance, self._clearance)
         # far from obstacles: skip the steps in which no footprint point, moving at most
         # _speed_bound m/s, can come within NEAR of one
-        self._skip = int(min((self._clearance - NEAR) / (self._speed_bound * physics.timestep()), 1e9))
-        contact = self._skip <= 0 and physics.chair_obstacle_contacts() > 0
+        self._skip = int(min((self._clearance - NEAR) / (self._speed_bound * self._dt), 1e9))
+        # the collision geometry is the footprint box: MuJoCo can only report a chair-obstacle
+        # contact when the footprint is (nearly) touching, so the contact list is read only then
+        contact = self._clearance <= CONTACT_GATE and physics.chair_obstacle_contacts() > 0
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact
