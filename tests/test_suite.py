@@ -113,3 +113,18 @@ def test_bad_suite_file_is_exit_2(tmp_path, capsys):
     assert cli.main(["suite", str(s), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "no-such-scenario" in err and err.count("\n") == 1
+
+
+def test_a_suite_runs_after_the_parallel_ray_caster_was_used_in_this_process(tmp_path):
+    """GNU OpenMP does not survive fork(): the pool must not fork from a process whose ray-caster
+    threads have run (it once killed every worker: 'fork() called from a process already using
+    GNU OpenMP')."""
+    import numpy as np
+
+    from wcnav import config, geometry
+    sc = config.load_scenario("paper-fig5")
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles)
+    sonar.read(world, np.zeros((500, 3)))                    # >= 64 poses: the threaded kernel
+    rs = suite_mod.run_suite(write(tmp_path, SUITE), tmp_path / "o", jobs=1, log=False)  # 2 threads
+    assert len(rs) == 4 and all(r["passed"] for r in rs), [r["failures"] for r in rs]

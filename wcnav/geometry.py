@@ -61,51 +61,69 @@ def _ray_circle(fx, fy, dx, dy, r, best):
     return t if t < best else best
 
 
-def _cast_body(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
-    """Rays are grouped by origin: rays first[g]..first[g+1]-1 start at (ox, oy)[first[g]].
-    Per particle and origin, each shape is moved into its own frame once for all its rays."""
+@numba.njit(cache=True, inline="always")
+def _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, out):
+    """All rays of pose i. Rays are grouped by origin: rays first[g]..first[g+1]-1 start at
+    (ox, oy)[first[g]]; per origin, each shape is moved into its own frame once for all its rays."""
     n_rays = ox.shape[0]
-    ca = np.empty(n_rays)
-    sa = np.empty(n_rays)
+    c = math.cos(pth[i])
+    s = math.sin(pth[i])
     for j in range(n_rays):
+        out[i, j] = max_range
+    for g in range(first.shape[0] - 1):
+        j0, j1 = first[g], first[g + 1]
+        x0 = px[i] + c * ox[j0] - s * oy[j0]
+        y0 = py[i] + s * ox[j0] + c * oy[j0]
+        for k in range(rects.shape[0]):
+            rc, rs, rb = rects[k, 4], rects[k, 5], rects[k, 6]
+            rx = x0 - rects[k, 0]
+            ry = y0 - rects[k, 1]
+            outside = rx * rx + ry * ry > rb * rb
+            lx = rc * rx + rs * ry
+            ly = -rs * rx + rc * ry
+            for j in range(j0, j1):
+                dx = c * ca[j] - s * sa[j]          # cos(theta + angle), by the addition formula
+                dy = s * ca[j] + c * sa[j]
+                if outside:                          # cull: passes the bounding circle beyond best
+                    proj = -(rx * dx + ry * dy)
+                    if proj < 0.0 or proj - rb > out[i, j]:
+                        continue
+                out[i, j] = _ray_rect_local(lx, ly, rc * dx + rs * dy, -rs * dx + rc * dy,
+                                            rects[k, 2], rects[k, 3], out[i, j])
+        for k in range(circles.shape[0]):
+            fx = x0 - circles[k, 0]
+            fy = y0 - circles[k, 1]
+            for j in range(j0, j1):
+                dx = c * ca[j] - s * sa[j]
+                dy = s * ca[j] + c * sa[j]
+                out[i, j] = _ray_circle(fx, fy, dx, dy, circles[k, 2], out[i, j])
+
+
+@numba.njit(cache=True)
+def _trig(ang):
+    ca = np.empty(ang.shape[0])
+    sa = np.empty(ang.shape[0])
+    for j in range(ang.shape[0]):
         ca[j] = math.cos(ang[j])
         sa[j] = math.sin(ang[j])
+    return ca, sa
+
+
+@numba.njit(cache=True)
+def _cast(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
+    ca, sa = _trig(ang)
+    for i in range(px.shape[0]):
+        _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, out)
+
+
+@numba.njit(cache=True, parallel=True)
+def _cast_parallel(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
+    """:func:`_cast` with the poses split over threads (the same arithmetic per ray)."""
+    ca, sa = _trig(ang)
     for i in numba.prange(px.shape[0]):
-        c = math.cos(pth[i])
-        s = math.sin(pth[i])
-        for j in range(n_rays):
-            out[i, j] = max_range
-        for g in range(first.shape[0] - 1):
-            j0, j1 = first[g], first[g + 1]
-            x0 = px[i] + c * ox[j0] - s * oy[j0]
-            y0 = py[i] + s * ox[j0] + c * oy[j0]
-            for k in range(rects.shape[0]):
-                rc, rs, rb = rects[k, 4], rects[k, 5], rects[k, 6]
-                rx = x0 - rects[k, 0]
-                ry = y0 - rects[k, 1]
-                outside = rx * rx + ry * ry > rb * rb
-                lx = rc * rx + rs * ry
-                ly = -rs * rx + rc * ry
-                for j in range(j0, j1):
-                    dx = c * ca[j] - s * sa[j]          # cos(theta + angle), by the addition formula
-                    dy = s * ca[j] + c * sa[j]
-                    if outside:                          # cull: passes the bounding circle beyond best
-                        proj = -(rx * dx + ry * dy)
-                        if proj < 0.0 or proj - rb > out[i, j]:
-                            continue
-                    out[i, j] = _ray_rect_local(lx, ly, rc * dx + rs * dy, -rs * dx + rc * dy,
-                                                rects[k, 2], rects[k, 3], out[i, j])
-            for k in range(circles.shape[0]):
-                fx = x0 - circles[k, 0]
-                fy = y0 - circles[k, 1]
-                for j in range(j0, j1):
-                    dx = c * ca[j] - s * sa[j]
-                    dy = s * ca[j] + c * sa[j]
-                    out[i, j] = _ray_circle(fx, fy, dx, dy, circles[k, 2], out[i, j])
+        _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, out)
 
 
-_cast = numba.njit(cache=True)(_cast_body)
-_cast_parallel = numba.njit(cache=True, parallel=True)(_cast_body)   # same arithmetic, particles split
 PARALLEL_MIN_POSES = 64
 
 

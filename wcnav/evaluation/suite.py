@@ -10,6 +10,7 @@ finished, and ``--resume`` runs only what is missing.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import multiprocessing
 import hashlib
 import itertools
 import json
@@ -107,19 +108,6 @@ def append_result(path: Path, result: dict):
         os.close(fd)
 
 
-def _warm():
-    """Import the heavy modules and load the compiled kernels once in the parent, so that the
-    pool's forked workers start with them (serial kernels only: no threads before a fork)."""
-    import numpy as np
-
-    from wcnav import geometry
-    from wcnav.evaluation import runner  # noqa: F401  (world, agent, dm_control, mujoco)
-    from wcnav.world import physics  # noqa: F401
-    world = geometry.Map.from_obstacles([])
-    world.cast(np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.zeros(1), 1.0)
-    world.clearance(geometry.footprint_polygon((0.0, 1.0, -0.5, 0.5)), (0.0, 0.0, 0.0))
-
-
 def _executor(backend: str, jobs: int, scheduler: str | None):
     if backend == "dask":
         try:
@@ -138,8 +126,11 @@ def _executor(backend: str, jobs: int, scheduler: str | None):
             client.close()
             cluster.close()
         return client.get_executor(), close
-    _warm()
-    pool = cf.ProcessPoolExecutor(max_workers=jobs)
+    # forkserver: workers fork from a clean server (never from a parent whose OpenMP threads are
+    # running, which GNU OpenMP does not survive) that has already imported the world and agent
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["wcnav.evaluation.warm"])
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 
