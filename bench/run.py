@@ -148,11 +148,14 @@ def bench_suite(tmp: Path) -> dict:
         engine = "kinematic"
     """))
     out = {}
-    for jobs in (1, 2):
+    for name, jobs, threads in (("j1t1", 1, 1), ("j1", 1, None), ("j2", 2, None)):
         t0 = time.perf_counter()
-        run_suite(suite, tmp / f"suite-j{jobs}", jobs=jobs, log=False)
-        out[jobs] = time.perf_counter() - t0
-    return {"suite_speedup_2_jobs": out[1] / out[2], "suite_jobs1_wall_s": out[1], "suite_jobs2_wall_s": out[2]}
+        run_suite(suite, tmp / f"suite-{name}", jobs=jobs, log=False, threads=threads)
+        out[name] = time.perf_counter() - t0
+    # process scaling: one thread per run in both; and against the default --jobs 1, whose runs
+    # already use both cores in the ray caster
+    return {"suite_speedup_2_jobs": out["j1t1"] / out["j2"], "suite_speedup_2_jobs_vs_threaded_1_job": out["j1"] / out["j2"],
+            "suite_jobs1_1thread_wall_s": out["j1t1"], "suite_jobs1_wall_s": out["j1"], "suite_jobs2_wall_s": out["j2"]}
 
 
 def bench_memory(tmp: Path) -> dict:

@@ -135,7 +135,8 @@ def _executor(backend: str, jobs: int, scheduler: str | None):
 
 
 def run_suite(suite_ref, out: Path, jobs: int = 1, backend: str = "local", scheduler: str | None = None,
-              resume: bool = False, log: bool = True, on_result=None) -> list[dict]:
+              resume: bool = False, log: bool = True, on_result=None, threads: int | None = None) -> list[dict]:
+    """Run a suite; ``threads`` per run defaults to cores // jobs (the ray caster's threads)."""
     suite, path = config.load_suite(suite_ref)
     specs = expand(suite, path)
     out.mkdir(parents=True, exist_ok=True)
@@ -149,7 +150,8 @@ def run_suite(suite_ref, out: Path, jobs: int = 1, backend: str = "local", sched
     if todo:
         executor, close = _executor(backend, jobs, scheduler)
         try:
-            threads = max(1, (os.cpu_count() or 1) // jobs) if backend == "local" else 1
+            if threads is None:
+                threads = max(1, (os.cpu_count() or 1) // jobs) if backend == "local" else 1
             futures = {executor.submit(run_one, s, str(out), log, criteria, suite.time_budget, threads): s
                        for s in todo}
             for fut in cf.as_completed(futures):
