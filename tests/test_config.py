@@ -49,6 +49,7 @@ BAD = {
     "wrong type": (GOOD.replace("x = 4.0", 'x = "far"'), "target.x"),
     "negative particles": (GOOD + "\n[agent.localization]\nparticles = -5\n", "agent.localization.particles"),
     "target in obstacle": (GOOD.replace("x = 4.0, y = 0.0", "x = 4.0, y = 1.5"), "inside an obstacle"),
+    "period not a multiple": (GOOD + "\n[agent]\ncontrol_period = 0.0031\n", "whole multiple of physics.timestep"),
     "start on a wall": (GOOD.replace("start = [-1.0, 1.5]", "start = [-1.0, 0.2]").replace("end = [6.0, 1.5]", "end = [6.0, 0.2]"),
                         "overlaps an obstacle"),
 }
@@ -85,3 +86,17 @@ def test_scenarios_lists_the_shipped_ones(capsys):
     assert code == 0
     for name in ("paper-fig3", "paper-fig4", "paper-fig5", "hallway"):
         assert name in out
+
+
+def test_bad_log_particles_is_exit_2(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "run", "paper-fig3", "--engine", "kinematic", "--out", str(tmp_path),
+                           "--log-particles", "some")
+    assert code == 2 and "--log-particles" in err and err.count("\n") == 1
+    import wcnav
+    with pytest.raises(config.ConfigError, match="log_particles"):
+        wcnav.run("paper-fig3", engine="kinematic", out=tmp_path, log_particles="some")
+
+
+def test_unknown_engine_is_exit_2(capsys):
+    code, _, err = run_cli(capsys, "run", "paper-fig3", "--engine", "warp")
+    assert code == 2 and "engine" in err
