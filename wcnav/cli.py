@@ -108,7 +108,7 @@ def _cmd_run(args) -> int:
     if lp not in ("every", "none") and not lp.isdigit():
         raise UsageError(f"--log-particles: expected every, none or a number (got {lp!r})")
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-{args.engine}-s{args.seed}"
-    interactive = sys.stderr.isatty()
+    interactive = sys.stderr.isatty() and not os.environ.get("CI")
     progress = None
     bar = None
     if interactive:
