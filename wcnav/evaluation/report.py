@@ -152,7 +152,9 @@ def plots(results, suite, suite_path: Path, out: Path):
         ax.set_aspect("equal")
         ax.autoscale_view()
         ax.grid(alpha=0.3)
-        ax.set_title(f"{scenario}: {len(rs)} runs (green passed, red failed)")
+        generated = sc is not None and sc.generator is not None
+        ax.set_title(f"{scenario}: {len(rs)} runs (green passed, red failed)"
+                     + (f"\nobstacles drawn: seed {first['seed']}'s field (each seed has its own)" if generated else ""))
         fig.tight_layout()
         fig.savefig(out / f"trajectories_{scenario}.png", dpi=100)
         plt.close(fig)
