@@ -6,7 +6,8 @@ per seed, always solvable: start and target are kept clear and connected for the
 - ``doorways``: a 2.4 m corridor from the start to the target crossed by ``doors`` walls, each with
   one opening of ``door_width`` at a random place (the hardest case for a wheelchair). A reactive
   method cannot *find* a door off its straight line (the chair circles in front of the wall), so
-  the family also gives a route: a waypoint 1 m before each door's centre and one 0.6 m after it.
+  the family also gives a route: a waypoint 1 m before each door's centre and one 1.5 m after it
+  (the chair's rear must be through before it turns).
   What it tests is passing the door.
 
 Solvability is checked on an occupancy grid of the obstacles inflated by the chair's half-width:
@@ -107,7 +108,7 @@ def _doorways(g: dict, start, target, rng, half_width):
     for k in range(doors):
         s = spacing * (k + 1)
         c = rng.uniform(-half + width / 2 + 0.1, half - width / 2 - 0.1)
-        waypoints += [at(s - 1.0, c), at(s + 0.6, c)]      # line up before the door, then through
+        waypoints += [at(s - 1.0, c), at(s + 1.5, c)]      # line up before the door, then through
         if c + width / 2 < half - 0.01:
             obs.append({"kind": "wall", "start": at(s, c + width / 2), "end": at(s, half), "thickness": t})
         if c - width / 2 > -half + 0.01:
