@@ -15,7 +15,7 @@ import numpy as np
 from wcnav import geometry
 from wcnav.agent import dvz
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
-from wcnav.agent.kinematics import forward, inverse, wrap
+from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
 
@@ -58,7 +58,6 @@ class Navigator:
         self._below_since = None
         self._turn = 0.0
         self._memory = np.zeros((0, 3))
-        self._t_prev = None
         self.u = 0.0
         self.r = 0.0
         self.wheels = np.zeros(2)                 # V_L, V_R commanded, m/s
@@ -93,17 +92,12 @@ class Navigator:
     def __call__(self, timestep) -> np.ndarray:
         obs = timestep.observation
         t = float(obs["time"])
-        if timestep.first() or self._t_prev is None:
+        if timestep.first() or not self.odometry.started:
             self.reset()
-            self.odometry.reset(self.start, obs["encoders"])
-            self._t_prev = t
-        dt = max(t - self._t_prev, 1e-9)
-        self._t_prev = t
         self.events = []
 
         # localization
-        dl, dr = self.odometry.increments(obs["encoders"])
-        self.odometry.update(dl, dr)
+        dl, dr, dt = self.odometry.observe(timestep, self.start)
         if not timestep.first():
             self.pf.predict(dl, dr)
         self._ranges = obs["ranges"]

@@ -47,6 +47,25 @@ class Odometry:
     def reset(self, pose, ticks=None):
         self.pose = np.array(pose, dtype=float)
         self._ticks = None if ticks is None else np.asarray(ticks, dtype=np.int64).copy()
+        self._time = None
+
+    @property
+    def started(self) -> bool:
+        return self._time is not None
+
+    def observe(self, timestep, start) -> tuple[float, float, float]:
+        """Dead reckoning over one dm_env time step: (d_left, d_right, dt). A FIRST step (or
+        the first call) restarts at ``start`` with the current ticks as the zero."""
+        obs = timestep.observation
+        t = float(obs["time"])
+        if timestep.first() or self._time is None:
+            self.reset(start, obs["encoders"])
+            self._time = t
+        dt = max(t - self._time, 1e-9)
+        self._time = t
+        d_left, d_right = self.increments(obs["encoders"])
+        self.update(d_left, d_right)
+        return d_left, d_right, dt
 
     def increments(self, ticks) -> tuple[float, float]:
         """Left and right wheel displacements (m) since the previous call."""

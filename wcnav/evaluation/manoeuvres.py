@@ -74,7 +74,7 @@ class Driver:
         self.u = self.r = 0.0
         self._phase = "move"
         self._paused = 0.0
-        self._t_prev = None
+        self.odometry.reset(self.start)
         self._turn_seg = None
         self.done = not self.segments
 
@@ -99,15 +99,9 @@ class Driver:
         self.done = self.index >= len(self.segments)
 
     def __call__(self, timestep) -> np.ndarray:
-        obs = timestep.observation
-        t = float(obs["time"])
-        if timestep.first() or self._t_prev is None:
+        if timestep.first() or not self.odometry.started:
             self.reset()
-            self.odometry.reset(self.start, obs["encoders"])
-            self._t_prev = t
-        dt = max(t - self._t_prev, 1e-9)
-        self._t_prev = t
-        self.odometry.update(*self.odometry.increments(obs["encoders"]))
+        _, _, dt = self.odometry.observe(timestep, self.start)
         if self.done or timestep.last():
             return self._command(0.0, 0.0)
         if self._phase == "pause":

@@ -36,7 +36,7 @@ from pydantic import Field, ValidationError
 
 from wcnav import config, paths
 from wcnav.agent import odometry as odo
-from wcnav.config import ConfigError, NonNeg, PosFloat, Strict
+from wcnav.config import ConfigError, PosFloat, Strict
 from wcnav.evaluation import error_model, manoeuvres, umbmark
 
 MANOEUVRES = ("straight", "arc", "spin", "square_cw", "square_ccw", "scenario")

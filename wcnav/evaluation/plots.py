@@ -7,7 +7,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Ellipse, Polygon  # noqa: E402
 
 from wcnav import geometry  # noqa: E402

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import struct
 import tomllib
-from collections import Counter, OrderedDict
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -158,7 +158,6 @@ def read(path, topics=None) -> RunLog:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         decoders: dict[int, object] = {}
-        counts: Counter = Counter()
         from mcap_protobuf.decoder import DecoderFactory
         proto = DecoderFactory()
 
