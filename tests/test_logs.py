@@ -351,3 +351,17 @@ def test_physics_log_has_state_model_and_renders(tmp_path, capsys):
     # a kinematic log has nothing to render
     kin, _ = _run(tmp_path, "kin")
     assert cli.main(["render", str(kin), "--out", str(video)]) == 2
+
+
+def test_shipped_foxglove_layout_is_what_the_sdk_builds_and_names_real_topics(tmp_path):
+    pytest.importorskip("foxglove.layouts")
+    from wcnav.logs import layout
+    shipped = layout.LAYOUT_FILE.read_text()
+    assert shipped == layout.build()
+    topics = set(json.loads(shipped)["content"]["items"][0]["content"]["config"]["topics"])
+    log = tmp_path / "r"
+    wcnav.run("paper-fig3", engine="kinematic", out=log, overrides={"time_limit": 2.0})
+    from mcap.reader import make_reader
+    with open(log / "run.mcap", "rb") as f:
+        logged = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert topics <= logged
