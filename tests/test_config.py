@@ -100,3 +100,10 @@ def test_bad_log_particles_is_exit_2(capsys, tmp_path):
 def test_unknown_engine_is_exit_2(capsys):
     code, _, err = run_cli(capsys, "run", "paper-fig3", "--engine", "warp")
     assert code == 2 and "engine" in err
+
+
+def test_an_output_folder_that_cannot_be_made_is_exit_2(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, _, err = run_cli(capsys, "run", "paper-fig3", "--engine", "kinematic", "--out", str(blocker / "out"))
+    assert code == 2 and str(blocker / "out") in err and "output folder" in err and err.count("\n") == 1

@@ -21,6 +21,14 @@ class OverBudget(RuntimeError):
     """The run took more wall time than its budget."""
 
 
+def make_output_dir(out: Path) -> None:
+    """Create an output folder; a path that cannot be one is bad input (exit 2), not a crash."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"{out}: cannot create the output folder ({e.strerror or e})") from None
+
+
 def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, overrides=None,
                 log: bool = True, log_particles: str = "every", progress=None, plot: bool = True,
                 criteria=None, wall_budget: float | None = None) -> dict:
@@ -32,7 +40,7 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     agent = wcnav.make_agent(sc, seed=seed)
     out = Path(out) if out is not None else None
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+        make_output_dir(out)
     writer = None
     if log and out is not None:
         from wcnav.logs.writer import RunLogWriter

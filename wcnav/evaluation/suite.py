@@ -139,7 +139,8 @@ def run_suite(suite_ref, out: Path, jobs: int = 1, backend: str = "local", sched
     """Run a suite; ``threads`` per run defaults to cores // jobs (the ray caster's threads)."""
     suite, path = config.load_suite(suite_ref)
     specs = expand(suite, path)
-    out.mkdir(parents=True, exist_ok=True)
+    from wcnav.evaluation.runner import make_output_dir
+    make_output_dir(out)
     results_path = out / "results.jsonl"
     done = {r["run_id"]: r for r in read_results(results_path)} if resume else {}
     if not resume and results_path.exists():
