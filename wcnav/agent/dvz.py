@@ -82,17 +82,6 @@ def d_h_partials(beta, z: Zone, dcy_dcx: float, dax_dcx: float, day_dcx: float =
     return d, dd_dcx, dd_db
 
 
-def obstacle_points(ranges, sonar, max_range: float):
-    """Echoes as polar points (rho, beta) about the axle midpoint; rho = inf where no echo."""
-    ranges = np.asarray(ranges, dtype=float)
-    px = sonar.x + ranges * np.cos(sonar.bearing)
-    py = sonar.y + ranges * np.sin(sonar.bearing)
-    rho = np.hypot(px, py)
-    beta = np.arctan2(py, px)
-    rho = np.where(ranges < max_range, rho, np.inf)
-    return rho, np.where(np.isfinite(rho), beta, sonar.bearing)
-
-
 def polar_bins(px, py, n_bins: int):
     """Discretise the front half plane into ``n_bins`` bearing sectors; each holds its nearest
     point (rho, beta), or rho = inf at the sector's centre bearing when it is empty."""

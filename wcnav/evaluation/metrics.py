@@ -43,8 +43,19 @@ class Trace:
         return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "zones"}
 
 
-def _err(a, b):
+def position_error(a, b) -> np.ndarray:
+    """Planar distance between two pose tracks (N, 3)."""
+    a, b = np.asarray(a, float).reshape(-1, 3), np.asarray(b, float).reshape(-1, 3)
     return np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1])
+
+
+def localization(est, odom, truth) -> dict:
+    """Filter and odometry position error against the truth: RMSE over the run and at the end."""
+    e_pf, e_od = position_error(est, truth), position_error(odom, truth)
+    if not len(e_pf):
+        return {}
+    return {"odom_rmse_m": float(np.sqrt(np.mean(e_od ** 2))), "odom_final_error_m": float(e_od[-1]),
+            "pf_rmse_m": float(np.sqrt(np.mean(e_pf ** 2))), "pf_final_error_m": float(e_pf[-1])}
 
 
 def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
@@ -53,7 +64,6 @@ def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
     target = np.array([scenario.target.x, scenario.target.y])
     dist = np.hypot(truth[:, 0] - target[0], truth[:, 1] - target[1])
     reached_idx = np.flatnonzero(dist <= scenario.target.tolerance)
-    e_odom, e_pf = _err(odom, truth), _err(est, truth)
     steps = np.hypot(np.diff(truth[:, 0]), np.diff(truth[:, 1]))
     dt = np.diff(t)
     accel = np.abs(np.diff(a["speed"])) / np.where(dt > 0, dt, np.inf) if len(dt) else np.zeros(1)
@@ -68,10 +78,7 @@ def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
         "collisions": int(gt_final["collisions"]),
         "min_clearance_m": float(gt_final["min_clearance"]),
         "path_length_m": float(steps.sum()),
-        "odom_rmse_m": float(np.sqrt(np.mean(e_odom ** 2))),
-        "odom_final_error_m": float(e_odom[-1]),
-        "pf_rmse_m": float(np.sqrt(np.mean(e_pf ** 2))),
-        "pf_final_error_m": float(e_pf[-1]),
+        **localization(est, odom, truth),
         "mode_switches": switches,
         "max_wheel_slip": float(np.max(a["slip"])) if len(a["slip"]) else 0.0,
         "p95_wheel_slip": float(np.percentile(a["slip"], 95)) if len(a["slip"]) else 0.0,

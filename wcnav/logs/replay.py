@@ -23,6 +23,7 @@ import numpy as np
 import wcnav
 from wcnav import logs as L
 from wcnav.config import config_hash
+from wcnav.evaluation import metrics
 from wcnav.logs import reader
 
 TOPICS = [L.OBSERVATION, L.AGENT_STATE, L.GROUND_TRUTH]
@@ -120,25 +121,15 @@ def run(path, overrides: dict | None = None) -> Replay:
     return rp
 
 
-def _errors(est, truth) -> np.ndarray:
-    e, g = np.asarray(est, float).reshape(-1, 3), np.asarray(truth, float).reshape(-1, 3)
-    return np.hypot(e[:, 0] - g[:, 0], e[:, 1] - g[:, 1])
 
-
-def localization_metrics(est, odom, truth) -> dict:
-    e_pf, e_od = _errors(est, truth), _errors(odom, truth)
-    if not len(e_pf):
-        return {}
-    return {"pf_rmse_m": float(np.sqrt(np.mean(e_pf ** 2))), "pf_final_error_m": float(e_pf[-1]),
-            "odom_rmse_m": float(np.sqrt(np.mean(e_od ** 2))), "odom_final_error_m": float(e_od[-1])}
 
 
 def what_if(rp: Replay, out) -> dict:
     """Write ``out/result.json`` and ``out/whatif.png``; return the result object."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    logged = localization_metrics(rp.logged_estimate, rp.logged_odometry, rp.truth)
-    replayed = localization_metrics(rp.estimate, rp.odometry, rp.truth)
+    logged = metrics.localization(rp.logged_estimate, rp.logged_odometry, rp.truth)
+    replayed = metrics.localization(rp.estimate, rp.odometry, rp.truth)
     meta = rp.log.run
     result = {
         "kind": "what-if replay", "log": str(rp.log.path), "scenario": rp.scenario.name, "seed": rp.seed,
@@ -183,9 +174,9 @@ def plot(rp: Replay, path):
     ax.set_ylabel("y (m)")
     ov = ", ".join(f"{k}={v}" for k, v in rp.overrides.items()) or "no overrides"
     ax.set_title(f"{rp.scenario.name} · what-if: {ov}", fontsize=9)
-    ax2.plot(t, _errors(lest, truth), "g-", label="estimate error (logged)")
-    ax2.plot(t, _errors(est, truth), "m--", label="estimate error (replayed)")
-    ax2.plot(t, _errors(rp.logged_odometry, truth), "r-", lw=0.8, label="odometry error (logged)")
+    ax2.plot(t, metrics.position_error(lest, truth), "g-", label="estimate error (logged)")
+    ax2.plot(t, metrics.position_error(est, truth), "m--", label="estimate error (replayed)")
+    ax2.plot(t, metrics.position_error(rp.logged_odometry, truth), "r-", lw=0.8, label="odometry error (logged)")
     ax2.set_xlabel("simulated time (s)")
     ax2.set_ylabel("position error (m)")
     ax2.grid(alpha=0.3)

@@ -75,7 +75,6 @@ class KinematicWorld(dm_env.Environment):
         self._rng = np.random.default_rng(seed)
         self._target = np.array([scenario.target.x, scenario.target.y])
         self._reset_next = True
-        self._state = None
 
     # -- dm_env API
     def reset(self) -> dm_env.TimeStep:
