@@ -59,6 +59,50 @@ def _slip(qvel, sensordata, xmat, base, index, radius, eps, out):
         out[w] = abs(rim - ground) / max(abs(rim), eps)
 
 
+@numba.njit(cache=True)
+def _any(counts) -> bool:
+    """``any(counts)`` for MuJoCo's (strided) warning counters, without a numpy scalar per element."""
+    for n in counts:
+        if n:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _nearest(dist, max_range) -> float:
+    """The nearest hit of ``mj_multiRay`` distances (-1: no hit), capped at ``max_range``."""
+    best = max_range
+    for r in dist:
+        if r >= 0.0 and r < best:
+            best = r
+    return best
+
+
+# the task's per-physics-step truth, in one array (one compiled call per physics step)
+MAX_SLIP, SKIP, CLEARANCE, MIN_CLEARANCE, STEP_BOUND, SLIP = range(6)   # SLIP: 2 scratch slots
+
+
+@numba.njit(cache=True)
+def _truth_substep(qvel, sensordata, xmat, xpos, base, index, radius, footprint, rect_polys, circles, state):
+    """After one physics step: the larger wheel slip into ``state[MAX_SLIP]``; unless the last
+    clearance allows skipping this step, the footprint clearance of the true pose and the number of
+    steps that may be skipped (no footprint point, moving at most ``state[STEP_BOUND]`` m a step,
+    can come within NEAR of an obstacle in them). Returns True when MuJoCo's contact list must be
+    read (clearance at most CONTACT_GATE)."""
+    slip = state[SLIP:SLIP + 2]
+    _slip(qvel, sensordata, xmat, base, index, radius, SLIP_EPS, slip)
+    state[MAX_SLIP] = max(state[MAX_SLIP], max(slip[0], slip[1]))
+    if state[SKIP] > 0.0:
+        state[SKIP] -= 1.0
+        return False
+    clearance = geometry._clearance_at(footprint, xpos[base, 0], xpos[base, 1],
+                                       math.atan2(xmat[base, 3], xmat[base, 0]), rect_polys, circles)
+    state[CLEARANCE] = clearance
+    state[MIN_CLEARANCE] = min(state[MIN_CLEARANCE], clearance)
+    state[SKIP] = float(int(min((clearance - NEAR) / state[STEP_BOUND], 1e9)))
+    return clearance <= CONTACT_GATE
+
+
 class Physics(mujoco.Physics):
     """MuJoCo physics of one arena, with small accessors for the chair and its sensors."""
 
@@ -94,12 +138,14 @@ class Physics(mujoco.Physics):
         self.max_range = float(s.max_range)
         self._sonar_sites = np.array([[name(mj.mjtObj.mjOBJ_SITE, arena.sonar_site_name(i, k))
                                        for k in range(s.rays_per_cone)] for i in range(len(s.layout))])
+        # per sensor: the flat site_xmat indices of its rays' directions (each site's z axis)
+        self._sonar_axes = (9 * self._sonar_sites[:, :, None] + np.array([2, 5, 8])).reshape(len(s.layout), -1)
+        self._ray_vec = np.empty(3 * s.rays_per_cone)
         self._ray_dist = np.empty(s.rays_per_cone)
         self._ray_geom = np.empty(s.rays_per_cone, dtype=np.int32)
         self._good = (np.empty(m.nq), np.empty(m.nv), np.empty(m.na), np.zeros(1))
         self._slip_index = np.array([[dof, a] for dof, a in zip(self._wheel_dadr, self._hub_vel)], np.int64)
         self._slip_radius = np.array(self.wheel_radius, float)
-        self._slip_out = np.empty(2)
         self._warnings = self.data.ptr.warning.number        # a live view
         self.divergence: str | None = None
         self.after_substep = None     # callable(physics), run after every physics step
@@ -135,7 +181,7 @@ class Physics(mujoco.Physics):
         for _ in range(nstep):
             mj.mj_step2(m, d)
             mj.mj_step1(m, d)
-            if any(warnings):             # zeroed by reset: any warning is a failed run
+            if _any(warnings):            # zeroed by reset: any warning is a failed run
                 bad = [mj.mjtWarning(i).name for i, n in enumerate(self._warnings) if n]
                 self.divergence = f"MuJoCo warning {', '.join(bad)} at t={t[0]:.4f} s"
                 self._roll_back()
@@ -189,24 +235,16 @@ class Physics(mujoco.Physics):
         _slip(d.qvel, d.sensordata, d.xmat, self._base, self._slip_index, self._slip_radius, SLIP_EPS, out)
         return float(out[0]), float(out[1])
 
-    def max_wheel_slip(self) -> float:
-        """The larger of :meth:`wheel_slip` (the per-physics-step path: one compiled call)."""
-        d = self.data.ptr
-        _slip(d.qvel, d.sensordata, d.xmat, self._base, self._slip_index, self._slip_radius, SLIP_EPS,
-              self._slip_out)
-        return max(self._slip_out[0], self._slip_out[1])
-
     def sonar_ranges(self) -> np.ndarray:
         """Noise-free reading of every sensor: nearest echo of its cone, capped at max range."""
         m, d = self.model.ptr, self.data.ptr
-        out = np.full(len(self._sonar_sites), self.max_range)
+        out = np.empty(len(self._sonar_sites))
+        xmat, vec, dist = d.site_xmat.reshape(-1), self._ray_vec, self._ray_dist
         for i, sites in enumerate(self._sonar_sites):
-            vec = np.ascontiguousarray(d.site_xmat[sites][:, [2, 5, 8]]).ravel()
+            np.take(xmat, self._sonar_axes[i], out=vec)
             mj.mj_multiRay(m, d, d.site_xpos[sites[0]], vec, _GEOMGROUP, 1, -1,
-                           self._ray_geom, self._ray_dist, None, len(sites), self.max_range)
-            hits = self._ray_dist[self._ray_dist >= 0.0]
-            if hits.size:
-                out[i] = min(float(hits.min()), self.max_range)
+                           self._ray_geom, dist, None, len(sites), self.max_range)
+            out[i] = _nearest(dist, self.max_range)
         return out
 
     def chair_obstacle_contacts(self) -> int:
@@ -253,36 +291,30 @@ class Navigate(base.Task):
             physics.data.qpos[physics._root_qadr + 2] = d.roughness_height
         physics.forward()
         physics.after_substep = self._after_substep
-        self._dt = physics.timestep()
         self.termination = None
         self._collisions = 0
         self._contact = self._touched = False
-        self._max_slip = 0.0
-        self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
-        self._min_clearance = self._clearance
-        self._skip = 0
+        clearance = self.map.clearance(self.footprint, physics.chair_pose())
+        self._truth = np.zeros(STEP_BOUND + 3)      # see _truth_substep
+        self._truth[[CLEARANCE, MIN_CLEARANCE]] = clearance
+        self._truth[STEP_BOUND] = self._speed_bound * physics.timestep()
+        d, m = physics.data.ptr, physics.model.ptr
+        self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics._base, physics._slip_index,
+                              physics._slip_radius, self.footprint, self.map.rect_polygons,
+                              self.map.circles, self._truth)
         # (base.Task.initialize_episode only calls after_step, which here decides termination)
 
     def before_step(self, action, physics: Physics):
         w = self.scenario.chair.max_wheel_speed
         physics.set_control(np.clip(np.asarray(action, dtype=float).reshape(2), -w, w))
-        self._max_slip = 0.0
+        self._truth[MAX_SLIP] = 0.0
         self._touched = False
 
     def _after_substep(self, physics: Physics) -> None:
         """Slip every physics step; clearance and contacts every step near obstacles."""
-        self._max_slip = max(self._max_slip, physics.max_wheel_slip())
-        if self._skip > 0:
-            self._skip -= 1
-            return
-        self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
-        self._min_clearance = min(self._min_clearance, self._clearance)
-        # far from obstacles: skip the steps in which no footprint point, moving at most
-        # _speed_bound m/s, can come within NEAR of one
-        self._skip = int(min((self._clearance - NEAR) / (self._speed_bound * self._dt), 1e9))
         # the collision geometry is the footprint box: MuJoCo can only report a chair-obstacle
         # contact when the footprint is (nearly) touching, so the contact list is read only then
-        contact = self._clearance <= CONTACT_GATE and physics.chair_obstacle_contacts() > 0
+        contact = _truth_substep(*self._substep_args) and physics.chair_obstacle_contacts() > 0
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact
@@ -292,8 +324,9 @@ class Navigate(base.Task):
         """Decide the termination once per control step (before reward and discount)."""
         if self.termination is not None:
             return
-        self._clearance = self.map.clearance(self.footprint, physics.chair_pose())
-        self._min_clearance = min(self._min_clearance, self._clearance)
+        t = self._truth
+        t[CLEARANCE] = self.map.clearance(self.footprint, physics.chair_pose())
+        t[MIN_CLEARANCE] = min(t[MIN_CLEARANCE], t[CLEARANCE])
         if physics.divergence is not None:
             self.termination = "diverged"
         elif self._collisions > 0:
@@ -324,8 +357,8 @@ class Navigate(base.Task):
         roll, pitch = physics.roll_pitch()
         return {"x": float(x), "y": float(y), "theta": float(th), "v": v, "omega": omega,
                 "in_contact": bool(self._touched), "collisions": int(self._collisions),
-                "clearance": float(self._clearance), "min_clearance": float(self._min_clearance),
-                "max_wheel_slip": float(self._max_slip), "termination": self.termination,
+                "clearance": float(self._truth[CLEARANCE]), "min_clearance": float(self._truth[MIN_CLEARANCE]),
+                "max_wheel_slip": float(self._truth[MAX_SLIP]), "termination": self.termination,
                 "roll": roll, "pitch": pitch, "time": float(physics.data.time),
                 "wheel_angles": physics.wheel_angles().tolist(), "divergence": physics.divergence}
 
