@@ -23,12 +23,48 @@ import collections
 import math
 
 import dm_env
+import numba
 import numpy as np
 from dm_env import specs
 
 from wcnav import geometry
 from wcnav.config import Scenario
 from wcnav.world import sensors
+
+
+CLEARANCE, MIN_CLEARANCE, CONTACT, COLLISIONS, MAX_SLIP = range(5)     # the truth array
+
+
+@numba.njit(cache=True)
+def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, circles, truth):
+    """Eq. (3) with true radii and track over one control period, one substep per row of
+    ``slips`` (relative ground-speed errors of each wheel); after each substep the footprint
+    clearance, and the episode stops at the first contact. Updates ``pose`` and ``truth`` in place
+    and returns the number of substeps done."""
+    x, y, th = pose[0], pose[1], pose[2]
+    w_l, w_r = omega[0], omega[1]
+    max_slip = 0.0
+    n_done = 0
+    for k in range(slips.shape[0]):
+        n_done += 1
+        s_l, s_r = slips[k, 0], slips[k, 1]
+        v_l, v_r = w_l * radius[0] * (1.0 + s_l), w_r * radius[1] * (1.0 + s_r)   # ground speeds
+        v = 0.5 * (v_l + v_r)
+        x, y, th = x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * (v_r - v_l) / track
+        if w_l != 0.0 or w_r != 0.0:
+            max_slip = max(max_slip, abs(s_l) if w_l != 0.0 else 0.0, abs(s_r) if w_r != 0.0 else 0.0)
+        clearance = geometry._clearance_at(footprint, x, y, th, rect_polys, circles)
+        truth[CLEARANCE] = clearance
+        truth[MIN_CLEARANCE] = min(truth[MIN_CLEARANCE], clearance)
+        contact = clearance <= 0.0
+        if contact and truth[CONTACT] == 0.0:
+            truth[COLLISIONS] += 1.0
+        truth[CONTACT] = 1.0 if contact else 0.0
+        if contact:
+            break
+    pose[0], pose[1], pose[2] = x, y, th
+    truth[MAX_SLIP] = max_slip
+    return n_done
 
 
 def start_pose(scenario: Scenario, world: geometry.Map, draw) -> np.ndarray:
@@ -74,6 +110,7 @@ class KinematicWorld(dm_env.Environment):
         self.dt = self.period / self.n_sub
         self._rng = np.random.default_rng(seed)
         self._target = np.array([scenario.target.x, scenario.target.y])
+        self._no_slip = np.zeros((self.n_sub, 2))
         self._reset_next = True
 
     # -- dm_env API
@@ -83,11 +120,8 @@ class KinematicWorld(dm_env.Environment):
         self._wheel_speed = np.zeros(2)
         self._t = 0.0
         self._steps = 0
-        self._contact = False
-        self._collisions = 0
-        self._max_slip = 0.0
-        self._clearance = self.map.clearance(self.footprint, self._pose)
-        self._min_clearance = self._clearance
+        self._truth = np.zeros(5)
+        self._truth[[CLEARANCE, MIN_CLEARANCE]] = self.map.clearance(self.footprint, self._pose)
         self._reason = None
         self._reset_next = False
         return dm_env.restart(self._observe())
@@ -98,37 +132,18 @@ class KinematicWorld(dm_env.Environment):
         w = self.scenario.chair.max_wheel_speed
         omega = np.clip(np.asarray(action, dtype=float).reshape(2), -w, w)
         slip_std = self.scenario.chair.errors.wheel_slip_std
-        L, dt = self.true_track, self.dt
-        r_l, r_r = float(self.true_radius[0]), float(self.true_radius[1])
-        w_l, w_r = float(omega[0]), float(omega[1])
-        x, y, th = (float(v) for v in self._pose)
-        max_slip = 0.0
-        n_done = 0
-        for _ in range(self.n_sub):
-            n_done += 1
-            s_l, s_r = (self._rng.standard_normal(2) * slip_std) if slip_std > 0 else (0.0, 0.0)
-            v_l, v_r = w_l * r_l * (1.0 + s_l), w_r * r_r * (1.0 + s_r)   # ground speed of each wheel
-            v = 0.5 * (v_l + v_r)                                            # eq. (3)
-            x, y, th = x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * (v_r - v_l) / L
-            if w_l != 0.0 or w_r != 0.0:
-                max_slip = max(max_slip, abs(s_l) if w_l != 0.0 else 0.0, abs(s_r) if w_r != 0.0 else 0.0)
-            self._clearance = self.map.clearance(self.footprint, (x, y, th))
-            self._min_clearance = min(self._min_clearance, self._clearance)
-            contact = self._clearance <= 0.0
-            if contact and not self._contact:
-                self._collisions += 1
-            self._contact = contact
-            if contact:
-                break
-        self._wheel_angle = self._wheel_angle + omega * (dt * n_done)
-        self._pose = np.array([x, y, th])
-        self._pose[2] = math.remainder(self._pose[2], 2 * math.pi)
+        slips = self._rng.standard_normal((self.n_sub, 2)) * slip_std if slip_std > 0 else self._no_slip
+        pose = np.array(self._pose, dtype=float)
+        n_done = _integrate(pose, omega, self.true_radius, self.true_track, self.dt, slips, self.footprint,
+                            self.map.rect_polygons, self.map.circles, self._truth)
+        self._wheel_angle = self._wheel_angle + omega * (self.dt * n_done)
+        pose[2] = math.remainder(pose[2], 2 * math.pi)
+        self._pose = pose
         self._wheel_speed = omega
-        self._max_slip = max_slip
         self._steps += 1
         self._t = self._steps * self.period
         obs = self._observe()
-        if self._contact:
+        if self._truth[CONTACT]:
             self._reason, self._reset_next = "collision", True
             return dm_env.termination(0.0, obs)
         if math.dist(self._pose[:2], self._target) <= self.scenario.target.tolerance:
@@ -162,9 +177,10 @@ class KinematicWorld(dm_env.Environment):
     def ground_truth(self) -> dict:
         """True pose and velocities, contacts and clearance (never shown to the agent)."""
         x, y, th = self._pose
+        t = self._truth
         v = self._wheel_speed * self.true_radius
         return {"x": float(x), "y": float(y), "theta": float(th),
                 "v": float((v[0] + v[1]) / 2), "omega": float((v[1] - v[0]) / self.true_track),
-                "in_contact": bool(self._contact), "collisions": int(self._collisions),
-                "clearance": float(self._clearance), "min_clearance": float(self._min_clearance),
-                "max_wheel_slip": float(self._max_slip), "termination": self._reason}
+                "in_contact": bool(t[CONTACT]), "collisions": int(t[COLLISIONS]),
+                "clearance": float(t[CLEARANCE]), "min_clearance": float(t[MIN_CLEARANCE]),
+                "max_wheel_slip": float(t[MAX_SLIP]), "termination": self._reason}
