@@ -69,6 +69,29 @@ def test_ray_cast_agrees_with_shapely(seed):
             assert got[i, j] == pytest.approx(oracle_range(polys, circles, x0, y0, th + ang[j], 6.0), abs=1e-9)
 
 
+@pytest.mark.parametrize("kind", ["wall", "box", "cylinder"])
+@pytest.mark.parametrize("gap", [-1e-6, 1e-6])
+def test_obstacles_at_the_edge_of_the_range_are_seen_or_not_as_shapely_says(kind, gap):
+    """The caster skips shapes farther than the maximum range from a ray's origin; one just
+    inside the range must still be hit, one just beyond must not be (shapely decides)."""
+    max_range, d, yaw = 4.0, 4.0 + gap, 0.3
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    if kind == "wall":     # perpendicular to the ray, its near face at d
+        cx, cy = (d + 0.05) * ux, (d + 0.05) * uy
+        ob = config.Wall(start=(cx - 2 * uy, cy + 2 * ux), end=(cx + 2 * uy, cy - 2 * ux), thickness=0.1)
+    elif kind == "box":
+        ob = config.Box(center=((d + 0.5) * ux, (d + 0.5) * uy), size=(1.0, 1.0), yaw=yaw)
+    else:
+        ob = config.Cylinder(center=((d + 0.4) * ux, (d + 0.4) * uy), radius=0.4)
+    world = geometry.Map.from_obstacles([ob])
+    polys, circles = shapely_shapes(world)
+    got = world.cast(np.array([[0.0, 0.0, yaw]]), np.zeros(3), np.zeros(3), np.array([-1e-3, 0.0, 1e-3]), max_range)
+    for j, a in enumerate([-1e-3, 0.0, 1e-3]):
+        want = oracle_range(polys, circles, 0.0, 0.0, yaw + a, max_range)
+        assert got[0, j] == pytest.approx(want, abs=1e-9)
+    assert (got[0, 1] < max_range) == (gap < 0)
+
+
 def test_sonar_reads_the_nearest_ray_of_each_cone():
     sc = config.load_scenario("paper-fig5")
     sonar = geometry.Sonar.from_config(sc.sensors)

@@ -14,7 +14,7 @@ from typing import Iterable, Sequence
 import numba
 import numpy as np
 
-_RECT_COLS = 8   # cx, cy, hx, hy, cos(yaw), sin(yaw), bounding radius, spare
+_RECT_COLS = 8   # cx, cy, hx, hy, cos(yaw), sin(yaw), bounding radius, yaw
 
 
 @numba.njit(cache=True, inline="always")
@@ -32,12 +32,22 @@ def _slab(lo, ld, h, tmin, tmax):
 
 
 @numba.njit(cache=True, inline="always")
+def _receding(lo, ld, h):
+    """Outside the slab |lo + t ld| <= h and not moving into it: the ray misses, whatever the
+    other slab says (decided without the slab's divisions)."""
+    return (lo > h and ld >= 0.0) or (lo < -h and ld <= 0.0)
+
+
+@numba.njit(cache=True, inline="always")
 def _ray_rect_local(lx, ly, ldx, ldy, hx, hy, best):
-    """Ray from (lx, ly) along (ldx, ldy) in the rectangle's frame (slab method)."""
-    tmin, tmax = _slab(lx, ldx, hx, -np.inf, np.inf)
+    """Ray from (lx, ly) along (ldx, ldy) in the rectangle's frame (slab method; the interval
+    is the same whichever slab clips first)."""
+    if _receding(ly, ldy, hy) or _receding(lx, ldx, hx):
+        return best
+    tmin, tmax = _slab(ly, ldy, hy, -np.inf, np.inf)
     if tmin > tmax:
         return best
-    tmin, tmax = _slab(ly, ldy, hy, tmin, tmax)
+    tmin, tmax = _slab(lx, ldx, hx, tmin, tmax)
     if tmax < tmin or tmax < 0.0:
         return best
     t = tmin if tmin > 0.0 else 0.0          # origin inside: range 0
@@ -70,29 +80,31 @@ def _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, 
     s = math.sin(pth[i])
     for j in range(n_rays):
         out[i, j] = max_range
+    reach = max_range * (1.0 + 1e-9) + 1e-9     # beyond this from the origin no hit can count
     for g in range(first.shape[0] - 1):
         j0, j1 = first[g], first[g + 1]
         x0 = px[i] + c * ox[j0] - s * oy[j0]
         y0 = py[i] + s * ox[j0] + c * oy[j0]
         for k in range(rects.shape[0]):
-            rc, rs, rb = rects[k, 4], rects[k, 5], rects[k, 6]
+            rc, rs = rects[k, 4], rects[k, 5]
             rx = x0 - rects[k, 0]
             ry = y0 - rects[k, 1]
-            outside = rx * rx + ry * ry > rb * rb
             lx = rc * rx + rs * ry
             ly = -rs * rx + rc * ry
+            ex = max(abs(lx) - rects[k, 2], 0.0)       # origin-to-rectangle distance
+            ey = max(abs(ly) - rects[k, 3], 0.0)
+            if ex * ex + ey * ey > reach * reach:
+                continue
             for j in range(j0, j1):
                 dx = c * ca[j] - s * sa[j]          # cos(theta + angle), by the addition formula
                 dy = s * ca[j] + c * sa[j]
-                if outside:                          # cull: passes the bounding circle beyond best
-                    proj = -(rx * dx + ry * dy)
-                    if proj < 0.0 or proj - rb > out[i, j]:
-                        continue
                 out[i, j] = _ray_rect_local(lx, ly, rc * dx + rs * dy, -rs * dx + rc * dy,
                                             rects[k, 2], rects[k, 3], out[i, j])
         for k in range(circles.shape[0]):
             fx = x0 - circles[k, 0]
             fy = y0 - circles[k, 1]
+            if fx * fx + fy * fy > (circles[k, 2] + reach) ** 2:
+                continue
             for j in range(j0, j1):
                 dx = c * ca[j] - s * sa[j]
                 dy = s * ca[j] + c * sa[j]
