@@ -1,6 +1,9 @@
 """The differential-drive unicycle of the paper, eq. (3), and its inverse."""
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 
@@ -9,6 +12,21 @@ def wrap(angle):
     a = np.remainder(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
     a = np.where(a <= -np.pi, a + 2.0 * np.pi, a)
     return a if a.ndim else float(a)
+
+
+@numba.njit(cache=True)
+def wrap_one(angle: float) -> float:
+    """:func:`wrap` of one angle in compiled code, bit for bit (numpy's remainder: the fmod,
+    moved to the divisor's sign)."""
+    b = 2.0 * math.pi
+    a = angle + math.pi
+    mod = np.fmod(a, b)
+    if mod == 0.0:
+        mod = 0.0
+    elif mod < 0.0:
+        mod += b
+    a = mod - math.pi
+    return a + b if a <= -math.pi else a
 
 
 def step(pose: np.ndarray, d_left, d_right, track: float) -> np.ndarray:

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-from wcnav.agent.kinematics import step, wrap
+from wcnav.agent.kinematics import step, wrap, wrap_one
 
 
 class Odometry:
@@ -89,6 +90,19 @@ def scales(motion_model) -> tuple[float, float, float]:
     return motion_model.left_radius_scale, motion_model.right_radius_scale, motion_model.track_scale
 
 
+@numba.njit(cache=True)
+def _move_wheels(particles, d, std, z, track, out):
+    """Eq. (3) for each particle with its own wheel displacements d + z * std."""
+    for i in range(particles.shape[0]):
+        dl = d[0] + z[i, 0] * std[0]
+        dr = d[1] + z[i, 1] * std[1]
+        ds = 0.5 * (dr + dl)
+        th = particles[i, 2]
+        out[i, 0] = particles[i, 0] + ds * math.cos(th)
+        out[i, 1] = particles[i, 1] + ds * math.sin(th)
+        out[i, 2] = wrap_one(th + (dr - dl) / track)
+
+
 class WheelNoise:
     """Per-wheel displacement noise: var(ds_i) = a |ds_i| + b ds_i^2 + floor^2.
 
@@ -111,10 +125,12 @@ class WheelNoise:
         return noisy[:, 0], noisy[:, 1]
 
     def move(self, particles, d_left, d_right, track, rng) -> np.ndarray:
-        """Eq. (17): each particle moves by its own noisy wheel displacements."""
-        dl, dr = self.sample(d_left, d_right, len(particles), rng)
-        out = step(particles, dl, dr, track)
-        out[:, 2] = wrap(out[:, 2])
+        """Eq. (17): each particle moves by its own noisy wheel displacements (the draws of
+        :meth:`sample`, the arithmetic of :func:`kinematics.step` and :func:`wrap`, compiled)."""
+        d = np.array([d_left, d_right])
+        std = np.sqrt(self.a * np.abs(d) + self.b * d * d + self.floor ** 2)
+        out = np.empty_like(particles)
+        _move_wheels(particles, d, std, rng.standard_normal((len(particles), 2)), track, out)
         return out
 
     @staticmethod

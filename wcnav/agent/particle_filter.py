@@ -9,6 +9,9 @@ below N_th. Weights are kept as logarithms so that products do not underflow.
 """
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from wcnav.agent.kinematics import wrap
@@ -36,6 +39,37 @@ def residual_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarr
     return idx
 
 
+@numba.njit(cache=True)
+def _weigh(ranges, pred, sigma, product, log_w, w):
+    """Eqs. (18)-(20) added to the log-weights, which are then shifted to a maximum of 0;
+    ``w = exp(log_w)``. Sensors are summed in order (as numpy does for rows of < 8)."""
+    mx = -np.inf
+    for i in range(pred.shape[0]):
+        acc = 0.0
+        for j in range(pred.shape[1]):
+            e = (ranges[j] - pred[i, j]) / sigma                       # eq. (18)
+            log_p = -0.5 * e * e                                       # eq. (19)
+            term = log_p if product else math.exp(log_p)
+            acc = term if j == 0 else acc + term
+        log_w[i] += acc if product else math.log(acc + 1e-300)        # eq. (20) or Bayes
+        mx = max(mx, log_w[i])
+    for i in range(pred.shape[0]):
+        log_w[i] -= mx
+        w[i] = math.exp(log_w[i])
+
+
+@numba.njit(cache=True)
+def _normalize(log_w, log_sum, w) -> int:
+    """Eq. (21) in logs: log_w -= log(sum w); w = exp(log_w). Returns the (first) largest weight."""
+    best = 0
+    for i in range(log_w.shape[0]):
+        log_w[i] -= log_sum
+        w[i] = math.exp(log_w[i])
+        if w[i] > w[best]:
+            best = i
+    return best
+
+
 class ParticleFilter:
     def __init__(self, cfg, pose0, track: float, sonar, known_map, rng: np.random.Generator):
         self.cfg = cfg
@@ -47,6 +81,7 @@ class ParticleFilter:
         self.noise = noise_model(cfg)            # cfg.motion_model.kind: per-wheel or Thrun's
         self._pred = np.empty((self.n, sonar.n))
         self._rays = np.empty((self.n, len(sonar.ray_x)))
+        self._w = np.empty(self.n)
         self.reset(pose0)
 
     def reset(self, pose0):
@@ -77,16 +112,9 @@ class ParticleFilter:
         if not self.updated:
             return False
         pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
-        e = (ranges[None, use] - pred) / self.cfg.sigma                        # eq. (18)
-        log_p = -0.5 * e * e                                                   # eq. (19)
-        if self.cfg.likelihood == "product":
-            self.log_w = self.log_w + log_p.sum(axis=1)
-        else:                                                                  # eq. (20)
-            self.log_w = self.log_w + np.log(np.exp(log_p).sum(axis=1) + 1e-300)
-        self.log_w -= self.log_w.max()
-        self.log_w -= np.log(np.exp(self.log_w).sum())                         # eq. (21)
-        w = np.exp(self.log_w)
-        self.best = int(np.argmax(w))
+        w = self._w
+        _weigh(ranges[use], pred, self.cfg.sigma, self.cfg.likelihood == "product", self.log_w, w)
+        self.best = _normalize(self.log_w, np.log(w.sum()), w)                # eq. (21)
         self.n_eff = float(1.0 / np.sum(w * w))
         if self.n_eff < self.cfg.resample_threshold * self.n:
             idx = residual_resample(w, self.rng)
