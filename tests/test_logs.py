@@ -20,8 +20,9 @@ from mcap_protobuf.decoder import DecoderFactory
 import wcnav
 from wcnav import cli
 from wcnav import logs as L
-from wcnav.config import config_hash, scenario_from_dict
+from wcnav.config import config_hash, load_scenario, scenario_from_dict
 from wcnav.logs import reader
+from wcnav.logs.sink import SinkError
 from wcnav.logs.writer import RunLogWriter
 
 SCHEMAS = {
@@ -60,7 +61,7 @@ def _raw_messages(path):
 def test_every_topic_decodes_with_foxglove_schemas(fig3):
     path, res = fig3
     steps = round(res["metrics"]["sim_time_s"] / 0.1) + 1
-    sc = wcnav.config.load_scenario("paper-fig3")
+    sc = load_scenario("paper-fig3")
     sonar = [s.name for s in sc.sensors.layout]
     seen = defaultdict(list)
     with open(path, "rb") as f:
@@ -163,6 +164,45 @@ def test_metadata_and_attachments(fig3):
     assert "model.xml" not in att          # kinematic engine: no MJCF
 
 
+def _log_both_ways(tmp_path, steps=60):
+    """One kinematic episode logged by the background writer and by the in-process one."""
+    sc = load_scenario("paper-fig3")
+    env, agent = wcnav.load(sc, engine="kinematic", seed=0), wcnav.make_agent(sc, seed=0)
+    paths = tmp_path / "bg.mcap", tmp_path / "in.mcap"
+    writers = [RunLogWriter(paths[0], sc, 0, "kinematic", env, agent),
+               RunLogWriter(paths[1], sc, 0, "kinematic", env, agent, background=False)]
+    ts = env.reset()
+    for _ in range(steps):
+        action = agent(ts)
+        gt = env.ground_truth()
+        for w in writers:
+            w.step(ts, action, agent, gt)
+        ts = env.step(action)
+    return paths, writers
+
+
+def test_background_writer_writes_what_the_in_process_writer_writes(tmp_path):
+    (bg, inproc), writers = _log_both_ways(tmp_path)
+    for w in writers:
+        w.close()
+    a, b = _raw_messages(bg), _raw_messages(inproc)
+    assert a.keys() == b.keys() and len(a["/encoders"]) == 60
+    for topic in a:
+        assert a[topic] == b[topic], topic
+    la, lb = reader.read(bg, topics="all"), reader.read(inproc, topics="all")
+    assert la.complete and lb.complete and la.attachments.keys() == lb.attachments.keys()
+    assert all(la.attachments[k] == lb.attachments[k] for k in la.attachments)
+
+
+def test_a_dead_log_writer_process_is_one_clear_error(tmp_path):
+    (bg, _), writers = _log_both_ways(tmp_path, steps=5)
+    writers[1].close()
+    writers[0]._w._proc.kill()
+    writers[0]._w._proc.wait()
+    with pytest.raises(SinkError, match=r"bg\.mcap: the log writer process failed"):
+        writers[0].close()
+
+
 def test_same_seed_same_messages(tmp_path):
     a, _ = _run(tmp_path, "a")
     b, _ = _run(tmp_path, "b")
@@ -222,6 +262,10 @@ def test_killed_run_leaves_a_readable_prefix(tmp_path, capsys):
         assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
+        size = -1                           # the log writer process finishes its last batch
+        while mcap.stat().st_size != size:
+            size = mcap.stat().st_size
+            time.sleep(0.5)
     finally:
         if proc.poll() is None:
             proc.kill()

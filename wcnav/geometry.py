@@ -136,7 +136,9 @@ def _cast_parallel(px, py, pth, ox, oy, ang, first, rects, circles, max_range, o
         _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, out)
 
 
-PARALLEL_MIN_POSES = 64
+# Fewer poses than this are cast on one thread: in the closed loop (one 1000-particle update per
+# control step) waking the thread pool costs more than it saves (bench/, issue 8 note).
+PARALLEL_MIN_POSES = 4096
 
 
 @numba.njit(cache=True)

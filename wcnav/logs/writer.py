@@ -12,6 +12,8 @@ finalized. We make chunks large enough never to close by size, and close and flu
 about once per simulated second (``flush_period``), so a killed process leaves a file that holds
 every message up to the last flush; ``close()`` writes the rest, the ``end`` metadata, the summary
 and the footer. (Flushing does not fsync: a power cut may lose more than the OS has written.)
+By default the ``Writer`` runs in a child process (:mod:`wcnav.logs.sink`): this process only
+encodes; ``background=False`` writes in-process, to the same messages.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from mcap.writer import CompressionType, Writer
 import wcnav
 from wcnav import logs as L
 from wcnav.config import config_hash, to_toml
+from wcnav.logs.sink import Sink, dumps
 
 # --------------------------------------------------------------------------- protobuf wire format
 # Only what the Foxglove messages below need: varints, doubles, length-delimited fields.
@@ -159,18 +162,14 @@ PHYSICS_SCHEMA = _jsonschema("wcnav.PhysicsState", {
     "qpos": _ARR, "qvel": _ARR}, ("time", "qpos", "qvel"))
 
 
-def _jsonable(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, (set, tuple)):
-        return list(o)
-    return str(o)
+class _InProcess(Writer):
+    """The mcap Writer with the two calls :class:`wcnav.logs.sink.Sink` adds."""
 
+    def add_json(self, channel_id, log_time, obj, publish_time, sequence=0):
+        self.add_message(channel_id, log_time, dumps(obj), publish_time, sequence)
 
-def _dumps(obj) -> bytes:
-    return json.dumps(obj, separators=(",", ":"), default=_jsonable).encode()
+    def abandon(self):
+        pass
 
 
 def _version(dist: str) -> str:
@@ -235,21 +234,28 @@ class RunLogWriter:
     """
 
     def __init__(self, path, scenario, seed: int, engine: str, env, agent, log_particles="every",
-                 flush_period: float = 1.0, compression: str = "zstd"):
+                 flush_period: float = 1.0, compression: str = "zstd", background: bool = True):
         self.path = Path(path)
         self.scenario = scenario
         self._closed = False
         self._file = open(self.path, "wb")
+        self._w = None
         try:
-            self._open(scenario, seed, engine, env, agent, log_particles, flush_period, compression)
+            self._open(scenario, seed, engine, env, agent, log_particles, flush_period, compression, background)
         except BaseException:
+            if self._w is not None:
+                self._w.abandon()
             self._file.close()
             raise
 
-    def _open(self, sc, seed, engine, env, agent, log_particles, flush_period, compression):
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-        # chunks close only when we flush (every flush_period simulated seconds) or at 256 MB
-        self._w = w = Writer(self._file, chunk_size=256 << 20, compression=comp)
+    def _open(self, sc, seed, engine, env, agent, log_particles, flush_period, compression, background):
+        # chunks close only when we flush (every flush_period simulated seconds) or at 256 MB;
+        # in the background, a child process does the writing (wcnav.logs.sink)
+        if background:
+            self._w = w = Sink(self._file, chunk_size=256 << 20, compression=compression)
+        else:
+            comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
+            self._w = w = _InProcess(self._file, chunk_size=256 << 20, compression=comp)
         w.start(profile="", library=f"wcnav/{wcnav.__version__}")
         self._env, self._physics = env, getattr(env, "physics", None)
         self._flush_ns = max(1, int(round(flush_period * 1e9)))
@@ -459,7 +465,7 @@ class RunLogWriter:
         o["step_type"] = int(ts.step_type)
         o["reward"] = None if ts.reward is None else float(ts.reward)
         o["discount"] = None if ts.discount is None else float(ts.discount)
-        add(self._ch_obs, t_ns, _dumps(o), t_ns, seq)
+        w.add_json(self._ch_obs, t_ns, o, t_ns, seq)
 
         # the agent
         st = dict(agent.state())
@@ -476,8 +482,8 @@ class RunLogWriter:
         events = list(getattr(agent, "events", []) or [])
         st["events"] = events
         st["done"] = bool(getattr(agent, "done", False))
-        add(self._ch_agent, t_ns, _dumps(st), t_ns, seq)
-        add(self._ch_gt, t_ns, _dumps(gt), t_ns, seq)
+        w.add_json(self._ch_agent, t_ns, st, t_ns, seq)
+        w.add_json(self._ch_gt, t_ns, dict(gt), t_ns, seq)
 
         # poses and transforms
         stamp = _timestamp(1, t_ns)
@@ -543,8 +549,8 @@ class RunLogWriter:
         # the physics state at the control rate
         if self._ch_phys is not None:
             data = self._physics.data
-            add(self._ch_phys, t_ns, _dumps({"time": float(data.time), "qpos": np.asarray(data.qpos).tolist(),
-                                             "qvel": np.asarray(data.qvel).tolist()}), t_ns, seq)
+            w.add_json(self._ch_phys, t_ns, {"time": float(data.time), "qpos": np.asarray(data.qpos).tolist(),
+                                             "qvel": np.asarray(data.qvel).tolist()}, t_ns, seq)
 
         self.steps += 1
         self.last_time_ns = t_ns

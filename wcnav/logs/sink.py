@@ -1,0 +1,170 @@
+"""Logging off the control loop: a child process that owns the MCAP ``Writer``.
+
+The run's process encodes each message (``wcnav.logs.writer``) and hands the writer calls to
+:class:`Sink`, which queues them and, at every flush (about once per simulated second), sends the
+batch down a pipe in one write. The child (``python -m wcnav.logs.sink FD ...``) replays the
+calls on the ``mcap`` Writer — records, chunking, zstd, file I/O and the JSON encoding of the JSON
+topics — on the other core. The file is the one the in-process writer makes (tests/test_logs.py).
+
+Durability is that of a chunk: what was flushed is on disk. If the run's process dies, the
+child reads end-of-file and exits, leaving every flushed chunk and no footer, as a killed
+in-process writer would (``wcnav info`` says so and reads the prefix). If the child fails, the
+run's next flush or ``finish`` raises :class:`SinkError` with the child's last words.
+
+(A thread cannot do this: MuJoCo's step holds the GIL, so a Python thread would stall the loop.)
+"""
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+_LEN = struct.Struct("<Q")
+
+
+class SinkError(RuntimeError):
+    pass
+
+
+def _jsonable(o):
+    import numpy as np
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, (set, tuple)):
+        return list(o)
+    return str(o)
+
+
+def dumps(obj) -> bytes:
+    """The JSON encoding of the JSON topics (compact; numpy values as Python numbers)."""
+    return json.dumps(obj, separators=(",", ":"), default=_jsonable).encode()
+
+
+class Sink:
+    """The mcap ``Writer`` calls the run log makes, carried out by a child process.
+
+    ``file`` is an open binary file (the child writes through its descriptor); ids of schemas
+    and channels are assigned here exactly as ``mcap.writer.Writer`` assigns them (1, 2, ...)
+    and checked by the child."""
+
+    def __init__(self, file, chunk_size: int, compression: str):
+        self._path = getattr(file, "name", "?")
+        fd = file.fileno()
+        root = str(Path(__file__).resolve().parents[2])
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])]))
+        self._proc = subprocess.Popen([sys.executable, "-m", "wcnav.logs.sink", str(fd), str(chunk_size), compression],
+                                      stdin=subprocess.PIPE, stderr=subprocess.PIPE, pass_fds=(fd,), env=env,
+                                      bufsize=0)
+        self._calls: list = []
+        self._schemas = self._channels = 0
+
+    # -- the Writer API used by RunLogWriter
+    def start(self, profile: str, library: str):
+        self._calls.append(("start", profile, library))
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        self._schemas += 1
+        self._calls.append(("register_schema", self._schemas, name, encoding, data))
+        return self._schemas
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int, metadata=None) -> int:
+        self._channels += 1
+        self._calls.append(("register_channel", self._channels, topic, message_encoding, schema_id, metadata or {}))
+        return self._channels
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
+        self._calls.append(("add_message", channel_id, log_time, data, publish_time, sequence))
+
+    def add_json(self, channel_id: int, log_time: int, obj, publish_time: int, sequence: int = 0):
+        """A JSON message; the child encodes ``obj`` (which must not change afterwards)."""
+        self._calls.append(("add_json", channel_id, log_time, obj, publish_time, sequence))
+
+    def add_metadata(self, name: str, data: dict):
+        self._calls.append(("add_metadata", name, dict(data)))
+
+    def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str, data: bytes):
+        self._calls.append(("add_attachment", create_time, log_time, name, media_type, data))
+
+    def flush(self):
+        """Close the chunk in progress and write everything so far (in the child)."""
+        self._calls.append(("flush",))
+        self._send()
+
+    def finish(self):
+        """Summary and footer; waits for the child to finish the file."""
+        self._calls.append(("finish",))
+        try:
+            self._send()
+            self._proc.stdin.close()
+        except SinkError:
+            raise
+        except OSError:
+            pass
+        code = self._proc.wait()
+        err = self._proc.stderr.read().decode(errors="replace")
+        self._proc.stderr.close()
+        if code != 0:
+            raise SinkError(self._failure(err, code))
+
+    def abandon(self):
+        """Stop the child without finishing the file (it keeps what was flushed)."""
+        if self._proc.poll() is None:
+            try:
+                self._proc.stdin.close()
+            except OSError:
+                pass
+            self._proc.wait()
+        self._proc.stderr.close()
+
+    def _send(self):
+        data = pickle.dumps(self._calls, protocol=pickle.HIGHEST_PROTOCOL)
+        self._calls = []
+        try:
+            self._proc.stdin.write(_LEN.pack(len(data)) + data)
+        except (BrokenPipeError, OSError):
+            code = self._proc.wait()
+            raise SinkError(self._failure(self._proc.stderr.read().decode(errors="replace"), code)) from None
+
+    def _failure(self, err: str, code: int) -> str:
+        last = err.strip().splitlines()[-1] if err.strip() else f"exit status {code}"
+        return f"{self._path}: the log writer process failed: {last}"
+
+
+def _serve(fd: int, chunk_size: int, compression: str) -> int:
+    from mcap.writer import CompressionType, Writer
+
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
+    inp = sys.stdin.buffer
+    with os.fdopen(fd, "wb") as f:
+        w = Writer(f, chunk_size=chunk_size, compression=comp)
+        while True:
+            head = inp.read(_LEN.size)
+            if len(head) < _LEN.size:
+                return 0                 # the run's process is gone: keep what was flushed, no footer
+            body = inp.read(_LEN.unpack(head)[0])
+            if len(body) < _LEN.unpack(head)[0]:
+                return 0
+            for name, *args in pickle.loads(body):
+                if name == "add_json":
+                    ch, t, obj, pt, seq = args
+                    w.add_message(ch, t, dumps(obj), pt, seq)
+                elif name in ("register_schema", "register_channel"):
+                    want, *rest = args
+                    got = getattr(w, name)(*rest)
+                    if got != want:
+                        raise SinkError(f"{name}: id {got}, expected {want}")
+                elif name == "finish":
+                    w.finish()
+                    return 0
+                else:
+                    getattr(w, name)(*args)
+
+
+if __name__ == "__main__":
+    sys.exit(_serve(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]))
