@@ -148,26 +148,25 @@ def bench_suite(tmp: Path) -> dict:
         engine = "kinematic"
     """))
     out = {}
-    for name, jobs, threads in (("j1t1", 1, 1), ("j1", 1, None), ("j2", 2, None)):
+    warm = tmp / "warm.toml"          # the worker pool's first start (imports, compiled kernels) is not timed
+    warm.write_text(suite.read_text().replace("seeds = [0, 1, 2, 3, 4, 5, 6, 7]", "seeds = [0, 1]").replace('"eight"', '"warm"'))
+    run_suite(warm, tmp / "suite-warm", jobs=2, log=False)
+    for name, jobs in (("j1", 1), ("j2", 2)):
         t0 = time.perf_counter()
-        run_suite(suite, tmp / f"suite-{name}", jobs=jobs, log=False, threads=threads)
+        run_suite(suite, tmp / f"suite-{name}", jobs=jobs, log=False)
         out[name] = time.perf_counter() - t0
-    # process scaling: one thread per run in both; and against the default --jobs 1, whose runs
-    # already use both cores in the ray caster
-    return {"suite_speedup_2_jobs": out["j1t1"] / out["j2"], "suite_speedup_2_jobs_vs_threaded_1_job": out["j1"] / out["j2"],
-            "suite_jobs1_1thread_wall_s": out["j1t1"], "suite_jobs1_wall_s": out["j1"], "suite_jobs2_wall_s": out["j2"]}
+    return {"suite_speedup_2_jobs": out["j1"] / out["j2"],
+            "suite_jobs1_wall_s": out["j1"], "suite_jobs2_wall_s": out["j2"]}
 
 
 def bench_memory(tmp: Path) -> dict:
-    code = ("import wcnav, json; r = wcnav.run('paper-fig5', engine='physics', out=%r, plot=False); "
-            "print(json.dumps(r['metrics']['sim_time_s']))" % str(tmp / "rss"))
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    code = ("import json, resource, wcnav; r = wcnav.run('paper-fig5', engine='physics', out=%r, plot=False); "
+            "print(json.dumps([r['metrics']['sim_time_s'], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))"
+            % str(tmp / "rss"))
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    sim = float(res.stdout.strip().splitlines()[-1])
+    sim, rss_kb = json.loads(res.stdout.strip().splitlines()[-1])
     size = (tmp / "rss" / "run.mcap").stat().st_size / 1e6
-    return {"peak_rss_mb": rss_mb if rss_mb > before / 1024 else rss_mb, "mcap_mb": size,
-            "mcap_mb_per_sim_minute": size / (sim / 60.0)}
+    return {"peak_rss_mb": rss_kb / 1024, "mcap_mb": size, "mcap_mb_per_sim_minute": size / (sim / 60.0)}
 
 
 def main(argv=None):
