@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import wcnav
 from wcnav.agent import dvz
@@ -108,3 +110,24 @@ def test_V_I_does_not_increase_in_closed_loop_avoidance():
     assert len(V) > 50
     assert max(np.diff(V)) <= 1e-2 * max(V)
     assert V[-1] < 0.5 * max(V)
+
+
+@settings(deadline=None, max_examples=200)
+@given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), max_size=40), st.integers(1, 36))
+def test_polar_bins_hold_the_nearest_point_of_each_front_sector(points, n_bins):
+    """Brute force by sector edges: each sector's reading is its nearest point, empty ones read
+    inf at the sector's centre bearing, and points behind the chair are ignored."""
+    px = np.array([p[0] for p in points], float)
+    py = np.array([p[1] for p in points], float)
+    rho, beta = dvz.polar_bins(px, py, n_bins)
+    edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
+    bearing, dist = np.arctan2(py, px), np.hypot(px, py)
+    assume(np.all(np.abs(bearing[:, None] - edges[None, :]) > 1e-9))    # no point on a sector edge
+    for k in range(n_bins):
+        inside = (bearing >= edges[k]) & (bearing < edges[k + 1])
+        if inside.any():
+            assert rho[k] == dist[inside].min()
+            first = np.flatnonzero(inside & (dist == rho[k]))[0]
+            assert beta[k] == bearing[first]
+        else:
+            assert rho[k] == math.inf and beta[k] == pytest.approx(0.5 * (edges[k] + edges[k + 1]))

@@ -24,9 +24,11 @@ singularity at u = 0 cancels analytically; at G = 0 (nothing intrudes) the law i
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -85,21 +87,27 @@ def d_h_partials(beta, z: Zone, dcy_dcx: float, dax_dcx: float, day_dcx: float =
 def polar_bins(px, py, n_bins: int):
     """Discretise the front half plane into ``n_bins`` bearing sectors; each holds its nearest
     point (rho, beta), or rho = inf at the sector's centre bearing when it is empty."""
-    edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
-    centre = 0.5 * (edges[:-1] + edges[1:])
-    rho_all = np.hypot(px, py)
-    beta_all = np.arctan2(py, px)
-    k = np.floor((beta_all + math.pi / 2) / (math.pi / n_bins)).astype(np.int64)
-    ok = (k >= 0) & (k < n_bins) & np.isfinite(rho_all)
-    rho = np.full(n_bins, np.inf)
-    beta = centre.copy()
-    idx = np.flatnonzero(ok)
-    if idx.size:
-        order = idx[np.lexsort((rho_all[idx], k[idx]))]     # by sector, then nearest first (stable)
-        ks = k[order]
-        nearest = order[np.r_[True, ks[1:] != ks[:-1]]]
-        rho[k[nearest]], beta[k[nearest]] = rho_all[nearest], beta_all[nearest]
+    rho, beta = np.full(n_bins, np.inf), _sector_centres(n_bins).copy()
+    _nearest_per_sector(np.asarray(px, float), np.asarray(py, float), rho, beta)
     return rho, beta
+
+
+@functools.lru_cache(maxsize=None)
+def _sector_centres(n_bins: int) -> np.ndarray:
+    edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
+    return 0.5 * (edges[:-1] + edges[1:])
+
+
+@numba.njit(cache=True)
+def _nearest_per_sector(px, py, rho, beta):
+    """The nearest point of each sector (the first of equals); points behind the chair are ignored."""
+    n_bins = rho.shape[0]
+    for i in range(px.shape[0]):
+        r = math.hypot(px[i], py[i])
+        b = math.atan2(py[i], px[i])
+        k = math.floor((b + math.pi / 2) / (math.pi / n_bins))
+        if 0 <= k < n_bins and math.isfinite(r) and r < rho[k]:
+            rho[k], beta[k] = r, b
 
 
 @dataclass
