@@ -7,7 +7,8 @@ pf_update_ms            one measurement update (ray casting, likelihood, normali
 physics_overhead        closed-loop paper-fig5 physics run (1000 particles) over a bare mj_step
                         loop for the same model and number of physics steps; with and without logs
 kinematic_rtf           simulated seconds per wall second, kinematic world, full agent
-suite_speedup_2_jobs    an 8-run suite, --jobs 1 over --jobs 2
+suite_speedup_2_jobs    an 8-run suite, --jobs 1 over --jobs 2; against two_process_speedup_limit,
+                        the speedup of the same kind of runs in two independent processes at once
 peak_rss_mb             of one physics run with logging, in a fresh process
 mcap_mb_per_sim_minute  size of that run's log per simulated minute
 """
@@ -155,7 +156,20 @@ def bench_suite(tmp: Path) -> dict:
         t0 = time.perf_counter()
         run_suite(suite, tmp / f"suite-{name}", jobs=jobs, log=False)
         out[name] = time.perf_counter() - t0
-    return {"suite_speedup_2_jobs": out["j1"] / out["j2"],
+    # the machine's own limit: the same runs in two independent processes at once, against one alone
+    # (two busy cores share caches, memory and clocks)
+    code = ("import time, wcnav; wcnav.run('paper-fig4', engine='kinematic', log=False, plot=False); "
+            "t = time.perf_counter(); [wcnav.run('paper-fig4', seed=s, engine='kinematic', log=False, plot=False) "
+            "for s in range(4)]; print(time.perf_counter() - t)")
+
+    def processes(n):
+        ps = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) for _ in range(n)]
+        return max(float(p.communicate()[0]) for p in ps)
+
+    limit = 2 * processes(1) / processes(2)
+    speedup = out["j1"] / out["j2"]
+    return {"suite_speedup_2_jobs": speedup, "two_process_speedup_limit": limit,
+            "suite_speedup_vs_limit": speedup / limit,
             "suite_jobs1_wall_s": out["j1"], "suite_jobs2_wall_s": out["j2"]}
 
 

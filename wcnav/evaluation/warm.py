@@ -1,11 +1,8 @@
 """Imported by the suite's forkserver before it forks workers: the world, the agent, dm_control
-and MuJoCo are imported and the serial compiled kernels loaded once, so workers start warm."""
-import numpy as np
+and MuJoCo are imported and every serial compiled kernel loaded, by two short episodes (a few
+control steps in each engine), so that workers start warm. (Nothing here starts the ray
+caster's thread pool: workers must not fork from a process that has one.)"""
+from wcnav.evaluation import runner
 
-from wcnav import geometry
-from wcnav.evaluation import runner  # noqa: F401  (world, agent, logs)
-from wcnav.world import physics  # noqa: F401  (dm_control, mujoco)
-
-_world = geometry.Map.from_obstacles([])
-_world.cast(np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.zeros(1), 1.0)
-_world.clearance(geometry.footprint_polygon((0.0, 1.0, -0.5, 0.5)), (0.0, 0.0, 0.0))
+for _engine in ("kinematic", "physics"):
+    runner.run_episode("paper-fig3", engine=_engine, log=False, plot=False, overrides={"time_limit": 0.3})
