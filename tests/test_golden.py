@@ -1,12 +1,17 @@
 """Performance work must not change results: the same seed gives the same result objects as
 before it (``tests/data/golden-results.jsonl``, written by ``python tests/test_golden.py --write``
-from the commit before an optimization). This is a regression guard, not an oracle: when a
-change is *meant* to change behaviour, regenerate the file in that change and say so."""
+from the commit before an optimization), down to a hash of every step of the trajectory trace
+(the hashes in the file were computed at 8371b03, before the issue-8 optimizations). This is a
+regression guard, not an oracle: when a change is *meant* to change behaviour, regenerate the
+file in that change and say so."""
+import hashlib
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import pytest
 
 import wcnav
@@ -16,8 +21,20 @@ RUNS = [(sc, seed, "kinematic") for sc in ("paper-fig3", "paper-fig4", "paper-fi
 RUNS.append(("paper-fig3", 0, "physics"))
 
 
+def trace_sha256(trace_npz) -> str:
+    """sha256 of every array of a run's trace.npz (truth, odometry, estimate, mode, t): bit for bit."""
+    z = np.load(trace_npz)
+    h = hashlib.sha256()
+    for k in sorted(z.files):
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(z[k]).tobytes())
+    return h.hexdigest()
+
+
 def compute(scenario, seed, engine):
-    r = wcnav.run(scenario, seed=seed, engine=engine, log=False, plot=False)
+    with tempfile.TemporaryDirectory() as out:
+        r = wcnav.run(scenario, seed=seed, engine=engine, out=out, log=False, plot=False)
+        r["_trace_sha256"] = trace_sha256(Path(out) / "trace.npz")
     r["metrics"].pop("wall_time_s")
     r["metrics"].pop("real_time_factor")
     r["_mujoco"] = mujoco.__version__
