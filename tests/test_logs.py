@@ -305,6 +305,26 @@ def test_killed_run_leaves_a_readable_prefix(tmp_path, capsys):
     assert cli.main(["replay", str(mcap)]) == 0
 
 
+def test_ctrl_c_ends_the_run_with_a_complete_log(tmp_path):
+    """Ctrl-C reaches the whole process group; the run closes its log (the writing process
+    ignores the signal and finishes the file), says so and exits 130."""
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "wcnav.cli", "run", "paper-fig5", "--engine", "kinematic",
+                             "--set", "agent.localization.particles=20000", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    mcap = out / "run.mcap"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not (mcap.exists() and mcap.stat().st_size > 2_000_000):
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130 and "interrupted" in err
+    log = reader.read(mcap, topics="all")
+    assert log.complete and log.problem is None and "end" in log.metadata
+    assert 0 < int(log.metadata["end"]["steps"]) < 1200
+
+
 @pytest.mark.parametrize("cut", [0.3, 0.77, 0.999])
 def test_truncated_or_damaged_file_recovers_a_prefix(fig3, tmp_path, capsys, cut):
     full = Path(fig3[0]).read_bytes()

@@ -137,7 +137,12 @@ class Sink:
 
 
 def _serve(fd: int, chunk_size: int, compression: str) -> int:
+    import signal
+
     from mcap.writer import CompressionType, Writer
+
+    # Ctrl-C reaches the whole process group: the run's process decides (it closes the log)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     inp = sys.stdin.buffer
