@@ -118,15 +118,9 @@ class WheelNoise:
     def params(self) -> np.ndarray:
         return np.array([self.a, self.b, self.floor ** 2])
 
-    def sample(self, d_left: float, d_right: float, n: int, rng: np.random.Generator):
-        d = np.array([d_left, d_right])
-        std = np.sqrt(self.a * np.abs(d) + self.b * d * d + self.floor ** 2)
-        noisy = d[None, :] + rng.standard_normal((n, 2)) * std[None, :]
-        return noisy[:, 0], noisy[:, 1]
-
     def move(self, particles, d_left, d_right, track, rng) -> np.ndarray:
-        """Eq. (17): each particle moves by its own noisy wheel displacements (the draws of
-        :meth:`sample`, the arithmetic of :func:`kinematics.step` and :func:`wrap`, compiled)."""
+        """Eq. (17): each particle moves by its own wheel displacements, ds_i plus a normal draw
+        with the variance above (eq. 3 and :func:`wrap` as in :mod:`kinematics`, compiled)."""
         d = np.array([d_left, d_right])
         std = np.sqrt(self.a * np.abs(d) + self.b * d * d + self.floor ** 2)
         out = np.empty_like(particles)

@@ -295,10 +295,10 @@ class Navigate(base.Task):
         self._collisions = 0
         self._contact = self._touched = False
         clearance = self.map.clearance(self.footprint, physics.chair_pose())
-        self._truth = np.zeros(STEP_BOUND + 3)      # see _truth_substep
+        self._truth = np.zeros(SLIP + 2)            # see _truth_substep
         self._truth[[CLEARANCE, MIN_CLEARANCE]] = clearance
         self._truth[STEP_BOUND] = self._speed_bound * physics.timestep()
-        d, m = physics.data.ptr, physics.model.ptr
+        d = physics.data.ptr
         self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics._base, physics._slip_index,
                               physics._slip_radius, self.footprint, self.map.rect_polygons,
                               self.map.circles, self._truth)
