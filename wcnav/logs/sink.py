@@ -61,6 +61,11 @@ class Sink:
         self._proc = subprocess.Popen([sys.executable, "-m", "wcnav.logs.sink", str(fd), str(chunk_size), compression],
                                       stdin=subprocess.PIPE, stderr=subprocess.PIPE, pass_fds=(fd,), env=env,
                                       bufsize=0)
+        try:    # Linux: room for a whole second's batch, so that a flush does not wait for the child
+            import fcntl
+            fcntl.fcntl(self._proc.stdin.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+        except (ImportError, OSError):
+            pass
         self._calls: list = []
         self._schemas = self._channels = 0
 
