@@ -100,6 +100,8 @@ def bench_physics(tmp: Path) -> dict:
     from wcnav.config import load_scenario
 
     sc = load_scenario("paper-fig5")
+    # first use loads compiled kernels and imports the log's stack: not timed
+    wcnav.run(sc, seed=0, engine="physics", out=tmp / "phys-warm", log=True, plot=False, overrides={"time_limit": 0.5})
     t0 = time.perf_counter()
     r_log = wcnav.run(sc, seed=0, engine="physics", out=tmp / "phys-log", log=True, plot=False)
     wall_log = time.perf_counter() - t0
