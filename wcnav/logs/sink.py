@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import signal
 import struct
 import subprocess
 import sys
@@ -28,6 +29,12 @@ _LEN = struct.Struct("<Q")
 
 class SinkError(RuntimeError):
     pass
+
+
+def compression_type(name: str):
+    """``zstd``, ``lz4`` or ``none`` as mcap's ``CompressionType``."""
+    from mcap.writer import CompressionType
+    return {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[name]
 
 
 def _jsonable(o):
@@ -104,11 +111,9 @@ class Sink:
     def finish(self):
         """Summary and footer; waits for the child to finish the file."""
         self._calls.append(("finish",))
+        self._send()
         try:
-            self._send()
             self._proc.stdin.close()
-        except SinkError:
-            raise
         except OSError:
             pass
         code = self._proc.wait()
@@ -130,11 +135,19 @@ class Sink:
     def _send(self):
         data = pickle.dumps(self._calls, protocol=pickle.HIGHEST_PROTOCOL)
         self._calls = []
+        # a frame goes down whole: a Ctrl-C in the middle of the write would leave half a frame in
+        # the pipe and the child out of step, so SIGINT waits until the write is done
+        masked = hasattr(signal, "pthread_sigmask")
+        if masked:
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             self._proc.stdin.write(_LEN.pack(len(data)) + data)
-        except (BrokenPipeError, OSError):
+        except OSError:                  # the child is gone (broken pipe)
             code = self._proc.wait()
             raise SinkError(self._failure(self._proc.stderr.read().decode(errors="replace"), code)) from None
+        finally:
+            if masked:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
     def _failure(self, err: str, code: int) -> str:
         last = err.strip().splitlines()[-1] if err.strip() else f"exit status {code}"
@@ -142,24 +155,20 @@ class Sink:
 
 
 def _serve(fd: int, chunk_size: int, compression: str) -> int:
-    import signal
-
-    from mcap.writer import CompressionType, Writer
+    from mcap.writer import Writer
 
     # Ctrl-C reaches the whole process group: the run's process decides (it closes the log)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     inp = sys.stdin.buffer
     with os.fdopen(fd, "wb") as f:
-        w = Writer(f, chunk_size=chunk_size, compression=comp)
+        w = Writer(f, chunk_size=chunk_size, compression=compression_type(compression))
         while True:
             head = inp.read(_LEN.size)
-            if len(head) < _LEN.size:
+            n = _LEN.unpack(head)[0] if len(head) == _LEN.size else -1
+            body = inp.read(n) if n >= 0 else b""
+            if len(body) != n:
                 return 0                 # the run's process is gone: keep what was flushed, no footer
-            body = inp.read(_LEN.unpack(head)[0])
-            if len(body) < _LEN.unpack(head)[0]:
-                return 0
             for name, *args in pickle.loads(body):
                 if name == "add_json":
                     ch, t, obj, pt, seq = args
