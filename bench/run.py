@@ -152,7 +152,7 @@ def bench_suite(tmp: Path) -> dict:
     """))
     out = {}
     warm = tmp / "warm.toml"          # the worker pool's first start (imports, compiled kernels) is not timed
-    warm.write_text(suite.read_text().replace("seeds = [0, 1, 2, 3, 4, 5, 6, 7]", "seeds = [0, 1]").replace('"eight"', '"warm"'))
+    warm.write_text('name = "warm"\nscenarios = ["paper-fig4"]\nseeds = [0, 1]\nengine = "kinematic"\n')
     run_suite(warm, tmp / "suite-warm", jobs=2, log=False)
     for name, jobs in (("j1", 1), ("j2", 2)):
         t0 = time.perf_counter()

@@ -14,7 +14,7 @@ from typing import Iterable, Sequence
 import numba
 import numpy as np
 
-_RECT_COLS = 8   # cx, cy, hx, hy, cos(yaw), sin(yaw), bounding radius, yaw
+_RECT_COLS = 7   # cx, cy, hx, hy, cos(yaw), sin(yaw), yaw
 
 
 @numba.njit(cache=True, inline="always")
@@ -302,7 +302,7 @@ class Map:
                 yaw = math.atan2(y1 - y0, x1 - x0)
             else:
                 (cx, cy), (hx, hy), yaw = ob.center, (ob.size[0] / 2, ob.size[1] / 2), ob.yaw
-            rects.append((cx, cy, hx, hy, math.cos(yaw), math.sin(yaw), math.hypot(hx, hy), yaw))
+            rects.append((cx, cy, hx, hy, math.cos(yaw), math.sin(yaw), yaw))
         return cls(np.array(rects, dtype=float).reshape(-1, _RECT_COLS),
                    np.array(circles, dtype=float).reshape(-1, 3))
 
@@ -311,7 +311,7 @@ class Map:
         """(N, 4, 2) CCW corners of every rectangle."""
         polys = getattr(self, "_polys", None)
         if polys is None:
-            polys = np.array([rect_vertices(r[0], r[1], r[2], r[3], r[7]) for r in self.rects],
+            polys = np.array([rect_vertices(r[0], r[1], r[2], r[3], r[6]) for r in self.rects],
                              dtype=float).reshape(-1, 4, 2)
             object.__setattr__(self, "_polys", polys)
         return polys

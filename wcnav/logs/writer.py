@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 
 import wcnav
 from wcnav import logs as L
 from wcnav.config import config_hash, to_toml
-from wcnav.logs.sink import Sink, dumps
+from wcnav.logs.sink import Sink, compression_type, dumps
 
 # --------------------------------------------------------------------------- protobuf wire format
 # Only what the Foxglove messages below need: varints, doubles, length-delimited fields.
@@ -254,8 +254,7 @@ class RunLogWriter:
         if background:
             self._w = w = Sink(self._file, chunk_size=256 << 20, compression=compression)
         else:
-            comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-            self._w = w = _InProcess(self._file, chunk_size=256 << 20, compression=comp)
+            self._w = w = _InProcess(self._file, chunk_size=256 << 20, compression=compression_type(compression))
         w.start(profile="", library=f"wcnav/{wcnav.__version__}")
         self._env, self._physics = env, getattr(env, "physics", None)
         self._flush_ns = max(1, int(round(flush_period * 1e9)))

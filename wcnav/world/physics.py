@@ -1,14 +1,7 @@
 """The MuJoCo world: a dm_control ``Physics`` with wheelchair accessors, a ``Task`` and :func:`load`.
 
-The environment has the kinematic world's specs (:mod:`wcnav.world.kinematic`):
-
-========  ===========================================  ============================
- obs key   content                                       spec
-========  ===========================================  ============================
-encoders  cumulative ticks of [left, right] wheels       int64 (2,)
-ranges    one reading per sonar, m (max range: no echo)  float64 (S,) in [0, max]
-time      simulated time, s                              float64 ()
-========  ===========================================  ============================
+The environment has the kinematic world's observation and action specs (the table in
+:mod:`wcnav.world.kinematic`).
 
 Action: ``[left, right]`` drive-wheel speed commands, rad/s, in +-``chair.max_wheel_speed``,
 sent to the velocity actuators. Encoders are the wheel joint angles quantized by
