@@ -79,14 +79,17 @@ def test_a_raising_run_and_an_over_budget_run_fail_with_reasons(tmp_path):
     rs = suite_mod.run_suite(write(tmp_path, raising), out, jobs=2, log=False)
     bad = [r for r in rs if r["overrides"]["agent.rules"] != "default"]
     good = [r for r in rs if r["overrides"]["agent.rules"] == "default"]
-    assert len(bad) == 2 and all(not r["passed"] and r["termination"] == "error" for r in bad)
-    assert all("rules.toml" in r["failures"][0]["value"] for r in bad)
-    assert all(r["passed"] for r in good)
+    # a run that raised is a verdict on the navigator (it failed), not an infrastructure error
+    assert len(bad) == 2 and all(r["status"] == "failed" and r["termination"] == "exception" for r in bad)
+    assert all(not r["passed"] and "rules.toml" in r["failures"][0]["value"] for r in bad)
+    assert all(r["passed"] and r["status"] == "passed" for r in good)
 
+    # a run cut off by the wall clock was not judged: an infrastructure error, not a verdict
     slow = SUITE.replace('scenarios = ["paper-fig3"]', 'scenarios = ["paper-fig3", "paper-fig5"]\ntime_budget = 0.4')
     rs = suite_mod.run_suite(write(tmp_path, slow, "slow.toml"), tmp_path / "b", jobs=2, log=False)
-    over = [r for r in rs if r["termination"] == "error"]
-    assert over and all("budget" in r["failures"][0]["value"] for r in over)
+    over = [r for r in rs if r["status"] == "error"]
+    assert over and all(r["error"]["kind"] == "wall-budget" and "budget" in r["error"]["reason"] for r in over)
+    assert all(not r["passed"] and r["failures"] == [] for r in over)
     assert len(rs) == 8
 
 
@@ -128,3 +131,125 @@ def test_a_suite_runs_after_the_parallel_ray_caster_was_used_in_this_process(tmp
     sonar.read(world, np.zeros((500, 3)))                    # >= 64 poses: the threaded kernel
     rs = suite_mod.run_suite(write(tmp_path, SUITE), tmp_path / "o", jobs=1, log=False)  # 2 threads
     assert len(rs) == 4 and all(r["passed"] for r in rs), [r["failures"] for r in rs]
+
+
+# ----------------------------------------------------------------------------- lost workers
+# A run kills its own worker with SIGKILL by construction (the suite's test-only ``fault``), so
+# that these tests depend on nothing timed: what the OOM killer or a preempted node does.
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("undisturbed")
+    s = write(out, SUITE)
+    suite_mod.run_suite(s, out / "o", jobs=2, log=False)
+    return comparable(out / "o" / "results.jsonl")
+
+
+VICTIM = "paper-fig3-kinematic-{}-s1"
+
+
+def victim(tmp_path):
+    """The run id of the third run of SUITE (particles = 500, seed 1)."""
+    ids = [s.run_id for s in suite_mod.expand(*suite_mod.config.load_suite(write(tmp_path, SUITE)))]
+    return ids[3]
+
+
+def test_a_worker_killed_mid_suite_loses_nothing(tmp_path, undisturbed):
+    s = write(tmp_path, SUITE)
+    fault = [{"run_id": victim(tmp_path), "once": str(tmp_path / "killed-once")}]
+    rs = suite_mod.run_suite(s, tmp_path / "o", jobs=2, log=False, fault=fault)
+    assert (tmp_path / "killed-once").exists()                 # the worker was killed
+    assert [r["status"] for r in rs] == ["passed"] * 4
+    assert comparable(tmp_path / "o" / "results.jsonl") == undisturbed
+
+
+def test_a_run_that_kills_its_worker_every_time_is_an_error_then_resume_runs_it(tmp_path, undisturbed):
+    from wcnav.evaluation import report
+    s = write(tmp_path, SUITE)
+    out = tmp_path / "o"
+    bad = victim(tmp_path)
+    rs = suite_mod.run_suite(s, out, jobs=2, log=False, retries=1, fault=[{"run_id": bad}])
+    by_id = {r["run_id"]: r for r in rs}
+    e = by_id[bad]
+    assert e["status"] == "error" and e["passed"] is False and e["failures"] == []
+    assert e["error"]["kind"] == "worker-lost" and e["error"]["attempts"] == 2
+    assert "signal 9 (SIGKILL)" in e["error"]["reason"]
+    assert all(r["status"] == "passed" for i, r in by_id.items() if i != bad)
+    assert suite_mod.exit_status(rs) == suite_mod.EXIT_ERRORS
+    # counted apart: the pass rate is over the 3 verdicts, JUnit has one <error> and no <failure>
+    row, = report.summary_rows(rs)
+    assert (row.runs, row.passed, row.errors) == (3, 3, 1)
+    assert "| kinematic | 3 | 100% | 1 |" in report.summary_md(rs, suite_mod.config.load_suite(s)[0])
+    root = ET.fromstring(report.junit_xml(rs, suite_mod.config.load_suite(s)[0]))
+    ts = root.find("testsuite")
+    assert (ts.get("tests"), ts.get("failures"), ts.get("errors")) == ("4", "0", "1")
+    assert [tc.get("name") for tc in root.iter("testcase") if tc.find("error") is not None] == [bad]
+    # --resume runs the error again (and only it); the file then holds one line per run
+    seen = []
+    suite_mod.run_suite(s, out, jobs=2, log=False, resume=True, on_result=lambda r, n, t: seen.append(r["run_id"]))
+    assert seen == [bad]
+    assert comparable(out / "results.jsonl") == undisturbed
+
+
+def test_dask_a_lost_worker_is_retried_and_then_an_error(tmp_path, undisturbed):
+    """On a real LocalCluster: one run kills its worker process once (it is run again and its
+    result is the undisturbed one), another every time (an error after 1 + retries attempts,
+    the others unharmed); --resume runs it again."""
+    pytest.importorskip("dask.distributed")
+    s = write(tmp_path, SUITE)
+    ids = [sp.run_id for sp in suite_mod.expand(*suite_mod.config.load_suite(s))]
+    once, bad = ids[1], ids[3]
+    fault = [{"run_id": once, "once": str(tmp_path / "killed-once")}, {"run_id": bad}]
+    rs = suite_mod.run_suite(s, tmp_path / "o", jobs=2, backend="dask", log=False, retries=1, fault=fault)
+    assert (tmp_path / "killed-once").exists()
+    by_id = {r["run_id"]: r for r in rs}
+    e = by_id.pop(bad)
+    assert e["status"] == "error" and e["error"]["kind"] == "worker-lost" and e["error"]["attempts"] == 2
+    assert "KilledWorker" in e["error"]["reason"]
+    assert [r["status"] for r in by_id.values()] == ["passed"] * 3
+    others = [x for x in comparable(tmp_path / "o" / "results.jsonl") if f'"run_id": "{bad}"' not in x]
+    assert others == [x for x in undisturbed if f'"run_id": "{bad}"' not in x]
+    suite_mod.run_suite(s, tmp_path / "o", jobs=2, backend="dask", log=False, resume=True)
+    assert comparable(tmp_path / "o" / "results.jsonl") == undisturbed
+
+
+MEMORY = SUITE.replace('name = "tiny"', 'name = "memory"\nmemory_limit_mb = 100').replace(
+    "[200, 500]", "[200, 200000]")       # 200 000 particles: 43 MiB arrays of ranges, each a few times
+
+
+def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_path):
+    """A run over its memory limit is that run's error (MemoryError, not the OOM killer); with
+    a worker killed as well, the suite's process exits leaving no process and no semaphore."""
+    import psutil
+    s = write(tmp_path, MEMORY)
+    ids = [sp.run_id for sp in suite_mod.expand(*suite_mod.config.load_suite(s))]
+    small = [i for i, sp in zip(ids, suite_mod.expand(*suite_mod.config.load_suite(s)))
+             if sp.overrides["agent.localization.particles"] == 200]
+    script = textwrap.dedent(f"""
+        import sys
+        from pathlib import Path
+        from wcnav.evaluation import suite
+        rs = suite.run_suite(Path({str(s)!r}), Path({str(tmp_path / 'o')!r}), jobs=2, log=False, retries=0,
+                             fault=[{{"run_id": {small[0]!r}}}])
+        sys.exit(suite.exit_status(rs))
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    sid = proc.pid
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == suite_mod.EXIT_ERRORS, err
+    assert "leaked" not in err and "Traceback" not in err, err
+    left = []
+    for p in psutil.process_iter():
+        try:
+            if os.getsid(p.pid) == sid:          # anything of the suite's session, zombies too
+                left.append((p.pid, p.status(), p.cmdline()))
+        except (psutil.Error, OSError):
+            pass
+    assert left == []
+    rs = {r["run_id"]: r for r in suite_mod.read_results(tmp_path / "o" / "results.jsonl")}
+    assert rs[small[0]]["error"]["kind"] == "worker-lost" and "memory limit was 100 MiB" in rs[small[0]]["error"]["reason"]
+    assert rs[small[1]]["status"] == "passed"
+    big = [rs[i] for i in ids if i not in small]
+    assert [r["error"]["kind"] for r in big] == ["memory", "memory"]
+    assert all("memory limit of 100 MiB" in r["error"]["reason"] and "MemoryError" in r["error"]["reason"] for r in big)

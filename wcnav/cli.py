@@ -1,7 +1,8 @@
 """The ``wcnav`` command line (DESIGN section 5, a contract).
 
 Exit status: 0 passed, 1 ran but failed its criteria, 2 bad input or usage (one line on stderr,
-no traceback unless --debug), 3 internal error.
+no traceback unless --debug), 3 internal error, 4 (``suite``) no verdict failed but some runs
+could not be carried out (infrastructure errors).
 """
 from __future__ import annotations
 
@@ -51,6 +52,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--junit", default=None, metavar="FILE")
     s.add_argument("--resume", action="store_true")
     s.add_argument("--no-log", action="store_true", help="write no per-run MCAP logs")
+    s.add_argument("--retries", type=int, default=None, metavar="N",
+                   help="run a run whose worker was lost up to N more times (default: the suite's, 2)")
+    for k, what in (("ca", "the CA certificate"), ("cert", "this client's certificate"), ("key", "its private key")):
+        s.add_argument(f"--tls-{k}", default=None, metavar="FILE", help=f"Dask TLS: {what} (PEM)")
 
     for name, hlp in (("info", "summarize a log"), ("plot", "plot a log"), ("replay", "re-run the agent on a log"),
                       ("render", "render a physics log to video")):

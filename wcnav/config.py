@@ -319,6 +319,8 @@ class Suite(Strict):
     engine: Literal["physics", "kinematic"] | list[Literal["physics", "kinematic"]] = "physics"
     matrix: dict[str, list[Any]] = Field(default_factory=dict, description="dotted key -> values")
     time_budget: PosFloat = Field(600.0, description="s of wall time per run")
+    retries: int = Field(2, ge=0, description="times a run whose worker was lost is run again")
+    memory_limit_mb: PosFloat | None = Field(None, description="MiB of address space a run may add (RLIMIT_AS)")
     pass_: PassCriteria | None = Field(None, alias="pass", description="overrides the scenarios' criteria")
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)

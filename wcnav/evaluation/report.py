@@ -1,12 +1,19 @@
-"""Suite reports: summary.md (a table per scenario), plots, JUnit XML, and the terminal table."""
+"""Suite reports: summary.md (a table per scenario), plots, JUnit XML, and the terminal table.
+
+Pass rates and metrics count verdicts only (``status`` ``passed`` / ``failed``); runs that could
+not be carried out (``status`` ``error``) are counted and listed apart, and are ``<error>`` in JUnit.
+"""
 from __future__ import annotations
 
 import statistics
 import xml.etree.ElementTree as ET
 from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
+
+from wcnav.evaluation.suite import ERROR, PASSED, status_of
 
 # metric -> which end is worst
 METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
@@ -27,33 +34,56 @@ def _fmt(v):
     return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
-def summary_rows(results):
-    """(scenario, engine, runs, passed, {metric: (median, worst)})."""
+class Row(NamedTuple):
+    """One scenario x engine: ``runs`` verdicts of which ``passed`` passed, ``errors`` runs that
+    could not be carried out, and {metric: (median, worst)} over the verdicts."""
+    scenario: str
+    engine: str
+    runs: int
+    passed: int
+    stats: dict
+    errors: int
+
+
+def summary_rows(results) -> list[Row]:
     rows = []
     for (scenario, engine), rs in sorted(_groups(results).items()):
+        verdicts = [r for r in rs if status_of(r) != ERROR]
         stats = {}
         for m, worst in METRICS.items():
-            vals = [r["metrics"].get(m) for r in rs if r["metrics"].get(m) is not None]
+            vals = [r["metrics"].get(m) for r in verdicts if r["metrics"].get(m) is not None]
             stats[m] = (statistics.median(vals), worst(vals)) if vals else (None, None)
-        rows.append((scenario, engine, len(rs), sum(r["passed"] for r in rs), stats))
+        rows.append(Row(scenario, engine, len(verdicts), sum(status_of(r) == PASSED for r in verdicts), stats,
+                        len(rs) - len(verdicts)))
     return rows
 
 
+def _error_text(r) -> str:
+    e = r.get("error") or {"kind": "?", "reason": "; ".join(str(f["value"]) for f in r["failures"]), "attempts": 1}
+    return f"{e['kind']}: {e['reason']} ({e['attempts']} attempt{'s' if e['attempts'] != 1 else ''})"
+
+
 def summary_md(results, suite) -> str:
-    lines = [f"# Suite `{suite.name}`", "", suite.description or "", "",
-             f"{len(results)} runs, {sum(r['passed'] for r in results)} passed.", ""]
+    errors = [r for r in results if status_of(r) == ERROR]
+    n_ok = sum(status_of(r) == PASSED for r in results)
+    head = f"{len(results) - len(errors)} verdicts, {n_ok} passed."
+    if errors:
+        head += (f" {len(errors)} of {len(results)} runs could not be carried out (infrastructure errors: "
+                 "not counted in the pass rates; `wcnav suite --resume` runs them again).")
+    lines = [f"# Suite `{suite.name}`", "", suite.description or "", "", head, ""]
     by_scenario = defaultdict(list)
     for row in summary_rows(results):
-        by_scenario[row[0]].append(row)
+        by_scenario[row.scenario].append(row)
     for scenario, rows in by_scenario.items():
-        lines += [f"## {scenario}", "", "| engine | runs | pass rate | " + " | ".join(
+        lines += [f"## {scenario}", "", "| engine | verdicts | pass rate | errors | " + " | ".join(
             f"{m} (median / worst)" for m in METRICS) + " |",
-            "|---|---|---|" + "---|" * len(METRICS)]
-        for _, engine, n, ok, stats in rows:
-            cells = " | ".join(f"{_fmt(a)} / {_fmt(b)}" for a, b in stats.values())
-            lines.append(f"| {engine} | {n} | {ok / n:.0%} | {cells} |")
+            "|---|---|---|---|" + "---|" * len(METRICS)]
+        for row in rows:
+            cells = " | ".join(f"{_fmt(a)} / {_fmt(b)}" for a, b in row.stats.values())
+            rate = f"{row.passed / row.runs:.0%}" if row.runs else "–"
+            lines.append(f"| {row.engine} | {row.runs} | {rate} | {row.errors} | {cells} |")
         lines.append("")
-        fails = [r for r in results if r["scenario"] == scenario and not r["passed"]]
+        fails = [r for r in results if r["scenario"] == scenario and status_of(r) not in (PASSED, ERROR)]
         if fails:
             lines += ["Failed runs:", ""]
             for r in fails:
@@ -61,18 +91,27 @@ def summary_md(results, suite) -> str:
                                 for f in r["failures"])
                 lines.append(f"- `{r['run_id']}`: {why}")
             lines.append("")
+        errs = [r for r in errors if r["scenario"] == scenario]
+        if errs:
+            lines += ["Infrastructure errors (no verdict):", ""]
+            lines += [f"- `{r['run_id']}`: {_error_text(r)}" for r in errs]
+            lines.append("")
     lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.", ""]
     return "\n".join(lines)
 
 
 def junit_xml(results, suite) -> str:
     root = ET.Element("testsuites")
+    statuses = [status_of(r) for r in results]
     ts = ET.SubElement(root, "testsuite", name=f"wcnav.{suite.name}", tests=str(len(results)),
-                       failures=str(sum(not r["passed"] for r in results)), errors="0")
-    for r in results:
+                       failures=str(statuses.count("failed")), errors=str(statuses.count(ERROR)))
+    for r, status in zip(results, statuses):
         tc = ET.SubElement(ts, "testcase", classname=f"wcnav.{suite.name}.{r['scenario']}", name=r["run_id"],
                            time=f"{r['metrics'].get('wall_time_s', 0.0):.3f}")
-        if not r["passed"]:
+        if status == ERROR:
+            msg = _error_text(r)
+            ET.SubElement(tc, "error", message=msg, type=(r.get("error") or {}).get("kind", "error")).text = msg
+        elif status != PASSED:
             msg = "; ".join(f"{f['criterion']}: value {_fmt(f['value'])}, bound {_fmt(f['bound'])}"
                             for f in r["failures"])
             ET.SubElement(tc, "failure", message=msg, type="criteria").text = msg
@@ -95,13 +134,15 @@ def plots(results, suite, suite_path: Path, out: Path):
     grid = np.full((len(rows), len(col_of)), np.nan)
     for r in results:
         key = (tuple(sorted(r.get("overrides", {}).items(), key=str)), r["seed"])
-        grid[rows.index((r["scenario"], r["engine"])), col_of.index(key)] = 1.0 if r["passed"] else 0.0
+        grid[rows.index((r["scenario"], r["engine"])), col_of.index(key)] = {PASSED: 1.0, ERROR: 0.5}.get(
+            status_of(r), 0.0)
     fig, ax = plt.subplots(figsize=(max(4, 0.35 * len(col_of) + 2), max(2, 0.4 * len(rows) + 1)))
     ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
     ax.set_yticks(range(len(rows)), [f"{s} ({e})" for s, e in rows], fontsize=7)
     ax.set_xticks(range(len(col_of)), [(" ".join(f"{k.split('.')[-1]}={v}" for k, v in o) + f" s{s}").strip()
                                        for o, s in col_of], rotation=90, fontsize=6)
-    ax.set_title(f"{suite.name}: pass (green) / fail (red)")
+    ax.set_title(f"{suite.name}: pass (green) / fail (red)"
+                 + (" / infrastructure error (yellow)" if ERROR in map(status_of, results) else ""))
     fig.tight_layout()
     fig.savefig(out / "pass_fail.png", dpi=100)
     plt.close(fig)
@@ -176,14 +217,15 @@ def print_table(results, rich_terminal: bool):
         from rich.console import Console
         from rich.table import Table
         t = Table(title="verdicts (median / worst)")
-        for c in ("scenario", "engine", "runs", "passed") + cols:
+        for c in ("scenario", "engine", "passed", "errors") + cols:
             t.add_column(c)
-        for s, e, n, ok, stats in rows:
-            t.add_row(s, e, str(n), f"[{'green' if ok == n else 'red'}]{ok}/{n}[/]",
+        for s, e, n, ok, stats, err in rows:
+            t.add_row(s, e, f"[{'green' if ok == n else 'red'}]{ok}/{n}[/]",
+                      f"[{'yellow' if err else 'default'}]{err}[/]",
                       *(f"{_fmt(stats[c][0])} / {_fmt(stats[c][1])}" for c in cols))
         Console().print(t)
         return
-    print(f"{'scenario':14s} {'engine':9s} {'passed':>7s}  " + "  ".join(f"{c:>18s}" for c in cols))
-    for s, e, n, ok, stats in rows:
-        print(f"{s:14s} {e:9s} {ok:>3d}/{n:<3d}  " + "  ".join(
+    print(f"{'scenario':14s} {'engine':9s} {'passed':>7s} {'errors':>6s}  " + "  ".join(f"{c:>18s}" for c in cols))
+    for s, e, n, ok, stats, err in rows:
+        print(f"{s:14s} {e:9s} {ok:>3d}/{n:<3d} {err:>6d}  " + "  ".join(
             f"{_fmt(stats[c][0]) + ' / ' + _fmt(stats[c][1]):>18s}" for c in cols))
