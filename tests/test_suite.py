@@ -253,3 +253,65 @@ def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_pa
     big = [rs[i] for i in ids if i not in small]
     assert [r["error"]["kind"] for r in big] == ["memory", "memory"]
     assert all("memory limit of 100 MiB" in r["error"]["reason"] and "MemoryError" in r["error"]["reason"] for r in big)
+
+
+# ----------------------------------------------------------------------------- Dask over TLS
+
+def _certificates(folder):
+    """A CA and one certificate it signs (for scheduler, workers and client), as PEM files."""
+    import datetime
+    import ipaddress
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    now = datetime.datetime.now(datetime.timezone.utc)
+
+    def cert(subject, issuer, key, sign_key, ca):
+        b = (x509.CertificateBuilder().subject_name(subject).issuer_name(issuer).public_key(key.public_key())
+             .serial_number(x509.random_serial_number()).not_valid_before(now - datetime.timedelta(minutes=5))
+             .not_valid_after(now + datetime.timedelta(days=1))
+             .add_extension(x509.BasicConstraints(ca=ca, path_length=None), critical=True))
+        if not ca:
+            b = b.add_extension(x509.SubjectAlternativeName(
+                [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]), critical=False)
+        return b.sign(sign_key, hashes.SHA256())
+
+    ca_key, key = ec.generate_private_key(ec.SECP256R1()), ec.generate_private_key(ec.SECP256R1())
+    ca_name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "wcnav test CA")])
+    ca = cert(ca_name, ca_name, ca_key, ca_key, True)
+    leaf = cert(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "localhost")]), ca_name, key, ca_key, False)
+    files = {"ca": folder / "ca.pem", "cert": folder / "cert.pem", "key": folder / "key.pem"}
+    files["ca"].write_bytes(ca.public_bytes(serialization.Encoding.PEM))
+    files["cert"].write_bytes(leaf.public_bytes(serialization.Encoding.PEM))
+    files["key"].write_bytes(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                               serialization.NoEncryption()))
+    return {k: str(v) for k, v in files.items()}
+
+
+def test_dask_over_tls_runs_the_suite_and_refuses_a_client_without_certificates(tmp_path, undisturbed):
+    pytest.importorskip("cryptography")
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    from wcnav import cli, config
+    tls = _certificates(tmp_path)
+    sec = Security(tls_ca_file=tls["ca"], tls_scheduler_cert=tls["cert"], tls_scheduler_key=tls["key"],
+                   tls_worker_cert=tls["cert"], tls_worker_key=tls["key"], tls_client_cert=tls["cert"],
+                   tls_client_key=tls["key"], require_encryption=True)
+    s = write(tmp_path, SUITE)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tls://", security=sec,
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        code = cli.main(["suite", str(s), "--backend", "dask", "--scheduler", address, "--no-log",
+                         "--out", str(tmp_path / "o"), "--tls-ca", tls["ca"], "--tls-cert", tls["cert"],
+                         "--tls-key", tls["key"]])
+        assert code == 0
+        assert comparable(tmp_path / "o" / "results.jsonl") == undisturbed
+        with pytest.raises(config.ConfigError, match="cannot connect"):       # no certificate: refused
+            suite_mod.run_suite(s, tmp_path / "p", backend="dask", scheduler=address, log=False)
+        assert cli.main(["suite", str(s), "--backend", "dask", "--scheduler", address, "--out", str(tmp_path / "q"),
+                         "--tls-ca", tls["ca"], "--tls-cert", str(tmp_path / "none.pem"), "--tls-key", tls["key"]]) == 2

@@ -73,8 +73,13 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
         if gt.get("termination") == "diverged":
             raise Diverged(f"{sc.name}: the simulation diverged ({gt.get('reason', 'MuJoCo warning')})")
     finally:
+        log_error = None
         if writer is not None:
-            writer.close()
+            from wcnav.logs.sink import SinkError
+            try:
+                writer.close()
+            except SinkError as e:       # raised once result.json is written: the verdict matters more
+                log_error = e
     wall = time.perf_counter() - wall0
     m = metrics.compute(trace, sc, gt, wall)
     fails = metrics.verdict(m, criteria or sc.pass_)
@@ -84,10 +89,15 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
               "config_sha256": config_hash(sc), "log": "run.mcap" if writer is not None else None}
     if out is not None:
         (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
-        a = trace.arrays()
-        np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
-                            estimate=a["estimate"], mode=a["mode"].astype("U8"))
-        if plot:
-            from wcnav.evaluation import plots
-            plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
+        try:
+            a = trace.arrays()
+            np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
+                                estimate=a["estimate"], mode=a["mode"].astype("U8"))
+            if plot:
+                from wcnav.evaluation import plots
+                plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
+        except OSError as e:             # a full disk: the log's error said so first; else name the folder
+            raise log_error or OSError(e.errno, e.strerror, e.filename or str(out)) from e
+    if log_error is not None:
+        raise log_error
     return result

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import errno
 import hashlib
 import itertools
 import json
@@ -33,6 +34,7 @@ from pathlib import Path
 from wcnav import config
 
 PASSED, FAILED, ERROR = "passed", "failed", "error"
+_NO_ROOM = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO}   # the run's files: infrastructure
 EXIT_ERRORS = 4          # `wcnav suite`: no verdict failed, but infrastructure errors remain
 
 
@@ -130,13 +132,33 @@ def _inject(faults: list[dict] | None, spec: RunSpec):
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+def _raised(spec: RunSpec, e: Exception, memory_mb: float | None, wall: float) -> dict:
+    """The result of a run that raised: an infrastructure error if the machine stopped it (its
+    memory limit, its wall-time budget, no room for its files), else a verdict (it failed)."""
+    from wcnav.evaluation.runner import Diverged, OverBudget
+    from wcnav.logs.sink import SinkError
+    if isinstance(e, MemoryError):
+        return error_result(spec, "memory", (f"over the run's memory limit of {memory_mb:g} MiB" if memory_mb
+                                             else "out of memory") + f" (MemoryError: {e})", wall=wall)
+    if isinstance(e, OverBudget):
+        return error_result(spec, "wall-budget", str(e), wall=wall)
+    if isinstance(e, SinkError) or (isinstance(e, OSError) and e.errno in _NO_ROOM):
+        return error_result(spec, "output", f"{type(e).__name__}: {e}", wall=wall)
+    termination = "diverged" if isinstance(e, Diverged) else "exception"
+    return {"scenario": spec.name or Path(spec.scenario).stem, "seed": spec.seed, "engine": spec.engine,
+            "passed": False, "status": FAILED,
+            "failures": [{"criterion": termination, "value": f"{type(e).__name__}: {e}", "bound": None}],
+            "metrics": {"wall_time_s": wall}, "termination": termination, "config_sha256": None, "log": None,
+            "traceback": "".join(traceback.format_exception_only(type(e), e)).strip()}
+
+
 def run_one(spec: RunSpec, out_dir: str, log: bool, criteria: dict | None, budget: float,
             threads: int = 1, memory_mb: float | None = None, fault: list[dict] | None = None) -> dict:
     """Run one spec in a worker; never raises — a failure is a result with its reason.
     ``threads`` caps the ray caster's threads so that parallel workers do not oversubscribe."""
     import numba
 
-    from wcnav.evaluation.runner import Diverged, OverBudget, run_episode
+    from wcnav.evaluation.runner import run_episode
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     run_out = Path(out_dir) / "runs" / spec.run_id
     crit = config.PassCriteria.model_validate(criteria) if criteria else None
@@ -148,21 +170,8 @@ def run_one(spec: RunSpec, out_dir: str, log: bool, criteria: dict | None, budge
                                  overrides=spec.overrides, log=log, criteria=crit, wall_budget=budget)
         result["log"] = f"runs/{spec.run_id}/run.mcap" if result.get("log") else None
         result["status"] = PASSED if result["passed"] else FAILED
-    except MemoryError as e:
-        result = error_result(spec, "memory", f"over the run's memory limit of {memory_mb:g} MiB "
-                              f"(MemoryError: {e})" if memory_mb else f"out of memory (MemoryError: {e})",
-                              wall=time.perf_counter() - t0)
-    except OverBudget as e:
-        result = error_result(spec, "wall-budget", str(e), wall=time.perf_counter() - t0)
-    except Exception as e:  # noqa: BLE001 - isolation is the point: a verdict on a run that raised
-        kind = type(e).__name__
-        termination, criterion = ("diverged", "diverged") if isinstance(e, Diverged) else ("exception", "exception")
-        result = {"scenario": spec.name or Path(spec.scenario).stem, "seed": spec.seed, "engine": spec.engine,
-                  "passed": False, "status": FAILED,
-                  "failures": [{"criterion": criterion, "value": f"{kind}: {e}", "bound": None}],
-                  "metrics": {"wall_time_s": time.perf_counter() - t0}, "termination": termination,
-                  "config_sha256": None, "log": None,
-                  "traceback": "".join(traceback.format_exception_only(type(e), e)).strip()}
+    except Exception as e:  # noqa: BLE001 - isolation is the point
+        result = _raised(spec, e, memory_mb, time.perf_counter() - t0)
     result["run_id"] = spec.run_id
     result["overrides"] = spec.overrides
     return result

@@ -8,13 +8,17 @@ topics — on the other core. The file is the one the in-process writer makes (t
 
 Durability is that of a chunk: what was flushed is on disk. If the run's process dies, the
 child reads end-of-file and exits, leaving every flushed chunk and no footer, as a killed
-in-process writer would (``wcnav info`` says so and reads the prefix). If the child fails, the
-run's next flush or ``finish`` raises :class:`SinkError` with the child's last words.
+in-process writer would (``wcnav info`` says so and reads the prefix). If the child cannot write
+(a full disk), it cuts the file back to the end of the last chunk it wrote whole — a readable
+prefix, and the room of the torn chunk given back for the run's other files — and says why on
+its last line ("No space left on device [ENOSPC] ..."). The run goes on without its log (later
+calls are dropped), and ``finish`` raises :class:`SinkError` with that line.
 
 (A thread cannot do this: MuJoCo's step holds the GIL, so a Python thread would stall the loop.)
 """
 from __future__ import annotations
 
+import errno
 import json
 import os
 import pickle
@@ -75,6 +79,7 @@ class Sink:
             pass
         self._calls: list = []
         self._schemas = self._channels = 0
+        self.error: str | None = None        # why the child failed, once it has
 
     # -- the Writer API used by RunLogWriter
     def start(self, profile: str, library: str):
@@ -109,7 +114,8 @@ class Sink:
         self._send()
 
     def finish(self):
-        """Summary and footer; waits for the child to finish the file."""
+        """Summary and footer; waits for the child to finish the file. Raises :class:`SinkError`
+        if the child failed (now or earlier)."""
         self._calls.append(("finish",))
         self._send()
         try:
@@ -117,10 +123,11 @@ class Sink:
         except OSError:
             pass
         code = self._proc.wait()
-        err = self._proc.stderr.read().decode(errors="replace")
+        if self.error is None and code != 0:
+            self.error = self._failure(self._proc.stderr.read().decode(errors="replace"), code)
         self._proc.stderr.close()
-        if code != 0:
-            raise SinkError(self._failure(err, code))
+        if self.error is not None:
+            raise SinkError(self.error)
 
     def abandon(self):
         """Stop the child without finishing the file (it keeps what was flushed)."""
@@ -133,6 +140,9 @@ class Sink:
         self._proc.stderr.close()
 
     def _send(self):
+        if self.error is not None:           # the child is gone: the rest of the log is dropped
+            self._calls = []
+            return
         data = pickle.dumps(self._calls, protocol=pickle.HIGHEST_PROTOCOL)
         self._calls = []
         # a frame goes down whole: a Ctrl-C in the middle of the write would leave half a frame in
@@ -142,9 +152,9 @@ class Sink:
             old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             self._proc.stdin.write(_LEN.pack(len(data)) + data)
-        except OSError:                  # the child is gone (broken pipe)
+        except OSError:                  # the child is gone (broken pipe): finish() says why
             code = self._proc.wait()
-            raise SinkError(self._failure(self._proc.stderr.read().decode(errors="replace"), code)) from None
+            self.error = self._failure(self._proc.stderr.read().decode(errors="replace"), code)
         finally:
             if masked:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old)
@@ -155,34 +165,57 @@ class Sink:
 
 
 def _serve(fd: int, chunk_size: int, compression: str) -> int:
-    from mcap.writer import Writer
-
     # Ctrl-C reaches the whole process group: the run's process decides (it closes the log)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    f = os.fdopen(fd, "wb")
+    whole = [0]                          # where the last chunk written whole ends
+    try:
+        code = _replay(f, chunk_size, compression, whole)
+        f.flush()                        # (a failure here leaves the descriptor open to cut)
+        f.close()
+        return code
+    except OSError as e:
+        # cut back to the last whole chunk (a readable prefix; the torn chunk's room given back)
+        good = whole[0]
+        try:
+            os.ftruncate(fd, good)
+        except OSError:
+            pass
+        name = errno.errorcode.get(e.errno, str(e.errno)) if e.errno else type(e).__name__
+        sys.stderr.write(f"{e.strerror or e} [{name}] while writing the log; it keeps its first {good} bytes "
+                         "(every chunk written before)\n")
+        sys.stderr.flush()
+        os._exit(1)                      # not through close(): the buffered rest cannot be written
+
+
+def _replay(f, chunk_size: int, compression: str, whole: list) -> int:
+    from mcap.writer import Writer
 
     inp = sys.stdin.buffer
-    with os.fdopen(fd, "wb") as f:
-        w = Writer(f, chunk_size=chunk_size, compression=compression_type(compression))
-        while True:
-            head = inp.read(_LEN.size)
-            n = _LEN.unpack(head)[0] if len(head) == _LEN.size else -1
-            body = inp.read(n) if n >= 0 else b""
-            if len(body) != n:
-                return 0                 # the run's process is gone: keep what was flushed, no footer
-            for name, *args in pickle.loads(body):
-                if name == "add_json":
-                    ch, t, obj, pt, seq = args
-                    w.add_message(ch, t, dumps(obj), pt, seq)
-                elif name in ("register_schema", "register_channel"):
-                    want, *rest = args
-                    got = getattr(w, name)(*rest)
-                    if got != want:
-                        raise SinkError(f"{name}: id {got}, expected {want}")
-                elif name == "finish":
-                    w.finish()
-                    return 0
-                else:
-                    getattr(w, name)(*args)
+    w = Writer(f, chunk_size=chunk_size, compression=compression_type(compression))
+    while True:
+        head = inp.read(_LEN.size)
+        n = _LEN.unpack(head)[0] if len(head) == _LEN.size else -1
+        body = inp.read(n) if n >= 0 else b""
+        if len(body) != n:
+            return 0                     # the run's process is gone: keep what was flushed, no footer
+        for name, *args in pickle.loads(body):
+            if name == "add_json":
+                ch, t, obj, pt, seq = args
+                w.add_message(ch, t, dumps(obj), pt, seq)
+            elif name in ("register_schema", "register_channel"):
+                want, *rest = args
+                got = getattr(w, name)(*rest)
+                if got != want:
+                    raise SinkError(f"{name}: id {got}, expected {want}")
+            elif name == "finish":
+                w.finish()
+                return 0
+            else:
+                getattr(w, name)(*args)
+                if name == "flush":
+                    f.flush()
+                    whole[0] = f.tell()
 
 
 if __name__ == "__main__":
