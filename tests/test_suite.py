@@ -36,11 +36,11 @@ def comparable(path):
     return sorted((json.dumps(r, sort_keys=True) for r in lines))
 
 
-def test_same_results_with_1_and_2_jobs_and_dask(tmp_path):
+def test_same_results_with_1_and_2_jobs_and_dask(tmp_path, undisturbed):
     pytest.importorskip("dask.distributed")
     s = write(tmp_path, SUITE)
-    outs = {}
-    for name, kw in {"j1": dict(jobs=1), "j2": dict(jobs=2), "dask": dict(jobs=2, backend="dask")}.items():
+    outs = {"j2": undisturbed}
+    for name, kw in {"j1": dict(jobs=1), "dask": dict(jobs=2, backend="dask")}.items():
         suite_mod.run_suite(s, tmp_path / name, log=False, **kw)
         outs[name] = comparable(tmp_path / name / "results.jsonl")
     assert len(outs["j1"]) == 4
@@ -176,6 +176,8 @@ def test_a_run_that_kills_its_worker_every_time_is_an_error_then_resume_runs_it(
     assert "signal 9 (SIGKILL)" in e["error"]["reason"]
     assert all(r["status"] == "passed" for i, r in by_id.items() if i != bad)
     assert suite_mod.exit_status(rs) == suite_mod.EXIT_ERRORS
+    import psutil                                  # every run's process was reaped: no zombie
+    assert [c for c in psutil.Process().children(recursive=True) if c.status() == psutil.STATUS_ZOMBIE] == []
     # counted apart: the pass rate is over the 3 verdicts, JUnit has one <error> and no <failure>
     row, = report.summary_rows(rs)
     assert (row.runs, row.passed, row.errors) == (3, 3, 1)
@@ -239,14 +241,20 @@ def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_pa
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == suite_mod.EXIT_ERRORS, err
     assert "leaked" not in err and "Traceback" not in err, err
-    left = []
-    for p in psutil.process_iter():
-        try:
-            if os.getsid(p.pid) == sid:          # anything of the suite's session, zombies too
-                left.append((p.pid, p.status(), p.cmdline()))
-        except (psutil.Error, OSError):
-            pass
-    assert left == []
+    def left():                               # anything of the suite's session, zombies too
+        out = []
+        for p in psutil.process_iter():
+            try:
+                if os.getsid(p.pid) == sid:
+                    out.append((p.pid, p.status(), p.cmdline()))
+            except (psutil.Error, OSError):
+                pass
+        return out
+    # the forkserver and the resource tracker see their parent gone and exit on their own
+    deadline = time.monotonic() + 20
+    while left() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert left() == []
     rs = {r["run_id"]: r for r in suite_mod.read_results(tmp_path / "o" / "results.jsonl")}
     assert rs[small[0]]["error"]["kind"] == "worker-lost" and "memory limit was 100 MiB" in rs[small[0]]["error"]["reason"]
     assert rs[small[1]]["status"] == "passed"

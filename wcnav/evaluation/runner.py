@@ -78,7 +78,7 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
             from wcnav.logs.sink import SinkError
             try:
                 writer.close()
-            except SinkError as e:       # raised once result.json is written: the verdict matters more
+            except SinkError as e:       # raised once the run's files are written
                 log_error = e
     wall = time.perf_counter() - wall0
     m = metrics.compute(trace, sc, gt, wall)
@@ -88,8 +88,8 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
               ("stopped" if agent.done else "time_limit"),
               "config_sha256": config_hash(sc), "log": "run.mcap" if writer is not None else None}
     if out is not None:
-        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
-        try:
+        try:                             # result.json first: the verdict matters more than the rest
+            (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
             a = trace.arrays()
             np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
                                 estimate=a["estimate"], mode=a["mode"].astype("U8"))
