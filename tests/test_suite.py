@@ -323,3 +323,34 @@ def test_dask_over_tls_runs_the_suite_and_refuses_a_client_without_certificates(
             suite_mod.run_suite(s, tmp_path / "p", backend="dask", scheduler=address, log=False)
         assert cli.main(["suite", str(s), "--backend", "dask", "--scheduler", address, "--out", str(tmp_path / "q"),
                          "--tls-ca", tls["ca"], "--tls-cert", str(tmp_path / "none.pem"), "--tls-key", tls["key"]]) == 2
+
+
+def test_ctrl_c_stops_the_suite_keeps_what_finished_and_leaves_no_process(tmp_path):
+    import psutil
+    s = write(tmp_path, SUITE.replace("seeds = [0, 1]", "seeds = [0, 1, 2, 3]"))
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "wcnav.cli", "suite", str(s), "--jobs", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.time() + 240
+    while time.time() < deadline and not (results.exists() and results.read_text().count("\n") >= 1):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)                 # what a terminal's Ctrl-C sends
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    kept = suite_mod.read_results(results)
+    assert 1 <= len(kept) < 8 and len(results.read_text().splitlines()) == len(kept)
+    assert all(r["status"] == "passed" for r in kept)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        left = []
+        for p in psutil.process_iter():
+            try:
+                if os.getsid(p.pid) == proc.pid:
+                    left.append(p.pid)
+            except (psutil.Error, OSError):
+                pass
+        if not left:
+            break
+        time.sleep(0.1)
+    assert left == []
