@@ -1,7 +1,9 @@
 """wcnav — physics-based validation of electric-wheelchair navigation (Njah & Jallouli 2014).
 
 Three layers, data flowing one way: ``wcnav.world`` (what is), ``wcnav.agent`` (what the chair
-believes), ``wcnav.evaluation`` and ``wcnav.logs`` (what we learn).
+believes), ``wcnav.evaluation`` and ``wcnav.logs`` (what we learn). Any navigation stack that
+follows the agent protocol (:class:`Telemetry`, :class:`AgentSpec`; docs/agents.md) can be run,
+logged, judged and replayed.
 """
 from __future__ import annotations
 
@@ -23,31 +25,35 @@ def _headless_gl():
 
 _headless_gl()
 
-ENGINES = ("physics", "kinematic")
+from wcnav.agent.protocol import AgentSpec, Telemetry  # noqa: E402
+from wcnav.engines import ENGINES  # noqa: E402
+
+__all__ = ["AgentSpec", "Telemetry", "ENGINES", "load", "make_agent", "run", "__version__"]
 
 
 def load(scenario, engine: str = "physics", seed: int = 0, overrides: dict[str, Any] | None = None):
     """A ``dm_env.Environment`` for ``scenario`` (a shipped name, a path or a Scenario)."""
     from wcnav.config import ConfigError, load_scenario
     sc = load_scenario(scenario, overrides, seed=seed)
+    if engine not in ENGINES:
+        raise ConfigError(f"engine: expected one of {', '.join(ENGINES)} (got {engine!r})")
     if engine == "kinematic":
         from wcnav.world.kinematic import KinematicWorld
         return KinematicWorld(sc, seed=seed)
-    if engine == "physics":
-        from wcnav.world.physics import load as load_physics
-        return load_physics(sc, seed=seed)
-    raise ConfigError(f"engine: expected one of {', '.join(ENGINES)} (got {engine!r})")
+    from wcnav.world.physics import load as load_physics
+    return load_physics(sc, seed=seed)
 
 
 def make_agent(scenario, seed: int = 0, overrides: dict[str, Any] | None = None):
-    """The paper's navigator as a dm_control-style policy: ``agent(timestep) -> action``."""
-    from wcnav.agent.navigator import Navigator
+    """The scenario's agent (``[agent] kind``, default the paper's navigator) as a dm_control-style
+    policy ``agent(timestep) -> action``, built from the scenario's :class:`AgentSpec`."""
+    from wcnav.agent import registry
     from wcnav.config import load_scenario
-    return Navigator(load_scenario(scenario, overrides, seed=seed), seed=seed)
+    return registry.build(AgentSpec.from_scenario(load_scenario(scenario, overrides, seed=seed)), seed)
 
 
 def run(scenario, seed: int = 0, engine: str = "physics", out=None,
         overrides: dict[str, Any] | None = None, **options) -> dict:
-    """Run one episode closed loop and return the ``result.json`` object (DESIGN section 5)."""
+    """Run one episode closed loop and return the ``result.json`` object (docs/results.md)."""
     from wcnav.evaluation.runner import run_episode
     return run_episode(scenario, seed=seed, engine=engine, out=out, overrides=overrides, **options)

@@ -1,7 +1,7 @@
-"""The ``wcnav`` command line (DESIGN section 5, a contract).
+"""The ``wcnav`` command line (a contract: docs/cli.md).
 
-Exit status: 0 passed, 1 ran but failed its criteria, 2 bad input or usage (one line on stderr,
-no traceback unless --debug), 3 internal error.
+Exit status (:mod:`wcnav.status`): 0 passed, 1 ran but failed its criteria, 2 bad input or usage
+(one line on stderr, no traceback unless --debug), 3 internal error, 130 interrupted.
 """
 from __future__ import annotations
 
@@ -10,7 +10,10 @@ import os
 import sys
 from pathlib import Path
 
-EXIT_PASS, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+from wcnav import status
+from wcnav.engines import ENGINES
+
+EXIT_PASS, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = status.PASS, status.FAIL, status.USAGE, status.INTERNAL
 
 
 class UsageError(Exception):
@@ -22,50 +25,85 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+class _Help(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless it says it already or it is a flag."""
+
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if ("default" in h or not action.option_strings or action.default in (None, False, [])
+                or action.default is argparse.SUPPRESS):
+            return h
+        return h + " (default: %(default)s)"
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="wcnav", description="Physics-based validation of electric-wheelchair navigation.")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p = _Parser(prog="wcnav", description="Physics-based validation of electric-wheelchair navigation.",
+                formatter_class=_Help)
+    p.add_argument("--debug", action="store_true", help="show tracebacks (default: one line)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    sub.add_parser("scenarios", help="list shipped scenarios and suites")
+    def command(name, hlp):
+        return sub.add_parser(name, help=hlp, description=hlp, formatter_class=_Help)
 
-    c = sub.add_parser("check", help="validate a scenario or suite file")
-    c.add_argument("file")
+    def overrides(q, what="scenario"):
+        q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help=f"override a {what} field (dotted key, TOML value; repeatable; default: none), "
+                            "e.g. agent.kind=paper")
 
-    r = sub.add_parser("run", help="run one scenario closed loop")
+    command("scenarios", "list shipped scenarios, suites and registered agents")
+    command("agents", "list the registered agents (shipped and the wcnav.agents entry points)")
+
+    c = command("check", "validate a scenario or suite file")
+    c.add_argument("file", help="a scenario or suite TOML file")
+
+    r = command("run", "run one scenario closed loop")
     r.add_argument("scenario", help="shipped name or path")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--engine", choices=("physics", "kinematic"), default="physics")
+    r.add_argument("--seed", type=int, default=0, help="the run's seed: every random draw comes from it")
+    r.add_argument("--engine", choices=ENGINES, default="physics", help="the world to run in")
     r.add_argument("--out", default=None, help="output folder (default runs/SCENARIO-ENGINE-sSEED)")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    overrides(r)
     r.add_argument("--log-particles", default="every", metavar="every|N|none",
-                   help="log all particles, a subsample of N, or none")
-    r.add_argument("--no-log", action="store_true", help="write no run.mcap")
+                   help="log all particles, an evenly spaced subsample of N, or none")
+    r.add_argument("--no-log", action="store_true", help="write no run.mcap (default: write it)")
 
-    s = sub.add_parser("suite", help="run a batch suite")
-    s.add_argument("suite")
-    s.add_argument("--jobs", type=int, default=None)
-    s.add_argument("--backend", choices=("local", "dask"), default="local")
-    s.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
-    s.add_argument("--out", default=None)
-    s.add_argument("--junit", default=None, metavar="FILE")
-    s.add_argument("--resume", action="store_true")
-    s.add_argument("--no-log", action="store_true", help="write no per-run MCAP logs")
+    s = command("suite", "run a batch suite")
+    s.add_argument("suite", help="shipped name or path of a suite TOML file")
+    s.add_argument("--jobs", type=int, default=None, help="runs at once (default: the number of CPUs)")
+    s.add_argument("--backend", choices=("local", "dask"), default="local",
+                   help="a local process pool, or Dask")
+    s.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: a local cluster)")
+    s.add_argument("--out", default=None, help="output folder (default runs/suite-NAME)")
+    s.add_argument("--junit", default=None, metavar="FILE", help="also write a JUnit XML report here (default: none)")
+    s.add_argument("--resume", action="store_true", help="run only the runs missing from the folder's results.jsonl (default: run all)")
+    s.add_argument("--no-log", action="store_true", help="write no per-run MCAP logs (default: write them)")
 
-    for name, hlp in (("info", "summarize a log"), ("plot", "plot a log"), ("replay", "re-run the agent on a log"),
-                      ("render", "render a physics log to video")):
-        q = sub.add_parser(name, help=hlp)
-        q.add_argument("log")
-        if name in ("plot", "replay", "render"):
-            q.add_argument("--out", default=None, required=(name == "render"))
-        if name == "replay":
-            q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    q = command("info", "summarize a log")
+    q.add_argument("log", help="a run.mcap")
+    q = command("plot", "plot a log: trajectory, errors, ranges")
+    q.add_argument("log", help="a run.mcap")
+    q.add_argument("--out", default=None, help="output folder (default: the log's folder)")
+    q = command("replay", "re-run the agent (or another: --set agent.kind=...) on a log's observations")
+    q.add_argument("log", help="a run.mcap")
+    q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log)")
+    overrides(q)
+    q = command("render", "render a physics log to video")
+    q.add_argument("log", help="a run.mcap of a physics run")
+    q.add_argument("--out", required=True, help="the MP4 file to write")
 
-    o = sub.add_parser("odometry", help="validate odometry error models against physics")
-    o.add_argument("--config", default=None)
-    o.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    o.add_argument("--out", default=None)
+    o = command("odometry", "validate odometry error models against physics")
+    o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
+    overrides(o, "odometry-check")
+    o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
     return p
+
+
+def _cmd_agents(args) -> int:
+    from wcnav.agent import registry
+    print("agents ([agent] kind = NAME, or 'package.module:factory'):")
+    for name, ref in registry.names().items():
+        i = registry.info(name)
+        print(f"  {name:16s} {ref}  ({i.source}, {i.version})")
+    return EXIT_PASS
 
 
 def _cmd_scenarios(args) -> int:
@@ -81,7 +119,7 @@ def _cmd_scenarios(args) -> int:
     for name in paths.shipped_names("suite"):
         data = config.read_toml(paths.shipped("suite", name))
         print(f"  {name:16s} {data.get('description', '')}")
-    return EXIT_PASS
+    return _cmd_agents(args)
 
 
 def _cmd_check(args) -> int:
@@ -103,10 +141,12 @@ def _cmd_check(args) -> int:
 def _cmd_run(args) -> int:
     from wcnav import config
     from wcnav.evaluation.runner import run_episode
+    from wcnav.logs.particles import check_log_particles
     overrides = config.parse_set_args(args.set)
-    lp = args.log_particles
-    if lp not in ("every", "none") and not lp.isdigit():
-        raise UsageError(f"--log-particles: expected every, none or a number (got {lp!r})")
+    try:
+        lp = check_log_particles(args.log_particles)
+    except config.ConfigError as e:
+        raise UsageError(f"--{e}") from None
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-{args.engine}-s{args.seed}"
     interactive = sys.stderr.isatty() and not os.environ.get("CI")
     progress = None
@@ -132,10 +172,15 @@ def _print_result(result: dict, out: Path):
     verdict = "PASSED" if result["passed"] else "FAILED"
     print(f"{result['scenario']} · {result['engine']} · seed {result['seed']}: {verdict} ({result['termination']})")
     keys = ("reached_target", "final_distance_m", "time_to_target_s", "collisions", "min_clearance_m",
-            "odom_rmse_m", "pf_rmse_m", "pf_final_error_m", "max_wheel_slip", "real_time_factor")
+            "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip", "real_time_factor")
+    print(f"  {'agent':18s} {result['agent']['kind']} ({result['agent']['version']})")
     for k in keys:
+        if k not in m:
+            continue
         v = m[k]
         print(f"  {k:18s} {v:.3f}" if isinstance(v, float) else f"  {k:18s} {v}")
+    if result.get("unavailable"):
+        print(f"  {'not available':18s} {', '.join(result['unavailable'])}")
     for f in result["failures"]:
         print(f"  failed: {f['criterion']} (value {f['value']}, bound {f['bound']})")
     print(f"  wrote {out}/result.json" + (f", {out}/{result['log']}" if result.get("log") else "")
@@ -147,9 +192,25 @@ def _cmd_suite(args) -> int:
     return suite.main(args)
 
 
-def _cmd_logs(args) -> int:
+def _cmd_info(args) -> int:
     from wcnav.logs import commands
-    return getattr(commands, args.command)(args)
+    return commands.info(args.log)
+
+
+def _cmd_plot(args) -> int:
+    from wcnav.logs import commands
+    return commands.plot(args.log, args.out)
+
+
+def _cmd_replay(args) -> int:
+    from wcnav import config
+    from wcnav.logs import commands
+    return commands.replay(args.log, config.parse_set_args(args.set), args.out)
+
+
+def _cmd_render(args) -> int:
+    from wcnav.logs import render
+    return render.render(args.log, args.out)
 
 
 def _cmd_odometry(args) -> int:
@@ -157,9 +218,9 @@ def _cmd_odometry(args) -> int:
     return odometry_check.main(args)
 
 
-COMMANDS = {"scenarios": _cmd_scenarios, "check": _cmd_check, "run": _cmd_run, "suite": _cmd_suite,
-            "info": _cmd_logs, "plot": _cmd_logs, "replay": _cmd_logs, "render": _cmd_logs,
-            "odometry": _cmd_odometry}
+COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
+            "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
+            "render": _cmd_render, "odometry": _cmd_odometry}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -184,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_PASS
     except KeyboardInterrupt:
         print("wcnav: interrupted", file=sys.stderr)
-        return 130
+        return status.INTERRUPTED
     except Exception as e:  # noqa: BLE001 - the contract: one line, exit 3
         if debug:
             raise

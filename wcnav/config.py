@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from wcnav import paths
+from wcnav.engines import Engine
 
 Vec2 = tuple[float, float]
 PosFloat = Annotated[float, Field(gt=0)]
@@ -219,6 +220,12 @@ class DVZ(Strict):
 
 
 class Agent(Strict):
+    """The ``[agent]`` table. ``kind`` chooses the agent (docs/agents.md); ``params`` are its own
+    parameters, validated by it. The other fields are the paper agent's and the control period,
+    which every agent runs at."""
+    kind: str = Field("paper", min_length=1, description="the agent: a registered name ('paper', the default; "
+                      "see `wcnav agents`) or 'package.module:factory'")
+    params: dict[str, Any] = Field(default_factory=dict, description="the agent's own parameters, validated by it")
     control_period: PosFloat = Field(0.1, description="s, T (the paper uses 1 s)")
     rules: str = Field("default", description="fuzzy rule base: 'default' (shipped) or a TOML path")
     localization: Localization = Field(default_factory=Localization)
@@ -316,7 +323,7 @@ class Suite(Strict):
     description: str = ""
     scenarios: list[str] = Field(min_length=1, description="shipped names or paths")
     seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
-    engine: Literal["physics", "kinematic"] | list[Literal["physics", "kinematic"]] = "physics"
+    engine: Engine | list[Engine] = "physics"
     matrix: dict[str, list[Any]] = Field(default_factory=dict, description="dotted key -> values")
     time_budget: PosFloat = Field(600.0, description="s of wall time per run")
     pass_: PassCriteria | None = Field(None, alias="pass", description="overrides the scenarios' criteria")
@@ -463,9 +470,14 @@ def load_suite(suite: str | Path) -> tuple[Suite, Path]:
 
 
 def config_hash(scenario: Scenario) -> str:
-    """sha256 of the resolved scenario as canonical JSON (sorted keys, no whitespace)."""
-    blob = json.dumps(scenario.model_dump(by_alias=True, mode="json"), sort_keys=True,
-                      separators=(",", ":"))
+    """sha256 of the resolved scenario as canonical JSON (sorted keys, no whitespace).
+
+    ``agent.kind`` and ``agent.params`` at their defaults ("paper", empty) are left out, so that a
+    scenario hashes as it did before agents could be chosen."""
+    data = scenario.model_dump(by_alias=True, mode="json")
+    if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
+        del data["agent"]["kind"], data["agent"]["params"]
+    blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 
 

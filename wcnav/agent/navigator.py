@@ -3,8 +3,10 @@
 Each control period: encoder ticks -> odometry (nominal radius and track) -> particle filter
 (prediction, sonar update, resampling) -> pose estimate -> hysteresis switch between the fuzzy
 go-to-goal controller and DVZ avoidance -> wheel angular speeds. The agent sees the observation
-only (``encoders``, ``ranges``, ``time``); it knows the nominal chair, its sonar layout, the known
-part of the map and the target, but never the world's truth.
+only (``encoders``, ``ranges``, ``time``); it is built from an :class:`~wcnav.agent.protocol.AgentSpec`
+(the nominal chair, its sonar layout, the known part of the map and the target), never the world's
+truth. The localizer is pluggable (:class:`~wcnav.agent.protocol.Localizer`): the paper's particle
+filter by default.
 """
 from __future__ import annotations
 
@@ -17,44 +19,47 @@ from wcnav.agent import dvz
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.odometry import Odometry, scales
-from wcnav.agent.particle_filter import ParticleFilter
+from wcnav.agent.localizers import ParticleLocalizer
+from wcnav.agent.protocol import Telemetry
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
+MODES = (GOAL, AVOID, STOPPED)
 
 
 class Navigator:
-    """``agent(timestep) -> action``: [left, right] wheel speeds in rad/s."""
+    """``agent(timestep) -> action``: [left, right] wheel speeds in rad/s.
 
-    def __init__(self, scenario, seed: int = 0):
-        self.scenario = scenario
-        self.cfg = scenario.agent
-        chair = scenario.chair
+    ``spec`` is an AgentSpec; ``localizer`` a factory ``localizer(spec) -> Localizer`` (default:
+    the paper's particle filter)."""
+
+    def __init__(self, spec, seed: int = 0, localizer=ParticleLocalizer):
+        self.spec = spec
+        self.cfg = spec.agent
+        chair = spec.chair
         self.radius, self.track = chair.wheel_radius, chair.track
         self.max_wheel = chair.max_wheel_speed
         self.front = chair.footprint[1]
         self.half_width = max(-chair.footprint[2], chair.footprint[3])
-        self.sonar = geometry.Sonar.from_config(scenario.sensors)
-        self.known_map = geometry.Map.from_obstacles(scenario.obstacles, known_only=True)
-        self.goals = [np.array(w, dtype=float) for w in scenario.waypoints]
-        self.goals.append(np.array([scenario.target.x, scenario.target.y]))
-        self.start = np.array([scenario.start.x, scenario.start.y, scenario.start.theta])
+        self.sonar = geometry.Sonar.from_config(spec.sensors)
+        self.goals = [np.array(w, dtype=float) for w in spec.waypoints]
+        self.goals.append(np.array([spec.target.x, spec.target.y]))
+        self.start = np.array([spec.start.x, spec.start.y, spec.start.theta])
         self.rules = RuleBase.load(self.cfg.rules)
         self.fuzzy = FuzzyController(self.rules)
         self.seed = seed
-        self.odometry = Odometry(self.start, self.radius, self.track, chair.errors.encoder_ticks_per_rev,
+        self.odometry = Odometry(self.start, self.radius, self.track, spec.encoder_ticks_per_rev,
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
+        self.localizer = localizer(spec)
         self.reset()
 
     def reset(self):
         # the agent's own stream, independent of the world's (same seed, different key)
         self.rng = np.random.default_rng([self.seed, 0x5EED])
         self.odometry.reset(self.start)
-        self.pf = ParticleFilter(self.cfg.localization, self.start, self.track, self.sonar,
-                                 self.known_map, self.rng)
+        self.localizer.reset(self.start, self.rng)
         self.mode = GOAL
         self.goal_index = 0
         self.done = False
-        self.switches = 0
         self._below_since = None
         self._turn = 0.0
         self._memory = np.zeros((0, 3))
@@ -75,19 +80,39 @@ class Navigator:
     def final_goal(self) -> bool:
         return self.goal_index == len(self.goals) - 1
 
-    # -- internals for logging
     @property
-    def particles(self) -> np.ndarray:
-        return self.pf.particles
+    def pf(self):
+        """The particle filter (with the default localizer)."""
+        return getattr(self.localizer, "pf", None)
+
+    @property
+    def particles(self) -> np.ndarray | None:
+        return self.telemetry().particles
 
     @property
     def odometry_pose(self) -> np.ndarray:
         return self.odometry.pose.copy()
 
-    def state(self) -> dict:
-        return {"mode": self.mode, "intrusion": self.intrusion, "u": self.u, "r": self.r,
-                "V_L": float(self.wheels[0]), "V_R": float(self.wheels[1]),
-                "n_eff": self.pf.n_eff, "pf_updated": self.pf.updated, "resampled": self.pf.resampled}
+    def telemetry(self) -> Telemetry:
+        """The protocol's telemetry: estimate, odometry, the localizer's pieces, mode, events, the
+        deformed zone boundary d(beta) (eq. 9) as a polygon, and the controller's scalars."""
+        loc = self.localizer.telemetry()
+        df = self.deformation
+        zone = None
+        scalars = {"intrusion": float(self.intrusion), "u": float(self.u), "r": float(self.r),
+                   "V_L": float(self.wheels[0]), "V_R": float(self.wheels[1])}
+        if df is not None:
+            beta, d = np.asarray(df.beta, float), np.asarray(df.d, float)
+            zone = np.column_stack([d * np.cos(beta), d * np.sin(beta)])
+            scalars.update(c_x=float(df.zone.cx), c_y=float(df.zone.cy), a_x=float(df.zone.ax))
+        scalars.update(loc.get("scalars", {}))
+        return Telemetry(estimate=np.array(self.estimate, float), estimate_cov=loc.get("estimate_cov"),
+                         odometry=self.odometry_pose, particles=loc.get("particles"), weights=loc.get("weights"),
+                         mode=self.mode, events=tuple(self.events), zone=zone, scalars=scalars, arrived=self.done)
+
+    def attachments(self) -> dict[str, str]:
+        """The rule base, recorded with the run so that a replay uses the same one."""
+        return {"fuzzy_rules.toml": self.rules.text}
 
     def __call__(self, timestep) -> np.ndarray:
         obs = timestep.observation
@@ -99,10 +124,10 @@ class Navigator:
         # localization
         dl, dr, dt = self.odometry.observe(timestep, self.start)
         if not timestep.first():
-            self.pf.predict(dl, dr)
+            self.localizer.predict(dl, dr)
         self._ranges = obs["ranges"]
-        self.pf.update(obs["ranges"])
-        self.estimate = self.pf.estimate() if self.cfg.use_estimate else self.odometry_pose
+        self.localizer.update(obs["ranges"])
+        self.estimate = self.localizer.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 
         # perception of the zone at the current speed
@@ -202,8 +227,6 @@ class Navigator:
     def _set_mode(self, mode: str):
         if mode != self.mode:
             self.events.append(f"mode {self.mode} -> {mode}")
-            if {mode, self.mode} == {GOAL, AVOID}:
-                self.switches += 1
             self.mode = mode
 
     def _command(self, v_left: float, v_right: float, limit: float | None = None) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Metrics of one run and its pass/fail verdict (DESIGN section 5, result.json: a contract).
+"""Metrics of one run and its pass/fail verdict (``result.json``, a contract: docs/results.md).
 
 collision = a rising edge of chair-obstacle contact; clearance = distance from the footprint to
 the nearest obstacle; RMSE = root mean square position error over the run (absolute trajectory
@@ -13,34 +13,55 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wcnav.agent.navigator import AVOID, GOAL
+
+SWITCH_MODES = [GOAL, AVOID]       # a mode switch: between these two (the paper's hysteresis)
+
+
+ZONE_EVERY, ZONE_MAX = 10, 400        # a zone drawn every 10th step of avoidance, at most 400
+
 
 @dataclass
 class Trace:
-    """Per control step: time, true pose, odometry pose, filter estimate, mode, intrusion."""
+    """Per control step, from the ground truth and the agent's :class:`~wcnav.Telemetry`: time,
+    true pose, odometry and estimate (NaN where the agent gives none), mode ("" if none)."""
     t: list = field(default_factory=list)
     truth: list = field(default_factory=list)
     odom: list = field(default_factory=list)
     estimate: list = field(default_factory=list)
     mode: list = field(default_factory=list)
-    intrusion: list = field(default_factory=list)
     ranges: list = field(default_factory=list)
     speed: list = field(default_factory=list)
     slip: list = field(default_factory=list)
-    zones: list = field(default_factory=list)      # (t, pose, Zone) at a few instants
+    zones: list = field(default_factory=list)      # (t, true pose, zone polygon in the chair frame)
+    given: set = field(default_factory=set)        # telemetry fields given at some step
 
-    def add(self, t, gt, agent, ranges):
+    def add(self, t, gt, tel, ranges):
+        """One step: ``gt`` a GroundTruth, ``tel`` the agent's Telemetry after it acted."""
         self.t.append(float(t))
-        self.truth.append((gt["x"], gt["y"], gt["theta"]))
-        self.odom.append(tuple(agent.odometry_pose))
-        self.estimate.append(tuple(agent.estimate))
-        self.mode.append(agent.mode)
-        self.intrusion.append(agent.intrusion)
+        self.truth.append((gt.x, gt.y, gt.theta))
+        self.odom.append(_NAN3 if tel.odometry is None else tuple(tel.odometry))
+        self.estimate.append(_NAN3 if tel.estimate is None else tuple(tel.estimate))
+        self.mode.append(tel.mode or "")
         self.ranges.append(tuple(float(r) for r in ranges))
-        self.speed.append(gt["v"])
-        self.slip.append(gt["max_wheel_slip"])
+        self.speed.append(gt.v)
+        self.slip.append(gt.max_wheel_slip)
+        self.given |= tel.given()
+        if (tel.mode == AVOID and tel.zone is not None and len(self.zones) < ZONE_MAX
+                and len(self.t) % ZONE_EVERY == 0):
+            self.zones.append((self.t[-1], self.truth[-1], np.asarray(tel.zone, float)))
 
     def arrays(self):
-        return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "zones"}
+        return {k: np.asarray(v) for k, v in self.__dict__.items() if k not in ("zones", "given")}
+
+
+_NAN3 = (math.nan, math.nan, math.nan)
+
+# metric -> the telemetry field it needs (absent -> the metric is listed as unavailable)
+NEEDS = {"est_rmse_m": "estimate", "est_final_error_m": "estimate", "odom_rmse_m": "odometry",
+         "odom_final_error_m": "odometry", "mode_switches": "mode"}
+# the paper agent's former names of the estimate's metrics, kept for one release
+PF_ALIASES = {"pf_rmse_m": "est_rmse_m", "pf_final_error_m": "est_final_error_m"}
 
 
 def position_error(a, b) -> np.ndarray:
@@ -49,16 +70,31 @@ def position_error(a, b) -> np.ndarray:
     return np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1])
 
 
-def localization(est, odom, truth) -> dict:
-    """Filter and odometry position error against the truth: RMSE over the run and at the end."""
-    e_pf, e_od = position_error(est, truth), position_error(odom, truth)
-    if not len(e_pf):
-        return {}
-    return {"odom_rmse_m": float(np.sqrt(np.mean(e_od ** 2))), "odom_final_error_m": float(e_od[-1]),
-            "pf_rmse_m": float(np.sqrt(np.mean(e_pf ** 2))), "pf_final_error_m": float(e_pf[-1])}
+def localization(est, odom, truth, pf_aliases: bool = True) -> dict:
+    """Estimate and odometry position error against the truth: RMSE over the run and at the end
+    (``est_*``, ``odom_*``; ``pf_*`` = ``est_*`` as well with ``pf_aliases``). A track that is
+    NaN (not given by the agent) gives no metric."""
+    out = {}
+    for name, track in (("odom", odom), ("est", est)):
+        e = position_error(track, truth)
+        if len(e) and not np.isnan(e).all():
+            out[f"{name}_rmse_m"] = float(np.sqrt(np.mean(e ** 2)))
+            out[f"{name}_final_error_m"] = float(e[-1])
+    if pf_aliases:
+        out.update({alias: out[k] for alias, k in PF_ALIASES.items() if k in out})
+    return out
 
 
-def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
+def unavailable(trace: Trace, pf_aliases: bool = True) -> list[str]:
+    """The metrics this run cannot have: those built on telemetry the agent did not give."""
+    out = [m for m, need in NEEDS.items() if need not in trace.given]
+    if pf_aliases:
+        out += [alias for alias, k in PF_ALIASES.items() if k in out]
+    return sorted(out)
+
+
+def compute(trace: Trace, scenario, gt_final, wall_time: float, pf_aliases: bool = True) -> dict:
+    """The metrics of a run (those in :func:`unavailable` left out)."""
     a = trace.arrays()
     truth, odom, est, t = a["truth"], a["odom"], a["estimate"], a["t"]
     target = np.array([scenario.target.x, scenario.target.y])
@@ -68,17 +104,17 @@ def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
     dt = np.diff(t)
     accel = np.abs(np.diff(a["speed"])) / np.where(dt > 0, dt, np.inf) if len(dt) else np.zeros(1)
     modes = a["mode"]
-    switches = int(np.sum((modes[1:] != modes[:-1]) & np.isin(modes[1:], ["goal", "avoid"])
-                          & np.isin(modes[:-1], ["goal", "avoid"]))) if len(modes) > 1 else 0
+    switches = int(np.sum((modes[1:] != modes[:-1]) & np.isin(modes[1:], SWITCH_MODES)
+                          & np.isin(modes[:-1], SWITCH_MODES))) if len(modes) > 1 else 0
     sim_time = float(t[-1]) if len(t) else 0.0
-    return {
+    m = {
         "reached_target": bool(dist[-1] <= scenario.target.tolerance),
         "final_distance_m": float(dist[-1]),
         "time_to_target_s": float(t[reached_idx[0]]) if len(reached_idx) else None,
-        "collisions": int(gt_final["collisions"]),
-        "min_clearance_m": float(gt_final["min_clearance"]),
+        "collisions": int(gt_final.collisions),
+        "min_clearance_m": float(gt_final.min_clearance),
         "path_length_m": float(steps.sum()),
-        **localization(est, odom, truth),
+        **localization(est, odom, truth, pf_aliases),
         "mode_switches": switches,
         "max_wheel_slip": float(np.max(a["slip"])) if len(a["slip"]) else 0.0,
         "p95_wheel_slip": float(np.percentile(a["slip"], 95)) if len(a["slip"]) else 0.0,
@@ -87,6 +123,9 @@ def compute(trace: Trace, scenario, gt_final: dict, wall_time: float) -> dict:
         "wall_time_s": float(wall_time),
         "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else math.inf,
     }
+    for k in unavailable(trace, pf_aliases):
+        m.pop(k, None)
+    return m
 
 
 def verdict(metrics: dict, criteria) -> list[dict]:
@@ -97,19 +136,35 @@ def verdict(metrics: dict, criteria) -> list[dict]:
         fails.append({"criterion": name, "value": value, "bound": bound})
 
     c = criteria
+
+    def have(name, value):                     # a criterion on a metric this run does not have
+        if name in metrics:
+            return True
+        if value is not None and value is not False:
+            fail(criterion_of[name], None, f"{name} not available for this agent")
+        return False
+
+    criterion_of = {"pf_final_error_m": "max_pf_final_error", "pf_rmse_m": "max_pf_rmse"}
+    est_final = "pf_final_error_m" if "pf_final_error_m" in metrics else "est_final_error_m"
+    est_rmse = "pf_rmse_m" if "pf_rmse_m" in metrics else "est_rmse_m"
+    criterion_of.update({"est_final_error_m": "max_pf_final_error", "est_rmse_m": "max_pf_rmse"})
     if c.reach_target and not metrics["reached_target"]:
         fail("reach_target", metrics["final_distance_m"], "final_distance_m <= target.tolerance")
     if c.max_collisions is not None and metrics["collisions"] > c.max_collisions:
         fail("max_collisions", metrics["collisions"], c.max_collisions)
     if c.min_clearance is not None and metrics["min_clearance_m"] < c.min_clearance:
         fail("min_clearance", metrics["min_clearance_m"], c.min_clearance)
-    if c.max_pf_final_error is not None and metrics["pf_final_error_m"] > c.max_pf_final_error:
-        fail("max_pf_final_error", metrics["pf_final_error_m"], c.max_pf_final_error)
-    if c.max_pf_rmse is not None and metrics["pf_rmse_m"] > c.max_pf_rmse:
-        fail("max_pf_rmse", metrics["pf_rmse_m"], c.max_pf_rmse)
+    if have(est_final, c.max_pf_final_error) and c.max_pf_final_error is not None \
+            and metrics[est_final] > c.max_pf_final_error:
+        fail("max_pf_final_error", metrics[est_final], c.max_pf_final_error)
+    if have(est_rmse, c.max_pf_rmse) and c.max_pf_rmse is not None and metrics[est_rmse] > c.max_pf_rmse:
+        fail("max_pf_rmse", metrics[est_rmse], c.max_pf_rmse)
     if c.max_time_to_target is not None and (metrics["time_to_target_s"] is None
                                              or metrics["time_to_target_s"] > c.max_time_to_target):
         fail("max_time_to_target", metrics["time_to_target_s"], c.max_time_to_target)
-    if c.pf_beats_odometry and not metrics["pf_rmse_m"] < metrics["odom_rmse_m"]:
-        fail("pf_beats_odometry", metrics["pf_rmse_m"], metrics["odom_rmse_m"])
+    if c.pf_beats_odometry:
+        if est_rmse not in metrics or "odom_rmse_m" not in metrics:
+            fail("pf_beats_odometry", None, "est_rmse_m or odom_rmse_m not available for this agent")
+        elif not metrics[est_rmse] < metrics["odom_rmse_m"]:
+            fail("pf_beats_odometry", metrics[est_rmse], metrics["odom_rmse_m"])
     return fails

@@ -1,13 +1,12 @@
 """Figures: the trajectory like the paper's Figure 5 (truth, odometry red, filter green)."""
 from __future__ import annotations
 
-import math
-
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Circle, Ellipse, Polygon  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from wcnav import geometry  # noqa: E402
 
@@ -27,12 +26,9 @@ def draw_map(ax, scenario):
 
 
 def draw_zone(ax, pose, zone, **kw):
-    """The undeformed DVZ ellipse: centre -a_x ahead of the chair (paper's sign of B)."""
-    x, y, th = pose
-    cx = x - zone.ax * math.cos(th)
-    cy = y - zone.ax * math.sin(th)
-    ax.add_patch(Ellipse((cx, cy), 2 * zone.cx, 2 * zone.cy, angle=math.degrees(th),
-                         fill=False, **kw))
+    """The agent's zone polygon (chair frame; the paper's: the deformed DVZ, eq. 9) at ``pose``."""
+    w = geometry.transform(zone, pose)
+    ax.plot(w[:, 0], w[:, 1], **kw)
 
 
 def trajectory(trace, scenario, path, title: str = "", extra=None):
@@ -40,11 +36,13 @@ def trajectory(trace, scenario, path, title: str = "", extra=None):
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_map(ax, scenario)
     for _, pose, zone in trace.zones[:: max(1, len(trace.zones) // 6)]:
-        draw_zone(ax, pose, zone, edgecolor="tab:orange", lw=0.8, alpha=0.8)
+        draw_zone(ax, pose, zone, color="tab:orange", lw=0.8, alpha=0.8)
     truth, odom, est = a["truth"], a["odom"], a["estimate"]
     ax.plot(truth[:, 0], truth[:, 1], "k-", lw=1.6, label="ground truth")
-    ax.plot(odom[:, 0], odom[:, 1], "r-", lw=1.2, label="odometry")
-    ax.plot(est[:, 0], est[:, 1], "g-", lw=1.2, label="particle filter")
+    if not np.isnan(odom).all():
+        ax.plot(odom[:, 0], odom[:, 1], "r-", lw=1.2, label="odometry")
+    if not np.isnan(est).all():
+        ax.plot(est[:, 0], est[:, 1], "g-", lw=1.2, label="estimate")
     for name, tr, style in (extra or []):
         ax.plot(tr[:, 0], tr[:, 1], style, lw=1.0, label=name)
     fp = geometry.footprint_polygon(scenario.chair.footprint)

@@ -22,7 +22,9 @@ from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Me
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from wcnav import logs as L
+from wcnav.agent.protocol import Telemetry
 from wcnav.config import ConfigError
+from wcnav.world.truth import GroundTruth
 
 
 @dataclass
@@ -92,32 +94,43 @@ class RunLog:
     def series(self, topic: str) -> list:
         return self.messages.get(topic, [])
 
-    def trace(self):
-        """A :class:`wcnav.evaluation.metrics.Trace` rebuilt from the log (one row per step)."""
-        from wcnav.agent.dvz import Zone
-        from wcnav.evaluation.metrics import Trace
-        tr = Trace()
+    def steps(self):
+        """Per logged control step: (t_ns, observation message, Telemetry, GroundTruth), for the
+        steps whose agent state and truth were both recovered."""
         gt = dict(self.series(L.GROUND_TRUTH))
         obs = dict(self.series(L.OBSERVATION))
-        n_zone = 0
+        zones = dict(self.series(L.ZONE))
         for t_ns, st in self.series(L.AGENT_STATE):
-            g, o = gt.get(t_ns), obs.get(t_ns)
+            g = gt.get(t_ns)
             if g is None:
                 continue
-            tr.t.append(t_ns / 1e9)
-            tr.truth.append((g["x"], g["y"], g["theta"]))
-            tr.odom.append(tuple(st.get("odometry", st["estimate"])))
-            tr.estimate.append(tuple(st["estimate"]))
-            tr.mode.append(st["mode"])
-            tr.intrusion.append(st["intrusion"])
-            tr.ranges.append(tuple(o["ranges"]) if o else ())
-            tr.speed.append(g.get("v", 0.0))
-            tr.slip.append(g.get("max_wheel_slip", 0.0))
-            z = st.get("zone")
-            if st["mode"] == "avoid" and z and n_zone < 400 and len(tr.t) % 10 == 0:
-                tr.zones.append((t_ns / 1e9, tr.truth[-1], Zone(cx=z[0], cy=z[1], ax=z[2])))
-                n_zone += 1
+            yield t_ns, obs.get(t_ns), telemetry_of(st, zones.get(t_ns)), GroundTruth.from_dict(g)
+
+    def trace(self):
+        """A :class:`wcnav.evaluation.metrics.Trace` rebuilt from the log (one row per step)."""
+        from wcnav.evaluation.metrics import Trace
+        tr = Trace()
+        for t_ns, o, tel, g in self.steps():
+            tr.add(t_ns / 1e9, g, tel, o["ranges"] if o else ())
         return tr
+
+
+STATE_KEYS = {"action", "estimate", "estimate_cov", "odometry", "mode", "events", "arrived"}
+
+
+def telemetry_of(st: dict, zone_msg=None) -> Telemetry:
+    """The :class:`~wcnav.Telemetry` logged in one /agent/state message (and its /dvz/zone)."""
+    def arr(k):
+        return None if st.get(k) is None else np.asarray(st[k], float)
+    zone = None
+    for ent in getattr(zone_msg, "entities", ()):
+        for line in ent.lines:
+            if len(line.points) > 1:
+                zone = np.array([(p.x, p.y) for p in line.points], float)
+    return Telemetry(estimate=arr("estimate"), estimate_cov=arr("estimate_cov"), odometry=arr("odometry"),
+                     mode=st.get("mode"), events=tuple(st.get("events", ())), zone=zone,
+                     scalars={k: v for k, v in st.items() if k not in STATE_KEYS and isinstance(v, (int, float))},
+                     arrived=st.get("arrived"))
 
 
 def _json_decoder(data: bytes):

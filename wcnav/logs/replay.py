@@ -1,14 +1,16 @@
-"""Replay: re-run the agent on a log's observations (DESIGN section 6).
+"""Replay: run an agent on a log's observations, through the same rollout loop as a run.
 
 The scenario comes from the log's ``scenario.toml`` attachment, the seed from its ``run``
-metadata, the rule base from its ``fuzzy_rules.toml`` attachment (so a changed shipped rule file
-cannot silently change a replay). Each logged observation is fed to a fresh agent as a
-``dm_env.TimeStep`` with its step type, dtypes and values restored bit for bit.
+metadata, the paper agent's rule base from its ``fuzzy_rules.toml`` attachment (so a changed
+shipped rule file cannot silently change a replay). Each logged observation is fed to a fresh
+agent as a ``dm_env.TimeStep`` with its step type, dtypes and values restored bit for bit, by
+:class:`LogWorld`, a ``dm_env``-like world that plays the log back.
 
 Without overrides the agent must reproduce the logged estimates and commands *exactly* (float
-equality). With overrides (``agent.localization.particles=200`` ...) it is a what-if: the
-observations stay the logged ones — the world does not react to the new commands (open loop) —
-so what it measures is the localization: the replayed estimate against the logged ground truth.
+equality). With overrides (``agent.localization.particles=200``, ``agent.kind=...`` for another
+agent) it is a what-if: the observations stay the logged ones — the world does not react to the
+new commands (open loop) — so what it measures is the localization: the replayed estimate
+against the logged ground truth.
 """
 from __future__ import annotations
 
@@ -22,11 +24,14 @@ import numpy as np
 
 import wcnav
 from wcnav import logs as L
-from wcnav.config import config_hash
+from wcnav.agent import registry
+from wcnav.config import config_hash, load_scenario
 from wcnav.evaluation import metrics
+from wcnav.evaluation.rollout import rollout
 from wcnav.logs import reader
 
 TOPICS = [L.OBSERVATION, L.AGENT_STATE, L.GROUND_TRUTH]
+RULES_KEY = "agent.rules"
 
 
 @dataclass
@@ -35,8 +40,9 @@ class Replay:
     scenario: object
     seed: int
     overrides: dict
+    agent: dict = field(default_factory=dict)            # kind, entry point, version of the replayed agent
     t: list = field(default_factory=list)
-    estimate: list = field(default_factory=list)        # replayed
+    estimate: list = field(default_factory=list)        # replayed (NaN where the agent gives none)
     odometry: list = field(default_factory=list)
     action: list = field(default_factory=list)
     mode: list = field(default_factory=list)
@@ -62,8 +68,90 @@ def _same(a, b) -> bool:
     return len(a) == len(b) and all(float(x) == float(y) for x, y in zip(a, b))
 
 
+_NAN3 = [math.nan] * 3
+
+
+class LogWorld:
+    """The logged observations as a world: ``reset()`` gives the first, ``step(action)`` the next
+    whatever the action (open loop); ``ground_truth()`` the logged truth of the current step."""
+
+    def __init__(self, log: reader.RunLog):
+        states = dict(log.series(L.AGENT_STATE))
+        truth = dict(log.series(L.GROUND_TRUTH))
+        # a recovered prefix may end between an observation and its state: stop before that
+        self.steps = []
+        for t_ns, ts in reader.observations(log):
+            if t_ns not in states:
+                break
+            g = truth.get(t_ns)
+            self.steps.append((t_ns, ts, states[t_ns],
+                               reader.GroundTruth.from_dict(g) if g else reader.GroundTruth.from_dict(
+                                   {"x": math.nan, "y": math.nan, "theta": math.nan})))
+        self.i = 0
+
+    def reset(self):
+        self.i = 0
+        return self.steps[0][1]
+
+    def step(self, action):
+        self.i += 1
+        return self.steps[self.i][1]
+
+    @property
+    def exhausted(self) -> bool:
+        return self.i >= len(self.steps) - 1
+
+    @property
+    def current(self):
+        return self.steps[self.i]
+
+    def ground_truth(self):
+        g = self.steps[self.i][3]
+        if not g.finite:            # a step without logged truth: nothing to compare, not divergence
+            return reader.GroundTruth.from_dict({**g.as_dict(), "x": 0.0, "y": 0.0, "theta": 0.0})
+        return g
+
+
+class _Compare:
+    """Rollout observer: the replayed telemetry and command against the logged ones."""
+
+    def __init__(self, rp: Replay, world: LogWorld):
+        self.rp, self.world = rp, world
+
+    def step(self, ts, action, tel, gt):
+        rp = self.rp
+        t_ns, _, st, g = self.world.current
+        action = np.asarray(action, float).tolist()
+        est = _NAN3 if tel.estimate is None else np.asarray(tel.estimate, float).tolist()
+        odo = _NAN3 if tel.odometry is None else np.asarray(tel.odometry, float).tolist()
+        rp.t.append(t_ns / 1e9)
+        rp.action.append(action)
+        rp.estimate.append(est)
+        rp.odometry.append(odo)
+        rp.mode.append(tel.mode)
+        rp.logged_action.append(st["action"])
+        rp.logged_estimate.append(st.get("estimate", _NAN3))
+        rp.logged_odometry.append(st.get("odometry", st.get("estimate", _NAN3)))
+        rp.logged_mode.append(st.get("mode"))
+        rp.truth.append((g.x, g.y, g.theta))
+        if rp.mismatch is None or rp.command_mismatch is None:
+            diff = {}
+            if not _same(action, st["action"]):
+                diff["action"] = (st["action"], action)
+            if "estimate" in st and tel.estimate is not None and not _same(est, st["estimate"]):
+                diff["estimate"] = (st["estimate"], est)
+            if tel.mode != st.get("mode"):
+                diff["mode"] = (st.get("mode"), tel.mode)
+            if diff and rp.mismatch is None:
+                rp.mismatch = {"step": len(rp.t) - 1, "t": t_ns / 1e9, **diff}
+            if "action" in diff and rp.command_mismatch is None:
+                rp.command_mismatch = {"step": len(rp.t) - 1, "t": t_ns / 1e9, "action": diff["action"]}
+        return self.world.exhausted
+
+
 def run(path, overrides: dict | None = None) -> Replay:
-    """Replay the log at ``path`` with optional scenario ``overrides`` (dotted keys)."""
+    """Replay the log at ``path`` with optional scenario ``overrides`` (dotted keys; ``agent.kind``
+    replays another agent)."""
     log = reader.read(path, topics=TOPICS)
     meta = log.run
     seed = int(meta["seed"])
@@ -77,63 +165,35 @@ def run(path, overrides: dict | None = None) -> Replay:
     ov = dict(overrides or {})
     rules = log.text_attachment(L.RULES_ATTACHMENT)
     with tempfile.TemporaryDirectory() as tmp:
-        agent = wcnav.make_agent(sc, seed=seed, overrides=ov or None)
-        if rules is not None and "agent.rules" not in ov and agent.rules.text != rules:
+        sc = load_scenario(sc, ov or None, seed=seed)
+        if (rules is not None and RULES_KEY not in ov and sc.agent.kind == "paper"
+                and wcnav.make_agent(sc, seed=seed).rules.text != rules):
             p = Path(tmp) / "fuzzy_rules.toml"
             p.write_text(rules)
-            agent = wcnav.make_agent(sc, seed=seed, overrides={**ov, "agent.rules": str(p)})
+            sc = load_scenario(sc, {RULES_KEY: str(p)}, seed=seed)
             rp.notes.append("the fuzzy rule base differs from the current file: replaying with the logged one")
-        rp.scenario = agent.scenario
-        logged = dict(log.series(L.AGENT_STATE))
-        truth = dict(log.series(L.GROUND_TRUTH))
-        for t_ns, ts in reader.observations(log):
-            st = logged.get(t_ns)
-            if st is None:                  # the prefix ends between the observation and the state
-                break
-            action = np.asarray(agent(ts), float).tolist()
-            est = np.asarray(agent.estimate, float).tolist()
-            odo = np.asarray(agent.odometry_pose, float).tolist()
-            rp.t.append(t_ns / 1e9)
-            rp.action.append(action)
-            rp.estimate.append(est)
-            rp.odometry.append(odo)
-            rp.mode.append(agent.mode)
-            rp.logged_action.append(st["action"])
-            rp.logged_estimate.append(st["estimate"])
-            rp.logged_odometry.append(st.get("odometry", st["estimate"]))
-            rp.logged_mode.append(st["mode"])
-            g = truth.get(t_ns)
-            rp.truth.append((g["x"], g["y"], g["theta"]) if g else (math.nan,) * 3)
-            if rp.mismatch is None or rp.command_mismatch is None:
-                diff = {}
-                if not _same(action, st["action"]):
-                    diff["action"] = (st["action"], action)
-                if not _same(est, st["estimate"]):
-                    diff["estimate"] = (st["estimate"], est)
-                if agent.mode != st["mode"]:
-                    diff["mode"] = (st["mode"], agent.mode)
-                if diff and rp.mismatch is None:
-                    rp.mismatch = {"step": len(rp.t) - 1, "t": t_ns / 1e9, **diff}
-                if "action" in diff and rp.command_mismatch is None:
-                    rp.command_mismatch = {"step": len(rp.t) - 1, "t": t_ns / 1e9, "action": diff["action"]}
-            if ts.last() or agent.done:
-                break
+        rp.scenario = sc
+        rp.agent = registry.info(sc.agent.kind).as_dict()
+        agent = registry.build(wcnav.AgentSpec.from_scenario(sc), seed)
+        world = LogWorld(log)
+        if world.steps:
+            rollout(world, agent, [_Compare(rp, world)], name=sc.name)
     return rp
-
-
-
 
 
 def what_if(rp: Replay, out) -> dict:
     """Write ``out/result.json`` and ``out/whatif.png``; return the result object."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    logged = metrics.localization(rp.logged_estimate, rp.logged_odometry, rp.truth)
-    replayed = metrics.localization(rp.estimate, rp.odometry, rp.truth)
+    paper = rp.agent.get("kind") == "paper"
+    logged = metrics.localization(rp.logged_estimate, rp.logged_odometry, rp.truth, pf_aliases=paper)
+    replayed = metrics.localization(rp.estimate, rp.odometry, rp.truth, pf_aliases=paper)
     meta = rp.log.run
     result = {
         "kind": "what-if replay", "log": str(rp.log.path), "scenario": rp.scenario.name, "seed": rp.seed,
-        "engine": meta.get("engine"), "overrides": {k: str(v) for k, v in rp.overrides.items()},
+        "engine": meta.get("engine"), "agent": rp.agent,
+        "unavailable": sorted(k for k in set(logged) | set(metrics.NEEDS) if k.endswith("_m") and k not in replayed),
+        "overrides": {k: str(v) for k, v in rp.overrides.items()},
         "open_loop": True,
         "note": "observations are the logged ones: the world did not react to the replayed commands",
         "steps": rp.steps, "sim_time_s": rp.t[-1] if rp.t else 0.0,
@@ -141,7 +201,8 @@ def what_if(rp: Replay, out) -> dict:
                     "delta": {k: replayed[k] - logged[k] for k in replayed if k in logged}},
         "commands_identical": rp.command_mismatch is None,
         "first_command_divergence_s": rp.command_mismatch["t"] if rp.command_mismatch else None,
-        "mode_agreement": float(np.mean([a == b for a, b in zip(rp.mode, rp.logged_mode)])) if rp.mode else None,
+        "mode_agreement": (float(np.mean([a == b for a, b in zip(rp.mode, rp.logged_mode)]))
+                           if rp.mode and rp.mode[0] is not None else None),
         "config_sha256": config_hash(rp.scenario), "notes": rp.notes,
     }
     (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -164,7 +225,8 @@ def plot(rp: Replay, path):
     ax.plot(np.asarray(rp.logged_odometry)[:, 0], np.asarray(rp.logged_odometry)[:, 1], "r-", lw=1.0,
             label="odometry (logged)")
     ax.plot(lest[:, 0], lest[:, 1], "g-", lw=1.2, label="estimate (logged)")
-    ax.plot(est[:, 0], est[:, 1], "m--", lw=1.2, label="estimate (replayed)")
+    if not np.isnan(est).all():
+        ax.plot(est[:, 0], est[:, 1], "m--", lw=1.2, label="estimate (replayed)")
     ax.plot(rp.scenario.target.x, rp.scenario.target.y, "b*", ms=12, label="target")
     ax.set_aspect("equal")
     ax.autoscale_view()

@@ -1,4 +1,9 @@
-"""``RunLogWriter``: one run to one MCAP file, as DESIGN section 6 specifies (see ``wcnav.logs``).
+"""``RunLogWriter``: one run to one MCAP file (the topics: ``wcnav.logs``, docs/logs.md), and
+``LogObserver``, which attaches it to the rollout loop.
+
+What it logs of the agent is its :class:`~wcnav.Telemetry` only: a field the agent does not give
+at the first step has no topic (``/chair/estimate``, ``/chair/odometry``, ``/pf/particles``,
+``/dvz/zone``) and no key in ``/agent/state``.
 
 Cheap on purpose, because it sits in the control loop: everything static (schemas, the map, the
 sensor frames, the wire-format prefixes of the per-step messages) is encoded once in the
@@ -32,134 +37,15 @@ from mcap.writer import Writer
 
 import wcnav
 from wcnav import logs as L
+from wcnav.agent.protocol import attachments
 from wcnav.config import config_hash, to_toml
+from wcnav.engines import PHYSICS
+from wcnav.logs import schemas
+from wcnav.logs.particles import check_log_particles, subsample
+from wcnav.logs.scene import compiled_model, map_scene
 from wcnav.logs.sink import Sink, compression_type, dumps
-
-# --------------------------------------------------------------------------- protobuf wire format
-# Only what the Foxglove messages below need: varints, doubles, length-delimited fields.
-_F64 = struct.Struct("<Bd")
-
-
-_SMALL = [bytes([i]) for i in range(128)]
-
-
-def _varint(n: int) -> bytes:
-    if n < 128:
-        return _SMALL[n]
-    out = bytearray()
-    while n > 0x7F:
-        out.append((n & 0x7F) | 0x80)
-        n >>= 7
-    out.append(n)
-    return bytes(out)
-
-
-def _ld(field: int, payload: bytes) -> bytes:
-    """A length-delimited field (sub-message, string, packed array)."""
-    return _varint(field << 3 | 2) + _varint(len(payload)) + payload
-
-
-def _f64(field: int, value: float) -> bytes:
-    return _F64.pack(field << 3 | 1, value)
-
-
-def _uint(field: int, value: int) -> bytes:
-    return _varint(field << 3) + _varint(value)
-
-
-def _str(field: int, s: str) -> bytes:
-    return _ld(field, s.encode())
-
-
-def _timestamp(field: int, t_ns: int) -> bytes:
-    """google.protobuf.Timestamp (seconds 1, nanos 2); zero fields are omitted, as protobuf does."""
-    sec, nanos = divmod(int(t_ns), 1_000_000_000)
-    return _ld(field, (_uint(1, sec) if sec else b"") + (_uint(2, nanos) if nanos else b""))
-
-
-def _vec3(field: int, x: float, y: float, z: float = 0.0) -> bytes:
-    return _ld(field, _f64(1, x) + _f64(2, y) + _f64(3, z))
-
-
-def _yaw_quat(field: int, yaw: float) -> bytes:
-    """foxglove.Quaternion of a rotation about z (x = y = 0)."""
-    return _ld(field, _f64(3, math.sin(0.5 * yaw)) + _f64(4, math.cos(0.5 * yaw)))
-
-
-def _pose(field: int, x: float, y: float, z: float, yaw: float) -> bytes:
-    return _ld(field, _vec3(1, x, y, z) + _yaw_quat(2, yaw))
-
-
-def _color(field: int, r: float, g: float, b: float, a: float) -> bytes:
-    return _ld(field, _f64(1, r) + _f64(2, g) + _f64(3, b) + _f64(4, a))
-
-
-# foxglove.Pose as a fixed 42-byte record: position {x, y} and orientation {z, w}, as field 3
-# (``poses``) of foxglove.PosesInFrame. z and the quaternion's x, y are 0 and omitted.
-_POSE_REC = np.dtype([("k", "u1"), ("n", "u1"), ("kp", "u1"), ("np", "u1"), ("kx", "u1"), ("x", "<f8"),
-                      ("ky", "u1"), ("y", "<f8"), ("ko", "u1"), ("no", "u1"), ("kz", "u1"), ("qz", "<f8"),
-                      ("kw", "u1"), ("qw", "<f8")])
-# foxglove.Point3 {x, y} as field 5 (``points``) of foxglove.LinePrimitive: 20 bytes
-_POINT_REC = np.dtype([("k", "u1"), ("n", "u1"), ("kx", "u1"), ("x", "<f8"), ("ky", "u1"), ("y", "<f8")])
-
-
-def _pose_records(n: int) -> np.ndarray:
-    a = np.zeros(n, _POSE_REC)
-    a["k"], a["n"] = 3 << 3 | 2, 40
-    a["kp"], a["np"], a["kx"], a["ky"] = 1 << 3 | 2, 18, 1 << 3 | 1, 2 << 3 | 1
-    a["ko"], a["no"], a["kz"], a["kw"] = 2 << 3 | 2, 18, 3 << 3 | 1, 4 << 3 | 1
-    return a
-
-
-def _point_records(n: int) -> np.ndarray:
-    a = np.zeros(n, _POINT_REC)
-    a["k"], a["n"], a["kx"], a["ky"] = 5 << 3 | 2, 18, 1 << 3 | 1, 2 << 3 | 1
-    return a
-
-
-def _line(kind: int, points: np.ndarray, rec: np.ndarray, color: bytes, thickness: float, z: float) -> bytes:
-    """foxglove.LinePrimitive (type 1, pose 2, thickness 3 in m, points 5, color 6) as field 11 of an entity."""
-    rec["x"], rec["y"] = points[:, 0], points[:, 1]
-    body = (_uint(1, kind) if kind else b"") + _pose(2, 0.0, 0.0, z, 0.0) + _f64(3, thickness) \
-        + rec.tobytes() + color
-    return _ld(11, body)
-
-
-# --------------------------------------------------------------------------- JSON schemas
-def _jsonschema(title: str, props: dict, required=()) -> bytes:
-    return json.dumps({"title": title, "type": "object", "properties": props,
-                       "required": list(required)}).encode()
-
-
-_NUM, _ARR = {"type": "number"}, {"type": "array", "items": {"type": "number"}}
-_NULLNUM = {"type": ["number", "null"]}
-OBSERVATION_SCHEMA = _jsonschema("wcnav.Observation", {
-    "encoders": {"type": "array", "items": {"type": "integer"}, "description": "cumulative ticks [left, right]"},
-    "ranges": {**_ARR, "description": "m, one per sensor (max range: no echo), float64 at repr precision"},
-    "time": {**_NUM, "description": "s, the observation's time"},
-    "step_type": {"type": "integer", "description": "dm_env.StepType: 0 FIRST, 1 MID, 2 LAST"},
-    "reward": _NULLNUM, "discount": _NULLNUM}, ("encoders", "ranges", "time", "step_type"))
-AGENT_SCHEMA = _jsonschema("wcnav.AgentState", {
-    "mode": {"type": "string", "enum": ["goal", "avoid", "stopped"]},
-    "intrusion": {**_NUM, "description": "I, eq. 10"},
-    "u": {**_NUM, "description": "m/s, commanded linear speed"},
-    "r": {**_NUM, "description": "rad/s, commanded yaw rate"},
-    "V_L": {**_NUM, "description": "m/s, commanded left rim speed"},
-    "V_R": {**_NUM, "description": "m/s, commanded right rim speed"},
-    "N_eff": {**_NUM, "description": "effective particle count 1/sum w^2"},
-    "action": {**_ARR, "description": "rad/s, the command [left, right] returned to the world"},
-    "estimate": {**_ARR, "description": "[x, y, theta] the agent's pose estimate"},
-    "odometry": {**_ARR, "description": "[x, y, theta] dead reckoning"},
-    "zone": {**_ARR, "description": "[c_x, c_y, a_x] of the undeformed DVZ (eq. 5)"},
-    "events": {"type": "array", "items": {"type": "string"}},
-    "done": {"type": "boolean"}}, ("mode", "intrusion", "u", "r", "V_L", "V_R", "N_eff", "action", "estimate"))
-TRUTH_SCHEMA = _jsonschema("wcnav.GroundTruth", {
-    "x": _NUM, "y": _NUM, "theta": _NUM, "v": _NUM, "omega": _NUM, "clearance": _NUM,
-    "collisions": {"type": "integer"}, "in_contact": {"type": "boolean"},
-    "termination": {"type": ["string", "null"]}}, ("x", "y", "theta"))
-PHYSICS_SCHEMA = _jsonschema("wcnav.PhysicsState", {
-    "time": {**_NUM, "description": "s, MuJoCo data.time"},
-    "qpos": _ARR, "qvel": _ARR}, ("time", "qpos", "qvel"))
+from wcnav.logs.wire import (color, f64, ld, line, point_records, pose, pose_records, string, timestamp,
+                             uint, varint, vec3, yaw_quat)
 
 
 class _InProcess(Writer):
@@ -179,76 +65,34 @@ def _version(dist: str) -> str:
         return "not installed"
 
 
-def _particle_subsample(spec, n: int):
-    """None (log nothing), or the indices to log (None inside a tuple: all)."""
-    spec = str(spec).strip().lower()
-    if spec == "none":
-        return None, "none"
-    if spec in ("every", "all"):
-        return (slice(None),), f"all {n}"
-    if not spec.isdigit() or int(spec) < 1:
-        raise ValueError(f"log_particles: expected every, none or a positive count (got {spec!r})")
-    k = int(spec)
-    if k >= n:
-        return (slice(None),), f"all {n}"
-    return (np.unique(np.linspace(0, n - 1, k).round().astype(np.int64)),), f"{k} of {n}, evenly spaced by index"
-
-
-def compiled_model(env) -> tuple[str | None, bytes | None, str | None]:
-    """(MJCF text, MJB bytes, problem) of a dm_control environment's compiled model, if any."""
-    physics = getattr(env, "physics", None)
-    if physics is None:
-        return None, None, None
-    try:
-        import os
-        import tempfile
-
-        import mujoco
-        model = getattr(physics, "model", None)
-        model = getattr(model, "ptr", model)
-        xml = mjb = None
-        problems = []
-        try:
-            with tempfile.TemporaryDirectory() as d:
-                p = os.path.join(d, "model.xml")
-                mujoco.mj_saveLastXML(p, model)
-                xml = Path(p).read_text()
-        except Exception as e:  # noqa: BLE001 - attachments are best effort
-            problems.append(f"MJCF: {e}")
-        try:
-            buf = np.empty(mujoco.mj_sizeModel(model), np.uint8)
-            mujoco.mj_saveModel(model, None, buf)
-            mjb = buf.tobytes()
-        except Exception as e:  # noqa: BLE001
-            problems.append(f"MJB: {e}")
-        return xml, mjb, "; ".join(problems) or None
-    except Exception as e:  # noqa: BLE001
-        return None, None, f"{type(e).__name__}: {e}"
-
-
 class RunLogWriter:
     """Write one run to ``path`` (see ``wcnav.logs`` for the topics).
 
-    Call :meth:`step` once per control step, after the agent produced ``action`` for ``ts``, and
-    :meth:`close` in a ``finally``.
+    ``telemetry`` is the agent's first :class:`~wcnav.Telemetry` (it decides which topics the
+    log has), ``agent_files`` the agent's attachments (name -> text), ``agent_info`` where the
+    agent comes from (``wcnav.agent.registry.AgentInfo.as_dict()``). Call :meth:`step` once per
+    control step, after the agent produced ``action`` for ``ts``, and :meth:`close` in a ``finally``.
     """
 
-    def __init__(self, path, scenario, seed: int, engine: str, env, agent, log_particles="every",
-                 flush_period: float = 1.0, compression: str = "zstd", background: bool = True):
+    def __init__(self, path, scenario, seed: int, engine: str, env, telemetry, log_particles="every",
+                 agent_files: dict | None = None, agent_info: dict | None = None, flush_period: float = 1.0,
+                 compression: str = "zstd", background: bool = True):
         self.path = Path(path)
         self.scenario = scenario
         self._closed = False
         self._file = open(self.path, "wb")
         self._w = None
         try:
-            self._open(scenario, seed, engine, env, agent, log_particles, flush_period, compression, background)
+            self._open(scenario, seed, engine, env, telemetry, check_log_particles(log_particles),
+                       agent_files or {}, agent_info or {}, flush_period, compression, background)
         except BaseException:
             if self._w is not None:
                 self._w.abandon()
             self._file.close()
             raise
 
-    def _open(self, sc, seed, engine, env, agent, log_particles, flush_period, compression, background):
+    def _open(self, sc, seed, engine, env, tel, log_particles, agent_files, agent_info, flush_period,
+              compression, background):
         # chunks close only when we flush (every flush_period simulated seconds) or at 256 MB;
         # in the background, a child process does the writing (wcnav.logs.sink)
         if background:
@@ -256,7 +100,7 @@ class RunLogWriter:
         else:
             self._w = w = _InProcess(self._file, chunk_size=256 << 20, compression=compression_type(compression))
         w.start(profile="", library=f"wcnav/{wcnav.__version__}")
-        self._env, self._physics = env, getattr(env, "physics", None)
+        self._physics = env.physics if engine == PHYSICS else None
         self._flush_ns = max(1, int(round(flush_period * 1e9)))
         self._next_flush = self._flush_ns
         self.steps = 0
@@ -265,10 +109,10 @@ class RunLogWriter:
         self._collisions = 0
         self._termination = None
 
-        n_particles = int(np.asarray(agent.particles).shape[0]) if getattr(agent, "particles", None) is not None else 0
-        self._pidx, subsample = _particle_subsample(log_particles, n_particles)
-        obs_spec = env.observation_spec() if hasattr(env, "observation_spec") else {}
-        self._obs_keys = list(obs_spec.keys()) or ["encoders", "ranges", "time"]
+        n_particles = 0 if tel.particles is None else int(np.asarray(tel.particles).shape[0])
+        self._pidx, sub = subsample(log_particles, n_particles)
+        obs_spec = env.observation_spec()
+        self._obs_keys = list(obs_spec.keys())
         dtypes = {k: np.dtype(s.dtype).str for k, s in obs_spec.items()}
         self.started = _dt.datetime.now(_dt.timezone.utc)
 
@@ -281,15 +125,21 @@ class RunLogWriter:
             "numpy_version": np.__version__, "dm_control_version": _version("dm-control"),
             "mcap_version": _version("mcap"), "python_version": platform.python_version(),
             "control_period": repr(float(sc.agent.control_period)), "time_limit": repr(float(sc.time_limit)),
-            "particles": str(n_particles), "log_particles": subsample,
+            "particles": str(n_particles), "log_particles": sub,
             "observation_keys": json.dumps(self._obs_keys), "observation_dtypes": json.dumps(dtypes),
             "flush_period_s": repr(float(flush_period)),
+            "agent_kind": str(agent_info.get("kind", sc.agent.kind)),
+            "agent_entry_point": str(agent_info.get("entry_point", "")),
+            "agent_version": str(agent_info.get("version", "")),
+            "telemetry": json.dumps(sorted(tel.given())),
         })
         w.add_attachment(0, 0, L.SCENARIO_ATTACHMENT, "application/toml", to_toml(sc).encode())
-        rules = getattr(getattr(agent, "rules", None), "text", None)
-        if rules:
-            w.add_attachment(0, 0, L.RULES_ATTACHMENT, "application/toml", rules.encode())
-        xml, mjb, model_problem = compiled_model(env)
+        for name, text in agent_files.items():
+            w.add_attachment(0, 0, name, "application/toml" if name.endswith(".toml") else "text/plain",
+                             text.encode())
+        xml = mjb = model_problem = None
+        if self._physics is not None:
+            xml, mjb, model_problem = compiled_model(self._physics)
         if xml is not None:
             w.add_attachment(0, 0, L.MJCF_ATTACHMENT, "application/xml", xml.encode())
         if mjb is not None:
@@ -297,152 +147,80 @@ class RunLogWriter:
 
         # -- schemas and channels
         from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-        from foxglove_schemas_protobuf.Log_pb2 import Log
         from foxglove_schemas_protobuf.LaserScan_pb2 import LaserScan
+        from foxglove_schemas_protobuf.Log_pb2 import Log
         from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
         from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
         from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
         from mcap_protobuf.schema import build_file_descriptor_set
 
-        schemas = {}
+        ids = {}
 
         def proto(cls):
             name = cls.DESCRIPTOR.full_name
-            if name not in schemas:
-                schemas[name] = w.register_schema(name, SchemaEncoding.Protobuf,
-                                                  build_file_descriptor_set(cls).SerializeToString())
-            return schemas[name]
+            if name not in ids:
+                ids[name] = w.register_schema(name, SchemaEncoding.Protobuf,
+                                              build_file_descriptor_set(cls).SerializeToString())
+            return ids[name]
 
-        def js(name, data):
-            if name not in schemas:
-                schemas[name] = w.register_schema(name, SchemaEncoding.JSONSchema, data)
-            return schemas[name]
+        def js(schema):
+            name = schema["title"]
+            if name not in ids:
+                ids[name] = w.register_schema(name, SchemaEncoding.JSONSchema, schemas.encode(schema))
+            return ids[name]
 
         def channel(topic, schema_id, enc=MessageEncoding.Protobuf, **meta):
             return w.register_channel(topic, enc, schema_id, {k: str(v) for k, v in meta.items()})
 
+        self._has_est, self._has_odo = tel.estimate is not None, tel.odometry is not None
         self._ch_tf = channel(L.TF, proto(FrameTransforms))
         self._ch_truth = channel(L.TRUTH, proto(PoseInFrame), frame="world")
-        self._ch_odom = channel(L.ODOMETRY, proto(PoseInFrame), frame="world")
-        self._ch_est = channel(L.ESTIMATE, proto(PoseInFrame), frame="world")
-        self._ch_particles = (channel(L.PARTICLES, proto(PosesInFrame), subsample=subsample,
+        self._ch_odom = channel(L.ODOMETRY, proto(PoseInFrame), frame="world") if self._has_odo else None
+        self._ch_est = channel(L.ESTIMATE, proto(PoseInFrame), frame="world") if self._has_est else None
+        self._ch_particles = (channel(L.PARTICLES, proto(PosesInFrame), subsample=sub,
                                        precision="float32 (positions and yaw rounded; the filter keeps float64)")
                               if self._pidx is not None else None)
-        sonar = agent.sonar
-        self._sonar_names = list(sonar.names)
+        layout = sc.sensors.layout
+        self._sonar_names = [s.name for s in layout]
         self._ch_sonar = [channel(L.SONAR_PREFIX + n, proto(LaserScan)) for n in self._sonar_names]
-        self._ch_obs = channel(L.OBSERVATION, js("wcnav.Observation", OBSERVATION_SCHEMA), MessageEncoding.JSON,
+        self._ch_obs = channel(L.OBSERVATION, js(schemas.OBSERVATION), MessageEncoding.JSON,
                                observation_keys=json.dumps(self._obs_keys), dtypes=json.dumps(dtypes))
-        self._ch_agent = channel(L.AGENT_STATE, js("wcnav.AgentState", AGENT_SCHEMA), MessageEncoding.JSON)
-        self._ch_gt = channel(L.GROUND_TRUTH, js("wcnav.GroundTruth", TRUTH_SCHEMA), MessageEncoding.JSON)
-        self._ch_zone = channel(L.ZONE, proto(SceneUpdate), frame="chair")
+        self._ch_agent = channel(L.AGENT_STATE, js(schemas.agent_state()), MessageEncoding.JSON)
+        self._ch_gt = channel(L.GROUND_TRUTH, js(schemas.ground_truth()), MessageEncoding.JSON)
+        self._ch_zone = channel(L.ZONE, proto(SceneUpdate), frame="chair") if tel.zone is not None else None
         self._ch_map = channel(L.MAP, proto(SceneUpdate), frame="world")
         self._ch_log = channel(L.LOG, proto(Log))
         self._Log = Log
-        self._ch_phys = (channel(L.PHYSICS_STATE, js("wcnav.PhysicsState", PHYSICS_SCHEMA), MessageEncoding.JSON)
-                         if self._physics is not None and hasattr(self._physics, "data") else None)
+        self._ch_phys = (channel(L.PHYSICS_STATE, js(schemas.PHYSICS), MessageEncoding.JSON)
+                         if self._physics is not None else None)
 
         # -- static parts of the per-step messages, encoded once
-        self._world = _str(2, "world")                                    # frame_id of Pose(s)InFrame
-        z_s = float(getattr(sc.sensors, "height", 0.0))
+        self._world = string(2, "world")                                    # frame_id of Pose(s)InFrame
+        z_s = float(sc.sensors.height)
         self._tf_static = [  # (parent, child, translation, rotation) of chair -> sonar/<name>
-            _str(2, "chair") + _str(3, f"sonar/{n}") + _vec3(4, float(x), float(y), z_s) + _yaw_quat(5, float(b))
-            for n, x, y, b in zip(self._sonar_names, sonar.x, sonar.y, sonar.bearing)]
-        self._tf_heads = [_str(2, "world") + _str(3, c) for c in ("chair", "odom", "estimate")]
+            string(2, "chair") + string(3, f"sonar/{s.name}") + vec3(4, float(s.x), float(s.y), z_s)
+            + yaw_quat(5, float(s.bearing)) for s in layout]
+        self._tf_heads = [string(2, "world") + string(3, c) for c in ("chair", "odom", "estimate")]
         cone = float(sc.sensors.cone_half_angle)
         self._rays = max(2, int(sc.sensors.rays_per_cone)) if cone > 0 else 1
-        self._max_range = float(sonar.max_range)
-        self._scan_static = [_str(2, f"sonar/{n}") + _pose(3, 0.0, 0.0, 0.0, 0.0)
-                             + _f64(4, -cone) + _f64(5, cone) for n in self._sonar_names]
-        self._scan_len = _varint(6 << 3 | 2) + _varint(8 * self._rays)
-        self._int_len = _varint(7 << 3 | 2) + _varint(8 * self._rays)
+        self._max_range = float(sc.sensors.max_range)
+        self._scan_static = [string(2, f"sonar/{n}") + pose(3, 0.0, 0.0, 0.0, 0.0)
+                             + f64(4, -cone) + f64(5, cone) for n in self._sonar_names]
+        self._scan_len = varint(6 << 3 | 2) + varint(8 * self._rays)
+        self._int_len = varint(7 << 3 | 2) + varint(8 * self._rays)
         self._ones = np.ones(self._rays).tobytes()
         self._zeros = np.zeros(self._rays).tobytes()
         if self._pidx is not None:
-            k = len(np.arange(n_particles)[self._pidx[0]])
-            self._precs = _pose_records(k)
-        self._phi = np.linspace(0.0, 2.0 * math.pi, 49)[:-1]
-        self._ellipse_recs = _point_records(len(self._phi))
+            self._precs = pose_records(len(np.arange(n_particles)[self._pidx]))
         self._zone_recs = None
-        self._zone_head = _str(2, "chair") + _str(3, "dvz") + _uint(5, 1)     # frame_id, id, frame_locked
-        self._c_zone = _color(6, 1.0, 0.6, 0.0, 0.9)
-        self._c_deformed = _color(6, 0.9, 0.1, 0.1, 1.0)
+        self._zone_head = string(2, "chair") + string(3, "zone") + uint(5, 1)     # frame_id, id, frame_locked
+        self._c_zone = color(6, 0.9, 0.1, 0.1, 1.0)
 
         # -- the static scene, once at t = 0
-        w.add_message(self._ch_map, 0, self._map_scene(sc).SerializeToString(), 0)
+        w.add_message(self._ch_map, 0, map_scene(sc).SerializeToString(), 0)
         if model_problem:
             self._log(0, 3, "world", f"compiled model not attached: {model_problem}")
         w.flush()
-
-    # ------------------------------------------------------------------ static scene
-    def _map_scene(self, sc):
-        from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-        up = SceneUpdate()
-
-        def entity(eid, frame="world", locked=False):
-            e = up.entities.add(frame_id=frame, id=eid, frame_locked=locked)
-            return e
-
-        def rgba(msg, r, g, b, a):
-            msg.r, msg.g, msg.b, msg.a = r, g, b, a
-
-        def place(prim, x, y, z, yaw):
-            prim.pose.position.x, prim.pose.position.y, prim.pose.position.z = x, y, z
-            prim.pose.orientation.z, prim.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-
-        for i, ob in enumerate(sc.obstacles):
-            e = entity(f"obstacle/{i}")
-            e.metadata.add(key="kind", value=ob.kind)
-            e.metadata.add(key="known", value=str(ob.known).lower())
-            h = float(getattr(ob, "height", 1.0))
-            col = (0.55, 0.55, 0.6, 1.0) if ob.known else (1.0, 0.55, 0.1, 0.7)
-            if ob.kind == "cylinder":
-                c = e.cylinders.add()
-                place(c, ob.center[0], ob.center[1], h / 2, 0.0)
-                c.size.x = c.size.y = 2 * ob.radius
-                c.size.z = h
-                c.bottom_scale = c.top_scale = 1.0
-                rgba(c.color, *col)
-            else:
-                if ob.kind == "wall":
-                    (x0, y0), (x1, y1) = ob.start, ob.end
-                    cx, cy, yaw = (x0 + x1) / 2, (y0 + y1) / 2, math.atan2(y1 - y0, x1 - x0)
-                    sx, sy = math.dist(ob.start, ob.end), ob.thickness
-                else:
-                    (cx, cy), (sx, sy), yaw = ob.center, ob.size, ob.yaw
-                c = e.cubes.add()
-                place(c, cx, cy, h / 2, yaw)
-                c.size.x, c.size.y, c.size.z = sx, sy, h
-                rgba(c.color, *col)
-        for i, p in enumerate(sc.floor.patches):
-            e = entity(f"floor/{i}")
-            e.metadata.add(key="friction", value=repr(p.friction))
-            c = e.cubes.add()
-            place(c, p.center[0], p.center[1], 0.001, 0.0)
-            c.size.x, c.size.y, c.size.z = p.size[0], p.size[1], 0.002
-            rgba(c.color, 0.2, 0.8, 0.9, 0.3)
-        e = entity("target")
-        c = e.cylinders.add()
-        place(c, sc.target.x, sc.target.y, 0.005, 0.0)
-        c.size.x = c.size.y = 2 * sc.target.tolerance
-        c.size.z = 0.01
-        c.bottom_scale = c.top_scale = 1.0
-        rgba(c.color, 0.1, 0.4, 1.0, 0.5)
-        t = e.texts.add(text="target", billboard=True, font_size=14, scale_invariant=True)
-        place(t, sc.target.x, sc.target.y, 0.5, 0.0)
-        rgba(t.color, 1, 1, 1, 1)
-        e = entity("start")
-        a = e.arrows.add(shaft_length=0.4, shaft_diameter=0.04, head_length=0.15, head_diameter=0.1)
-        place(a, sc.start.x, sc.start.y, 0.02, sc.start.theta)
-        rgba(a.color, 0.1, 0.4, 1.0, 1.0)
-        # the chair body, locked to the true chair frame
-        x0, x1, y0, y1 = sc.chair.footprint
-        e = entity("chair/body", frame="chair", locked=True)
-        c = e.cubes.add()
-        place(c, (x0 + x1) / 2, (y0 + y1) / 2, 0.4, 0.0)
-        c.size.x, c.size.y, c.size.z = x1 - x0, y1 - y0, 0.8
-        rgba(c.color, 0.2, 0.2, 0.25, 0.5)
-        return up
 
     # ------------------------------------------------------------------ per step
     def _log(self, t_ns: int, level: int, name: str, text: str):
@@ -450,8 +228,9 @@ class RunLogWriter:
         m.timestamp.FromNanoseconds(int(t_ns))
         self._w.add_message(self._ch_log, t_ns, m.SerializeToString(), t_ns)
 
-    def step(self, ts, action, agent, gt: dict) -> None:
-        """Log one control step: the observation ``ts`` the agent saw, its ``action``, its state."""
+    def step(self, ts, action, tel, gt) -> None:
+        """Log one control step: the observation ``ts`` the agent saw, its ``action``, its
+        telemetry ``tel`` and the world's truth ``gt`` (a GroundTruth)."""
         c0 = time.perf_counter()
         w = self._w
         obs = ts.observation
@@ -466,45 +245,47 @@ class RunLogWriter:
         o["discount"] = None if ts.discount is None else float(ts.discount)
         w.add_json(self._ch_obs, t_ns, o, t_ns, seq)
 
-        # the agent
-        st = dict(agent.state())
-        if "n_eff" in st:
-            st["N_eff"] = st.pop("n_eff")
-        est = np.asarray(agent.estimate, float)
-        odo = np.asarray(agent.odometry_pose, float)
+        # the agent: its telemetry (scalars flattened), the action
+        st = {k: float(v) for k, v in tel.scalars.items()}
         st["action"] = np.asarray(action, float).tolist()
-        st["estimate"] = est.tolist()
-        st["odometry"] = odo.tolist()
-        df = getattr(agent, "deformation", None)
-        if df is not None:
-            st["zone"] = [float(df.zone.cx), float(df.zone.cy), float(df.zone.ax)]
-        events = list(getattr(agent, "events", []) or [])
+        est = odo = None
+        if tel.estimate is not None:
+            est = np.asarray(tel.estimate, float)
+            st["estimate"] = est.tolist()
+        if tel.estimate_cov is not None:
+            st["estimate_cov"] = np.asarray(tel.estimate_cov, float).tolist()
+        if tel.odometry is not None:
+            odo = np.asarray(tel.odometry, float)
+            st["odometry"] = odo.tolist()
+        if tel.mode is not None:
+            st["mode"] = tel.mode
+        events = list(tel.events)
         st["events"] = events
-        st["done"] = bool(getattr(agent, "done", False))
+        if tel.arrived is not None:
+            st["arrived"] = bool(tel.arrived)
         w.add_json(self._ch_agent, t_ns, st, t_ns, seq)
-        w.add_json(self._ch_gt, t_ns, dict(gt), t_ns, seq)
+        w.add_json(self._ch_gt, t_ns, gt.as_dict(), t_ns, seq)
 
         # poses and transforms
-        stamp = _timestamp(1, t_ns)
-        x, y, th = float(gt["x"]), float(gt["y"]), float(gt["theta"])
-        truth = _pose(3, x, y, 0.0, th)
-        odom = _pose(3, odo[0], odo[1], 0.0, odo[2])
-        estp = _pose(3, est[0], est[1], 0.0, est[2])
-        add(self._ch_truth, t_ns, stamp + self._world + truth, t_ns, seq)
-        add(self._ch_odom, t_ns, stamp + self._world + odom, t_ns, seq)
-        add(self._ch_est, t_ns, stamp + self._world + estp, t_ns, seq)
-        tf = [_ld(1, stamp + self._tf_heads[0] + _vec3(4, x, y) + _yaw_quat(5, th)),
-              _ld(1, stamp + self._tf_heads[1] + _vec3(4, odo[0], odo[1]) + _yaw_quat(5, odo[2])),
-              _ld(1, stamp + self._tf_heads[2] + _vec3(4, est[0], est[1]) + _yaw_quat(5, est[2]))]
-        tf += [_ld(1, stamp + s) for s in self._tf_static]
+        stamp = timestamp(1, t_ns)
+        x, y, th = float(gt.x), float(gt.y), float(gt.theta)
+        add(self._ch_truth, t_ns, stamp + self._world + pose(3, x, y, 0.0, th), t_ns, seq)
+        tf = [ld(1, stamp + self._tf_heads[0] + vec3(4, x, y) + yaw_quat(5, th))]
+        if odo is not None and self._ch_odom is not None:
+            add(self._ch_odom, t_ns, stamp + self._world + pose(3, odo[0], odo[1], 0.0, odo[2]), t_ns, seq)
+            tf.append(ld(1, stamp + self._tf_heads[1] + vec3(4, odo[0], odo[1]) + yaw_quat(5, odo[2])))
+        if est is not None and self._ch_est is not None:
+            add(self._ch_est, t_ns, stamp + self._world + pose(3, est[0], est[1], 0.0, est[2]), t_ns, seq)
+            tf.append(ld(1, stamp + self._tf_heads[2] + vec3(4, est[0], est[1]) + yaw_quat(5, est[2])))
+        tf += [ld(1, stamp + s) for s in self._tf_static]
         add(self._ch_tf, t_ns, b"".join(tf), t_ns, seq)
 
         # particles, one structured array
-        if self._ch_particles is not None:
-            p = np.asarray(agent.particles)[self._pidx[0]]
+        if self._ch_particles is not None and tel.particles is not None:
+            p = np.asarray(tel.particles)[self._pidx]
             rec = self._precs
             if len(rec) != len(p):
-                rec = self._precs = _pose_records(len(p))
+                rec = self._precs = pose_records(len(p))
             # float32 precision (~1 um at 10 m): half the bytes after compression
             p32 = p.astype(np.float32)
             half = np.float32(0.5) * p32[:, 2]
@@ -519,31 +300,27 @@ class RunLogWriter:
                 + self._int_len + (self._ones if echo else self._zeros)
             add(ch, t_ns, body, t_ns, seq)
 
-        # the zone: undeformed ellipse (eq. 5) and deformed boundary d = min(rho, d_h) (eq. 9)
-        if df is not None:
-            z = df.zone
-            ell = np.column_stack([-z.ax + z.cx * np.cos(self._phi), z.cy * np.sin(self._phi)])
-            beta, d = np.asarray(df.beta, float), np.asarray(df.d, float)
-            if self._zone_recs is None or len(self._zone_recs) != len(beta):
-                self._zone_recs = _point_records(len(beta))
-            deformed = np.column_stack([d * np.cos(beta), d * np.sin(beta)])
-            ent = stamp + self._zone_head + _line(1, ell, self._ellipse_recs, self._c_zone, 0.02, 0.03) \
-                + _line(0, deformed, self._zone_recs, self._c_deformed, 0.03, 0.04)
-            add(self._ch_zone, t_ns, _ld(2, ent), t_ns, seq)
+        # the zone: the agent's polygon in the chair frame (the paper's: d = min(rho, d_h), eq. 9)
+        if self._ch_zone is not None and tel.zone is not None:
+            zone = np.asarray(tel.zone, float).reshape(-1, 2)
+            if self._zone_recs is None or len(self._zone_recs) != len(zone):
+                self._zone_recs = point_records(len(zone))
+            ent = stamp + self._zone_head + line(0, zone, self._zone_recs, self._c_zone, 0.03, 0.04)
+            add(self._ch_zone, t_ns, ld(2, ent), t_ns, seq)
 
         # events
         for ev in events:
             self._log(t_ns, 2, "agent", ev)
-        n_col = int(gt.get("collisions", 0) or 0)
+        n_col = int(gt.collisions)
         if n_col > self._collisions:
             self._log(t_ns, 3, "world", f"collision #{n_col} at ({x:.3f}, {y:.3f})")
             self._collisions = n_col
-        term = gt.get("termination")
+        term = gt.termination
         if term and term != self._termination:
             self._termination = term
             level = 4 if term == "diverged" else 2
             self._log(t_ns, level, "world", f"episode ended: {term}"
-                      + (f" ({gt['reason']})" if gt.get("reason") else ""))
+                      + (f" ({gt.divergence})" if gt.divergence else ""))
 
         # the physics state at the control rate
         if self._ch_phys is not None:
@@ -583,3 +360,30 @@ class RunLogWriter:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class LogObserver:
+    """The rollout observer that writes the run's MCAP log: the writer opens at the first step,
+    when the agent's first telemetry says which topics there are."""
+
+    def __init__(self, path, scenario, seed: int, engine: str, log_particles="every", agent_info=None, **options):
+        self.args = (path, scenario, seed, engine)
+        self.log_particles = check_log_particles(log_particles)
+        self.agent_info, self.options = agent_info, options
+        self.writer: RunLogWriter | None = None
+        self.env = self.agent = None
+
+    def start(self, env, agent):
+        self.env, self.agent = env, agent
+
+    def step(self, ts, action, tel, gt):
+        if self.writer is None:
+            path, sc, seed, engine = self.args
+            self.writer = RunLogWriter(path, sc, seed, engine, self.env, tel, self.log_particles,
+                                       agent_files=attachments(self.agent), agent_info=self.agent_info,
+                                       **self.options)
+        self.writer.step(ts, action, tel, gt)
+
+    def close(self):
+        if self.writer is not None:
+            self.writer.close()

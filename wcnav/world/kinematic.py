@@ -30,6 +30,7 @@ from dm_env import specs
 from wcnav import geometry
 from wcnav.config import Scenario
 from wcnav.world import sensors
+from wcnav.world.truth import GroundTruth
 
 
 CLEARANCE, MIN_CLEARANCE, CONTACT, COLLISIONS, MAX_SLIP = range(5)     # the truth array
@@ -174,13 +175,14 @@ class KinematicWorld(dm_env.Environment):
         )
 
     # -- what only the evaluator sees
-    def ground_truth(self) -> dict:
+    def ground_truth(self) -> GroundTruth:
         """True pose and velocities, contacts and clearance (never shown to the agent)."""
         x, y, th = self._pose
         t = self._truth
         v = self._wheel_speed * self.true_radius
-        return {"x": float(x), "y": float(y), "theta": float(th),
-                "v": float((v[0] + v[1]) / 2), "omega": float((v[1] - v[0]) / self.true_track),
-                "in_contact": bool(t[CONTACT]), "collisions": int(t[COLLISIONS]),
-                "clearance": float(t[CLEARANCE]), "min_clearance": float(t[MIN_CLEARANCE]),
-                "max_wheel_slip": float(t[MAX_SLIP]), "termination": self._reason}
+        return GroundTruth(x=float(x), y=float(y), theta=float(th), v=float((v[0] + v[1]) / 2),
+                           omega=float((v[1] - v[0]) / self.true_track), in_contact=bool(t[CONTACT]),
+                           collisions=int(t[COLLISIONS]), clearance=float(t[CLEARANCE]),
+                           min_clearance=float(t[MIN_CLEARANCE]), max_wheel_slip=float(t[MAX_SLIP]),
+                           termination=self._reason, time=float(self._t),
+                           wheel_angles=(float(self._wheel_angle[0]), float(self._wheel_angle[1])))

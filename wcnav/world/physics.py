@@ -32,6 +32,7 @@ from dm_env import specs
 from wcnav import geometry
 from wcnav.config import ConfigError, Scenario, load_scenario
 from wcnav.world import arena, kinematic, sensors
+from wcnav.world.truth import GroundTruth
 
 PREFIX = "wheelchair/"
 SLIP_EPS = 0.05           # m/s: rim speeds below this count as this (slip of a stopped wheel)
@@ -342,18 +343,19 @@ class Navigate(base.Task):
     def get_termination(self, physics):
         return None if self.termination is None else 0.0
 
-    def ground_truth(self, physics: Physics) -> dict:
+    def ground_truth(self, physics: Physics) -> GroundTruth:
         """True state for the evaluator (never shown to the agent). ``in_contact``: the chair
         touched an obstacle during the last control step; ``max_wheel_slip``: over that step."""
         x, y, th = physics.chair_pose()
         v, omega = physics.chair_velocity()
         roll, pitch = physics.roll_pitch()
-        return {"x": float(x), "y": float(y), "theta": float(th), "v": v, "omega": omega,
-                "in_contact": bool(self._touched), "collisions": int(self._collisions),
-                "clearance": float(self._truth[CLEARANCE]), "min_clearance": float(self._truth[MIN_CLEARANCE]),
-                "max_wheel_slip": float(self._truth[MAX_SLIP]), "termination": self.termination,
-                "roll": roll, "pitch": pitch, "time": float(physics.data.time),
-                "wheel_angles": physics.wheel_angles().tolist(), "divergence": physics.divergence}
+        left, right = physics.wheel_angles().tolist()
+        return GroundTruth(x=float(x), y=float(y), theta=float(th), v=v, omega=omega,
+                           in_contact=bool(self._touched), collisions=int(self._collisions),
+                           clearance=float(self._truth[CLEARANCE]), min_clearance=float(self._truth[MIN_CLEARANCE]),
+                           max_wheel_slip=float(self._truth[MAX_SLIP]), termination=self.termination,
+                           time=float(physics.data.time), wheel_angles=(left, right), roll=roll, pitch=pitch,
+                           divergence=physics.divergence)
 
 
 class Environment(control.Environment):
@@ -378,7 +380,7 @@ class Environment(control.Environment):
     def reward_spec(self):
         return specs.Array((), np.float64, name="reward")
 
-    def ground_truth(self) -> dict:
+    def ground_truth(self) -> GroundTruth:
         return self.task.ground_truth(self.physics)
 
 

@@ -1,0 +1,139 @@
+"""The agent protocol: what wcnav asks of a navigation stack, and what it may know (docs/agents.md).
+
+An agent is any object with ``reset()`` and ``__call__(timestep) -> action`` (a ``dm_env.TimeStep``
+in, the environment's action out: [left, right] wheel angular speeds in rad/s), and optionally
+``telemetry() -> Telemetry`` (what it believes, for the metrics, logs and plots) and
+``attachments() -> dict[str, str]`` (text files recorded with the run, e.g. its rule base).
+Everything downstream of the agent — metrics, verdicts, the MCAP writer, plots, replay — reads
+:class:`Telemetry` and nothing else of it. A field left ``None`` means "this agent does not give
+it": the metrics and topics built on it are absent and listed as unavailable, never made up.
+
+An agent is built by a factory ``factory(spec: AgentSpec, seed: int) -> Agent`` from an
+:class:`AgentSpec`: what a real chair's software knows, built from a scenario with no truth in it.
+
+The paper's Navigator localizes through a :class:`Localizer`, so that another filter can be
+dropped under the paper's controllers.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass
+class Telemetry:
+    """What an agent reports after a step. Every field is optional: None = not given."""
+    estimate: np.ndarray | None = None          # (3,) x, y, theta (m, m, rad), world frame
+    estimate_cov: np.ndarray | None = None      # (3, 3) covariance of the estimate
+    odometry: np.ndarray | None = None          # (3,) dead-reckoned pose, world frame
+    particles: np.ndarray | None = None         # (N, 3) x, y, theta
+    weights: np.ndarray | None = None           # (N,) normalized weights of the particles
+    mode: str | None = None                     # e.g. "goal" / "avoid" / "stopped"
+    events: tuple[str, ...] = ()                # what happened since the last step
+    zone: np.ndarray | None = None              # (M, 2) polygon, chair frame (the DVZ boundary)
+    scalars: dict[str, float] = field(default_factory=dict)   # name -> value, for plots and /agent/state
+    arrived: bool | None = None                 # the agent believes it has arrived
+
+    # the fields and the JSON type of each, from which the log's /agent/state schema is made
+    KINDS = {"estimate": "pose", "estimate_cov": "matrix", "odometry": "pose", "particles": "matrix",
+             "weights": "vector", "mode": "string", "events": "strings", "zone": "matrix",
+             "scalars": "numbers", "arrived": "boolean"}
+
+    def given(self) -> set[str]:
+        """The names of the fields this telemetry gives."""
+        out = {k for k in self.KINDS if getattr(self, k) is not None}
+        if not self.events:
+            out.discard("events")
+        if not self.scalars:
+            out.discard("scalars")
+        return out
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """``reset()``, then ``agent(timestep) -> action`` once per control period."""
+
+    def reset(self) -> None: ...
+
+    def __call__(self, timestep) -> np.ndarray: ...
+
+
+NO_TELEMETRY = Telemetry()
+
+
+def telemetry(agent) -> Telemetry:
+    """The agent's telemetry, or an empty one for an agent that gives none."""
+    get = getattr(agent, "telemetry", None)
+    if get is None:
+        return NO_TELEMETRY
+    t = get()
+    if not isinstance(t, Telemetry):
+        raise TypeError(f"{type(agent).__name__}.telemetry() returned {type(t).__name__}, not wcnav.Telemetry")
+    return t
+
+
+def attachments(agent) -> dict[str, str]:
+    """Text files the agent wants recorded with its run (name -> text); none by default."""
+    get = getattr(agent, "attachments", None)
+    return dict(get()) if get is not None else {}
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """What the chair's own software knows: never the world's truth.
+
+    ``chair`` is the nominal chair (``wcnav.config.Chair`` without its ``errors``), ``sensors``
+    the sonar layout and model, ``encoder_ticks_per_rev`` the encoders' resolution, ``known_map``
+    the obstacles marked ``known``, ``start`` the believed start pose, ``target`` and
+    ``waypoints`` the goals, ``control_period`` in s, ``agent`` the scenario's ``[agent]`` table
+    (``kind``, ``params`` and the paper agent's parameters). Not in it: ``chair.errors`` (true
+    wheel radii, track, slip, start spread), ``physics``, the floor, unknown obstacles."""
+    scenario: str
+    chair: Any
+    encoder_ticks_per_rev: int
+    sensors: Any
+    known_map: tuple
+    start: Any
+    target: Any
+    waypoints: tuple
+    control_period: float
+    agent: Any
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "AgentSpec":
+        chair = scenario.chair.model_copy(update={"errors": None})
+        return cls(scenario=scenario.name, chair=chair,
+                   encoder_ticks_per_rev=scenario.chair.errors.encoder_ticks_per_rev,
+                   sensors=scenario.sensors.model_copy(deep=True),
+                   known_map=tuple(o.model_copy() for o in scenario.obstacles if o.known),
+                   start=scenario.start.model_copy(), target=scenario.target.model_copy(),
+                   waypoints=tuple(tuple(w) for w in scenario.waypoints),
+                   control_period=float(scenario.agent.control_period),
+                   agent=scenario.agent.model_copy(deep=True))
+
+    @property
+    def params(self) -> dict:
+        """The scenario's ``[agent.params]`` table, for the agent to validate."""
+        return dict(self.agent.params)
+
+
+class Localizer(Protocol):
+    """The Navigator's pose estimator (the paper's particle filter, or another filter).
+
+    Per control period the Navigator calls ``predict`` with the encoder increments (m, both
+    wheels, nominal radii, not on the first step), then ``update`` with the sonar ranges, then
+    reads ``estimate()``. ``reset(pose)`` starts it at the believed start. ``telemetry()`` gives
+    its pieces of :class:`Telemetry` as keyword arguments (``particles``, ``weights``,
+    ``estimate_cov``, ``scalars``); ``None`` values are not given."""
+
+    def reset(self, pose: np.ndarray) -> None: ...
+
+    def predict(self, d_left: float, d_right: float) -> None: ...
+
+    def update(self, ranges: np.ndarray) -> bool: ...
+
+    def estimate(self) -> np.ndarray: ...
+
+    def telemetry(self) -> dict: ...

@@ -1,0 +1,8 @@
+"""The two worlds a scenario runs in: one definition of their names."""
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+Engine = Literal["physics", "kinematic"]
+ENGINES: tuple[str, ...] = get_args(Engine)
+PHYSICS, KINEMATIC = ENGINES
