@@ -1,4 +1,4 @@
-"""MCAP run logs (DESIGN section 6): real runs of the kinematic engine, real files, no mocks."""
+"""MCAP run logs (docs/logs.md): real runs of the kinematic engine, real files, no mocks."""
 from __future__ import annotations
 
 import json
@@ -106,7 +106,7 @@ def test_every_topic_decodes_with_foxglove_schemas(fig3):
     scene = seen["/map"][0][1]
     assert len([e for e in scene.entities if e.id.startswith("obstacle/")]) == len(sc.obstacles)
     zone = seen["/dvz/zone"][5][1].entities[0]
-    assert zone.frame_id == "chair" and len(zone.lines) == 2 and len(zone.lines[0].points) > 10
+    assert zone.frame_id == "chair" and len(zone.lines) == 1 and len(zone.lines[0].points) > 10
     assert [s["step_type"] for _, s in seen["/encoders"]][:2] == [0, 1]
     assert seen["/encoders"][-1][1]["step_type"] == 2
     assert any("episode ended" in m.message for _, m in seen["/log"])
@@ -123,13 +123,16 @@ def test_particles_match_the_filter(tmp_path):
     """The hand-encoded PosesInFrame decode to the filter's particles (float32 precision)."""
     sc = wcnav.config.load_scenario("paper-fig3", {"time_limit": 2})
     env, agent = wcnav.load(sc, engine="kinematic"), wcnav.make_agent(sc)
-    w = RunLogWriter(tmp_path / "p.mcap", sc, 0, "kinematic", env, agent, "50")
+    w = None
     kept = []
     try:
         ts = env.reset()
         for _ in range(5):
             a = agent(ts)
-            w.step(ts, a, agent, env.ground_truth())
+            tel = agent.telemetry()
+            if w is None:
+                w = RunLogWriter(tmp_path / "p.mcap", sc, 0, "kinematic", env, tel, "50")
+            w.step(ts, a, tel, env.ground_truth())
             kept.append(agent.particles.copy())
             ts = env.step(a)
     finally:
@@ -169,14 +172,17 @@ def _log_both_ways(tmp_path, steps=60):
     sc = load_scenario("paper-fig3")
     env, agent = wcnav.load(sc, engine="kinematic", seed=0), wcnav.make_agent(sc, seed=0)
     paths = tmp_path / "bg.mcap", tmp_path / "in.mcap"
-    writers = [RunLogWriter(paths[0], sc, 0, "kinematic", env, agent),
-               RunLogWriter(paths[1], sc, 0, "kinematic", env, agent, background=False)]
+    writers = []
     ts = env.reset()
     for _ in range(steps):
         action = agent(ts)
-        gt = env.ground_truth()
+        gt, tel = env.ground_truth(), agent.telemetry()
+        if not writers:
+            files = agent.attachments()
+            writers = [RunLogWriter(paths[0], sc, 0, "kinematic", env, tel, agent_files=files),
+                       RunLogWriter(paths[1], sc, 0, "kinematic", env, tel, agent_files=files, background=False)]
         for w in writers:
-            w.step(ts, action, agent, gt)
+            w.step(ts, action, tel, gt)
         ts = env.step(action)
     return paths, writers
 
@@ -229,7 +235,7 @@ def test_replay_what_if(fig3, tmp_path, capsys):
     out = tmp_path / "whatif"
     assert cli.main(["replay", str(path), "--set", "agent.localization.particles=200", "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "pf_rmse_m" in text and "logged" in text
+    assert "est_rmse_m" in text and "logged" in text
     res = json.loads((out / "result.json").read_text())
     assert res["overrides"] == {"agent.localization.particles": "200"}
     for side in ("logged", "replayed"):

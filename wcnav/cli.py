@@ -143,10 +143,7 @@ def _cmd_run(args) -> int:
     from wcnav.evaluation.runner import run_episode
     from wcnav.logs.particles import check_log_particles
     overrides = config.parse_set_args(args.set)
-    try:
-        lp = check_log_particles(args.log_particles)
-    except config.ConfigError as e:
-        raise UsageError(f"--{e}") from None
+    lp = check_log_particles(args.log_particles, "--log-particles")
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-{args.engine}-s{args.seed}"
     interactive = sys.stderr.isatty() and not os.environ.get("CI")
     progress = None

@@ -6,14 +6,15 @@ import numpy as np
 from wcnav.config import ConfigError
 
 
-def check_log_particles(spec) -> str:
-    """``every`` (also ``all``), ``none`` or a positive count, normalized; ConfigError otherwise."""
+def check_log_particles(spec, name: str = "log_particles") -> str:
+    """``every`` (also ``all``), ``none`` or a positive count, normalized; ConfigError (naming the
+    option ``name``) otherwise."""
     s = str(spec).strip().lower()
     if s == "all":
         return "every"
     if s in ("every", "none") or (s.isdigit() and int(s) >= 1):
         return s
-    raise ConfigError(f"log_particles: expected every, none or a positive count (got {spec!r})")
+    raise ConfigError(f"{name}: expected every, none or a positive count (got {spec!r})")
 
 
 def subsample(spec: str, n: int):

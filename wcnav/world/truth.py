@@ -61,6 +61,12 @@ class GroundTruth:
     def get(self, key: str, default=None):
         return getattr(self, key, default)
 
+    def keys(self):
+        return [f.name for f in dataclasses.fields(self)]
+
+    def __iter__(self):
+        return iter(self.keys())
+
     @classmethod
     def json_schema(cls) -> dict:
         """The JSON Schema of :meth:`as_dict`, from the field types."""
