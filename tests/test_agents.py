@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,3 +223,21 @@ def test_unknown_obstacles_are_not_in_the_agent_spec():
                                         ("chair.errors.encoder_ticks_per_rev", 1024)])
 def test_what_the_chair_knows_is_in_the_agent_spec(key, value):
     assert _spec({key: value}) != _spec()
+
+
+def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
+    text = (Path(__file__).parents[1] / "docs" / "agents.md").read_text()
+    code = next(b for b in text.split("```python\n")[1:] if b.startswith("# my_pkg/nav.py")).split("```")[0]
+    pkg = tmp_path / "my_pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "nav.py").write_text(code)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "run"
+    r = wcnav.run("paper-fig3", engine="kinematic", out=out, plot=False,
+                  overrides={"agent.kind": "my_pkg.nav:make_agent", "agent.params.speed": 0.3})
+    assert r["unavailable"] == [] or set(r["unavailable"]) <= {"mode_switches"}
+    assert r["metrics"]["est_rmse_m"] == r["metrics"]["odom_rmse_m"] and "pf_rmse_m" not in r["metrics"]
+    assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
+    assert r["metrics"]["path_length_m"] > 1.0
+    assert replay.run(out / "run.mcap").identical

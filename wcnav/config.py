@@ -1,6 +1,6 @@
 """Scenario and suite files: a strict schema, TOML loading, ``--set`` overrides, a stable hash.
 
-Every field carries its unit and default in its description (DESIGN section 4, a contract).
+Every field carries its unit and default in its description (the scenario and suite files are a contract; the `[agent]` table: docs/agents.md).
 Bad input never escapes as a traceback: :func:`load_scenario` and :func:`load_suite` raise
 :class:`ConfigError`, whose message is one line naming the file, the key and what was expected.
 """

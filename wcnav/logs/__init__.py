@@ -1,4 +1,4 @@
-"""MCAP run logs (DESIGN section 6, a contract): write, read, replay.
+"""MCAP run logs (a contract; the agent's part: docs/agents.md): write, read, replay.
 
 One file per run, ``run.mcap``, chunked and zstd-compressed, log time = simulation time in
 integer nanoseconds. Foxglove opens it (protobuf schemas of ``foxglove-schemas-protobuf``);
@@ -12,9 +12,9 @@ integer nanoseconds. Foxglove opens it (protobuf schemas of ``foxglove-schemas-p
                                                      pose), world->estimate (filter), and
                                                      chair->sonar/<name> for every sensor
  /chair/truth             foxglove.PoseInFrame       true pose, frame ``world``
- /chair/odometry          foxglove.PoseInFrame       dead-reckoning pose
- /chair/estimate          foxglove.PoseInFrame       particle-filter estimate
- /pf/particles            foxglove.PosesInFrame      all particles, or an evenly spaced subsample
+ /chair/odometry          foxglove.PoseInFrame       dead-reckoning pose (Telemetry.odometry)
+ /chair/estimate          foxglove.PoseInFrame       the agent's estimate (Telemetry.estimate)
+ /pf/particles            foxglove.PosesInFrame      Telemetry.particles: all, or an evenly spaced subsample
                                                      (channel metadata ``subsample``), at float32
                                                      precision (half the size compressed); absent
                                                      with ``log_particles="none"``
@@ -23,12 +23,14 @@ integer nanoseconds. Foxglove opens it (protobuf schemas of ``foxglove-schemas-p
  /encoders                wcnav.Observation (JSON)   the observation exactly as the agent saw it:
                                                      ticks, ranges (float64, repr precision),
                                                      time, step_type, reward, discount
- /agent/state             wcnav.AgentState (JSON)    mode, intrusion, u, r, V_L, V_R, N_eff, the
-                                                     commanded action [left, right] rad/s, the
-                                                     estimate and odometry poses, the zone
- /world/ground_truth      wcnav.GroundTruth (JSON)   the world's ground_truth() dict
- /dvz/zone                foxglove.SceneUpdate       undeformed ellipse and deformed boundary,
-                                                     frame ``chair``
+ /agent/state             wcnav.AgentState (JSON)    the commanded action [left, right] rad/s and
+                                                     the telemetry: estimate, estimate_cov,
+                                                     odometry, mode, events, arrived, and the
+                                                     scalars flattened (paper: intrusion, u, r,
+                                                     V_L, V_R, c_x, c_y, a_x, N_eff, ...)
+ /world/ground_truth      wcnav.GroundTruth (JSON)   the world's GroundTruth (wcnav.world.truth)
+ /dvz/zone                foxglove.SceneUpdate       Telemetry.zone, a line strip in frame
+                                                     ``chair`` (paper: the deformed DVZ, eq. 9)
  /map                     foxglove.SceneUpdate       walls, obstacles (unknown ones orange),
                                                      floor patches, target, chair body; once, t=0
  /log                     foxglove.Log               events: mode switches, collisions, target,
@@ -37,9 +39,11 @@ integer nanoseconds. Foxglove opens it (protobuf schemas of ``foxglove-schemas-p
 =======================  =========================  ============================================
 
 Metadata ``run``: scenario, seed, engine, versions, config_sha256, wall-clock start, observation
-dtypes, particles. Metadata ``end`` (written by ``close()``): steps, last time, termination.
-Attachments: ``scenario.toml`` (the resolved scenario), ``fuzzy_rules.toml`` (the rule base
-the agent used) and, for physics runs, ``model.xml`` (compiled MJCF) and ``model.mjb``.
+dtypes, particles, the agent (``agent_kind``, ``agent_entry_point``, ``agent_version``) and the
+telemetry fields it gives (``telemetry``). The JSON schemas are generated from the types
+(:mod:`wcnav.logs.schemas`). Metadata ``end`` (written by ``close()``): steps, last time, termination.
+Attachments: ``scenario.toml`` (the resolved scenario), the agent's ``attachments()`` (the paper
+agent: ``fuzzy_rules.toml``, the rule base it used) and, for physics runs, ``model.xml`` (compiled MJCF) and ``model.mjb``.
 """
 from __future__ import annotations
 
