@@ -11,8 +11,7 @@ from wcnav.agent import registry
 from wcnav.config import ConfigError, config_hash, load_scenario
 from wcnav.evaluation import metrics
 from wcnav.evaluation.result import RunResult
-from wcnav.evaluation.rollout import (BudgetObserver, Diverged, OverBudget, ProgressObserver,  # noqa: F401
-                                      TraceObserver, rollout)
+from wcnav.evaluation.rollout import BudgetObserver, ProgressObserver, TraceObserver, rollout
 from wcnav.logs.particles import check_log_particles
 
 
