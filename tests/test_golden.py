@@ -55,6 +55,8 @@ def test_same_seed_same_result_as_before_the_optimizations(index):
     got = compute(scenario, seed, engine)
     for k in set(got["metrics"]) - set(want["metrics"]):      # metrics added since: not compared
         got["metrics"].pop(k)
+    for k in set(got) - set(want):                            # result fields added since (agent, unavailable)
+        got.pop(k)
     assert got == want
 
 
