@@ -133,8 +133,10 @@ def _cmd_check(args) -> int:
         print(f"{path}: a valid suite ({len(runs)} runs: {len(suite.scenarios)} scenarios x "
               f"{len(suite.seeds)} seeds x the matrix and engines)")
     else:
+        from wcnav.agent import registry
         sc = config.load_scenario(path, seed=0)
-        print(f"{path}: a valid scenario ({sc.name}, config {config.config_hash(sc)[:12]})")
+        agent = registry.info(sc.agent.kind)            # a known kind or form (nothing imported)
+        print(f"{path}: a valid scenario ({sc.name}, agent {agent.kind}, config {config.config_hash(sc)[:12]})")
     return EXIT_PASS
 
 

@@ -20,6 +20,14 @@ class RunResult:
     log: str | None
     extra: dict = field(default_factory=dict)
 
+    @classmethod
+    def error(cls, scenario: str, seed: int, engine: str, reason: str, agent: dict | None = None,
+              **extra) -> "RunResult":
+        """A run that could not finish (an exception, a lost worker): failed, with its reason."""
+        return cls(scenario=scenario, seed=seed, engine=engine, agent=agent or {}, passed=False,
+                   failures=[{"criterion": "error", "value": reason, "bound": None}], metrics={},
+                   unavailable=[], termination="error", config_sha256=None, log=None, extra=extra)
+
     def as_dict(self) -> dict:
         d = {"scenario": self.scenario, "seed": self.seed, "engine": self.engine, "agent": self.agent,
              "passed": self.passed, "failures": self.failures, "metrics": self.metrics,
