@@ -38,7 +38,7 @@ def build() -> str:
         F.PlotSeries(value=f"{L.AGENT_STATE}.intrusion", label="intrusion I"),
         F.PlotSeries(value=f"{L.AGENT_STATE}.u", label="u (m/s)"),
         F.PlotSeries(value=f"{L.AGENT_STATE}.r", label="r (rad/s)"),
-        F.PlotSeries(value=f"{L.AGENT_STATE}.n_eff", label="N_eff", use_right_y_axis=True),
+        F.PlotSeries(value=f"{L.AGENT_STATE}.N_eff", label="N_eff", use_right_y_axis=True),
     ], show_legend=True))
     modes = F.StateTransitionsPanel(title="mode", config=F.StateTransitionsConfig(paths=[
         F.StateTransitionsSeries(value=f"{L.AGENT_STATE}.mode", label="mode")]))
