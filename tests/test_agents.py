@@ -241,3 +241,20 @@ def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
     assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
     assert r["metrics"]["path_length_m"] > 1.0
     assert replay.run(out / "run.mcap").identical
+
+
+@pytest.mark.parametrize("kind", ["paper", BLIND])
+@pytest.mark.parametrize("engine", ENGINES)
+def test_every_json_message_validates_against_the_schema_in_its_log(kind, engine, tmp_path):
+    """The schemas are generated from Telemetry and GroundTruth; jsonschema checks the messages."""
+    jsonschema = pytest.importorskip("jsonschema")
+    from mcap.reader import make_reader
+    wcnav.run("paper-fig3", engine=engine, out=tmp_path, plot=False, overrides={"agent.kind": kind, "time_limit": 1})
+    with open(tmp_path / "run.mcap", "rb") as f:
+        seen = set()
+        for schema, channel, msg in make_reader(f).iter_messages():
+            if channel.message_encoding != "json":
+                continue
+            jsonschema.validate(json.loads(msg.data), json.loads(schema.data))
+            seen.add(schema.name)
+    assert {"wcnav.Observation", "wcnav.AgentState", "wcnav.GroundTruth"} <= seen
