@@ -31,11 +31,13 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from wcnav import config
+from wcnav import config, status
+from wcnav.agent import registry
+from wcnav.evaluation.result import RunResult
 
 PASSED, FAILED, ERROR = "passed", "failed", "error"
 _NO_ROOM = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO}   # the run's files: infrastructure
-EXIT_ERRORS = 4          # `wcnav suite`: no verdict failed, but infrastructure errors remain
+EXIT_ERRORS = status.ERRORS     # `wcnav suite`: no verdict failed, but infrastructure errors remain
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class RunSpec:
     seed: int
     overrides: dict = field(default_factory=dict)
     name: str = ""           # the scenario's name (what results are grouped by)
+    agent: dict = field(default_factory=dict)     # wcnav.agent.registry.AgentInfo.as_dict()
 
 
 class WorkerLost(RuntimeError):
@@ -73,7 +76,8 @@ def expand(suite: config.Suite, suite_path: Path) -> list[RunSpec]:
             for engine in engines:
                 for seed in suite.seeds:
                     sc = config.load_scenario(ref, overrides, seed=seed)        # raises ConfigError
-                    specs.append(RunSpec(f"{sc.name}-{engine}-{tag}-s{seed}", ref, engine, seed, overrides, sc.name))
+                    specs.append(RunSpec(f"{sc.name}-{engine}-{tag}-s{seed}", ref, engine, seed, overrides, sc.name,
+                                         registry.info(sc.agent.kind).as_dict()))
     return specs
 
 
@@ -85,12 +89,17 @@ def status_of(result: dict) -> str:
     return ERROR if result.get("termination") == "error" else (PASSED if result["passed"] else FAILED)
 
 
+def _result(spec: RunSpec, termination: str, failures: list, wall: float | None, **extra) -> dict:
+    return RunResult(scenario=spec.name or Path(spec.scenario).stem, seed=spec.seed, engine=spec.engine,
+                     agent=spec.agent, passed=False, failures=failures,
+                     metrics={} if wall is None else {"wall_time_s": wall}, unavailable=[],
+                     termination=termination, config_sha256=None, log=None,
+                     extra={**extra, "run_id": spec.run_id, "overrides": spec.overrides}).as_dict()
+
+
 def error_result(spec: RunSpec, kind: str, reason: str, attempts: int = 1, wall: float | None = None) -> dict:
     """The result of a run that could not be carried out: no verdict, no metrics but wall time."""
-    return {"scenario": spec.name or Path(spec.scenario).stem, "seed": spec.seed, "engine": spec.engine,
-            "passed": False, "status": ERROR, "error": {"kind": kind, "reason": reason, "attempts": attempts},
-            "failures": [], "metrics": {} if wall is None else {"wall_time_s": wall}, "termination": "error",
-            "config_sha256": None, "log": None, "run_id": spec.run_id, "overrides": spec.overrides}
+    return _result(spec, "error", [], wall, status=ERROR, error={"kind": kind, "reason": reason, "attempts": attempts})
 
 
 @contextlib.contextmanager
@@ -135,7 +144,7 @@ def _inject(faults: list[dict] | None, spec: RunSpec):
 def _raised(spec: RunSpec, e: Exception, memory_mb: float | None, wall: float) -> dict:
     """The result of a run that raised: an infrastructure error if the machine stopped it (its
     memory limit, its wall-time budget, no room for its files), else a verdict (it failed)."""
-    from wcnav.evaluation.runner import Diverged, OverBudget
+    from wcnav.evaluation.rollout import Diverged, OverBudget
     from wcnav.logs.sink import SinkError
     if isinstance(e, MemoryError):
         return error_result(spec, "memory", (f"over the run's memory limit of {memory_mb:g} MiB" if memory_mb
@@ -145,11 +154,8 @@ def _raised(spec: RunSpec, e: Exception, memory_mb: float | None, wall: float) -
     if isinstance(e, SinkError) or (isinstance(e, OSError) and e.errno in _NO_ROOM):
         return error_result(spec, "output", f"{type(e).__name__}: {e}", wall=wall)
     termination = "diverged" if isinstance(e, Diverged) else "exception"
-    return {"scenario": spec.name or Path(spec.scenario).stem, "seed": spec.seed, "engine": spec.engine,
-            "passed": False, "status": FAILED,
-            "failures": [{"criterion": termination, "value": f"{type(e).__name__}: {e}", "bound": None}],
-            "metrics": {"wall_time_s": wall}, "termination": termination, "config_sha256": None, "log": None,
-            "traceback": "".join(traceback.format_exception_only(type(e), e)).strip()}
+    return _result(spec, termination, [{"criterion": termination, "value": f"{type(e).__name__}: {e}", "bound": None}],
+                   wall, status=FAILED, traceback="".join(traceback.format_exception_only(type(e), e)).strip())
 
 
 def run_one(spec: RunSpec, out_dir: str, log: bool, criteria: dict | None, budget: float,
@@ -444,8 +450,8 @@ def _line(r: dict) -> str:
 def exit_status(results: list[dict]) -> int:
     """0 every run passed; 1 a verdict failed (whatever else); 4 no verdict failed but
     infrastructure errors remain (``--resume`` runs them again)."""
-    statuses = {status_of(r) for r in results}
-    return 1 if FAILED in statuses else EXIT_ERRORS if ERROR in statuses else 0
+    seen = {status_of(r) for r in results}
+    return status.FAIL if FAILED in seen else status.ERRORS if ERROR in seen else status.PASS
 
 
 def main(args) -> int:
