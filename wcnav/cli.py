@@ -61,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
         if name == "replay":
             q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
 
+    h = sub.add_parser("report", help="(re)build report.html of a suite's results or of one run")
+    h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder or a run's folder")
+
     o = sub.add_parser("odometry", help="validate odometry error models against physics")
     o.add_argument("--config", default=None)
     o.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -139,7 +142,7 @@ def _print_result(result: dict, out: Path):
     for f in result["failures"]:
         print(f"  failed: {f['criterion']} (value {f['value']}, bound {f['bound']})")
     print(f"  wrote {out}/result.json" + (f", {out}/{result['log']}" if result.get("log") else "")
-          + f", {out}/trajectory.png")
+          + f", {out}/trajectory.png, {out}/report.html")
 
 
 def _cmd_suite(args) -> int:
@@ -157,9 +160,14 @@ def _cmd_odometry(args) -> int:
     return odometry_check.main(args)
 
 
+def _cmd_report(args) -> int:
+    from wcnav.evaluation import html_report
+    return html_report.main(args)
+
+
 COMMANDS = {"scenarios": _cmd_scenarios, "check": _cmd_check, "run": _cmd_run, "suite": _cmd_suite,
             "info": _cmd_logs, "plot": _cmd_logs, "replay": _cmd_logs, "render": _cmd_logs,
-            "odometry": _cmd_odometry}
+            "odometry": _cmd_odometry, "report": _cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:

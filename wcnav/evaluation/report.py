@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wcnav.evaluation.axes import value_axis
+
 # metric -> which end is worst
 METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
            "odom_rmse_m": max, "odom_final_error_m": max, "pf_rmse_m": max, "pf_final_error_m": max,
@@ -121,7 +123,9 @@ def plots(results, suite, suite_path: Path, out: Path):
                patch_artist=True, boxprops={"facecolor": "tab:green", "alpha": 0.5})
     ax.set_xticks(pos, labels, fontsize=7)
     ax.set_ylabel("final position error (m): odometry red, filter green")
-    ax.set_yscale("symlog", linthresh=0.1)
+    scale, lo, hi = value_axis(np.concatenate([np.ravel(x) for x in odom + pf]))   # every box inside, none below 0
+    ax.set_yscale(scale)
+    ax.set_ylim(lo, hi)
     fig.tight_layout()
     fig.savefig(out / "localization_errors.png", dpi=100)
     plt.close(fig)
@@ -167,6 +171,8 @@ def write_all(results, suite, suite_path: Path, out: Path, junit: str | None = N
         Path(junit).write_text(junit_xml(results, suite))
     if results:
         plots(results, suite, suite_path, out)
+    from wcnav.evaluation import html_report
+    html_report.write_suite(results, suite, suite_path, out)
 
 
 def print_table(results, rich_terminal: bool):

@@ -90,4 +90,6 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
         if plot:
             from wcnav.evaluation import plots
             plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
+            from wcnav.evaluation import html_report
+            html_report.write_run(out, {**result, "overrides": overrides or {}}, sc, a)
     return result
