@@ -698,7 +698,7 @@ def suite_html(results, meta: dict, out: Path, scenarios: _Scenarios | None = No
                  'placeholder="filter: text, or metric&gt;value (e.g. final_distance_m>0.3)"> <select id="status">'
                  '<option value="">any status</option><option>failed</option><option>error</option>'
                  '<option>passed</option></select> <span id="count"></span> <span id="pager"></span></div>'
-                 '<div class="scroll"><table class="data runs" id="runs"><thead></thead><tbody></tbody></table></div></section>')
+                 '<div class="scroll tablebox"><table class="data runs" id="runs"><thead></thead><tbody></tbody></table></div></section>')
     parts.append('<section id="scenarios"><h2>Per scenario</h2>')
     by = defaultdict(list)
     for r in results:
