@@ -75,7 +75,9 @@ def _variant(r: dict) -> tuple:
 def _variant_label(v: tuple, keys_that_vary=None) -> str:
     engine, ov = v
     parts = [f"{_short(k)}={val}" for k, val in ov if keys_that_vary is None or k in keys_that_vary]
-    return " ".join([engine] + parts) if engine else " ".join(parts)
+    if engine and (keys_that_vary is None or "engine" in keys_that_vary or not parts):
+        parts.insert(0, engine)
+    return " ".join(parts)
 
 
 def flat_metrics(m: dict, prefix: str = "") -> dict:
@@ -152,6 +154,8 @@ def trajectory_svg(sc, tracks, raster=None, width: int = 520, note: str = "") ->
     """The map (grey known, hatched unknown obstacles), start, target and ``tracks``:
     [(xy (N, 2), colour, line width, opacity, title)]; ``raster``: (rgba PNG bytes, extent)."""
     polys, circles, patches = _map_shapes(sc)
+    tracks = [(xy[np.all(np.isfinite(xy), axis=1)], *rest)           # an agent may not give a track
+              for xy, *rest in ((np.asarray(t[0], float).reshape(-1, 2), *t[1:]) for t in tracks)]
     xs, ys = [], []
     for p, _ in polys:
         xs += list(p[:, 0]); ys += list(p[:, 1])
@@ -286,7 +290,7 @@ def box_chart(groups, ylabel: str, height: int = 260) -> str:
     scale, lo, hi = value_axis(allv)
     k = max(len(s) for _, s in groups)
     slot = 30
-    ml, mr, mt, mb = 52, 12, 24, 64
+    ml, mr, mt, mb = 52, 60, 24, 64
     width = max(300, ml + mr + len(groups) * (k * slot + 18))
     ys = _Axis(scale, lo, hi, height - mb, mt)
     out = [f'<svg class="fig box" viewBox="0 0 {width} {height}" width="{width}" height="{height}" '
@@ -374,7 +378,8 @@ def _environment_html(results) -> str:
 
 
 def _failure_text(r: dict) -> str:
-    return "; ".join(f"{f.get('criterion')} (value {_fmt(f.get('value'))}, bound {_fmt(f.get('bound'))})"
+    return "; ".join(str(f.get("value")) if f.get("criterion") == "error" and f.get("bound") is None else
+                     f"{f.get('criterion')} (value {_fmt(f.get('value'))}, bound {_fmt(f.get('bound'))})"
                      for f in r.get("failures") or []) or str(r.get("reason") or r.get("termination") or "")
 
 
@@ -384,11 +389,14 @@ def _failure_list(results, which: str, href) -> str:
         return ""
     head = ("Failed runs" if which == "failed" else "Infrastructure errors (not verdicts: the run could not be "
             "carried out)")
+    crit = Counter(str(f.get("criterion")) for r in rs for f in r.get("failures") or [])
+    tally = ('<p class="muted">by criterion: ' + ", ".join(f"{_E(c)} {n}" for c, n in crit.most_common()) + "</p>"
+             if which == "failed" and crit else "")
     items = "".join(f'<li><a href="{_E(href(r))}">{_E(r["run_id"])}</a>: {_E(_failure_text(r))}</li>'
                     for r in rs[:FAILURES_LISTED])
     more = (f'<p class="muted">… and {len(rs) - FAILURES_LISTED} more: filter the table by status '
             f'“{which}”.</p>' if len(rs) > FAILURES_LISTED else "")
-    return f'<section class="fails {which}"><h2>{head}: {len(rs)}</h2><ul>{items}</ul>{more}</section>'
+    return f'<section class="fails {which}"><h2>{head}: {len(rs)}</h2>{tally}<ul>{items}</ul>{more}</section>'
 
 
 # --------------------------------------------------------------------------- one run
@@ -582,7 +590,8 @@ def _varying_keys(results) -> set:
     for r in results:
         for k, v in (r.get("overrides") or {}).items():
             vals[k].add(json.dumps(v, sort_keys=True, default=str))
-    return {k for k, s in vals.items() if len(s) > 1}
+        vals["engine"].add(r.get("engine"))
+    return {k for k, s in vals.items() if len(s) > 1}         # "engine" among them when engines vary
 
 
 def _truth_xy(a):
