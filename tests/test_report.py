@@ -59,7 +59,8 @@ def synth_suite(out: Path, n: int, seed: int = 0) -> list[dict]:
                  "path_length_m": float(np.sum(np.hypot(*np.diff(truth[:, :2], axis=0).T))),
                  "odom_final_error_m": float(np.hypot(*(odom - truth)[-1, :2])),
                  "pf_final_error_m": float(np.hypot(*(est - truth)[-1, :2])),
-                 "spl": float(rng.uniform(0.5, 1.0)), "smoothness": {"jerk": float(rng.uniform(0, 3))}}
+                 "spl": float(rng.uniform(0.5, 1.0)), "smoothness": {"jerk": float(rng.uniform(0, 3))},
+                 "real_time_factor": math.inf if i % 50 == 0 else float(rng.uniform(5, 30))}
             fails = [] if kind == "passed" else [{"criterion": "max_collisions", "value": 1, "bound": 0}]
             r.update(termination="reached_target" if kind == "passed" else "collision", metrics=m,
                      failures=fails, log=None)
@@ -301,6 +302,14 @@ def test_1000_run_report_opens_sorts_and_filters_in_chromium(tmp_path, record_pr
         assert ids() == [rid for _, rid in finals[::-1][:100]]
         shown = [float(x) for x in column()]
         assert shown == sorted(shown, reverse=True)
+
+        rtf = [c["k"] for c in data["cols"]].index("real_time_factor")      # infinity sorts as a number
+        assert data["cols"][rtf]["num"]
+        page.click(f"#runs thead th[data-col='{rtf}']")
+        page.click(f"#runs thead th[data-col='{rtf}']")
+        top = page.eval_on_selector_all(f"#runs tbody tr td:nth-child({rtf + 1})", "els => els.map(e => e.textContent)")
+        n_inf = sum(1 for r in results if r["metrics"] and math.isinf(r["metrics"]["real_time_factor"]))
+        assert top[:n_inf] == ["∞"] * n_inf and float(top[n_inf]) < 30
 
         page.select_option("#status", "error")
         n_err = sum(r.get("status") == "error" for r in results)

@@ -12,6 +12,12 @@
   var idx = {};
   cols.forEach(function (c, i) { idx[c.k] = i; idx[c.label] = i; });
   var rank = { failed: 0, error: 1, passed: 2 };
+  // JSON has no infinity: numeric columns carry it as "inf" / "-inf"
+  D.rows.forEach(function (row) {
+    cols.forEach(function (c, i) {
+      if (c.num && (row[i] === "inf" || row[i] === "-inf")) { row[i] = row[i] === "inf" ? Infinity : -Infinity; }
+    });
+  });
   var all = D.rows.map(function (v, i) { return { v: v, i: i, text: v.join(" ").toLowerCase() }; });
   // failures first: failed, then errors, then passed, each in suite order
   all.sort(function (a, b) {
@@ -26,12 +32,16 @@
   }
   function fmt(v) {
     if (v === null || v === undefined) { return "–"; }
-    if (typeof v === "number") { return Number.isInteger(v) ? String(v) : String(Number(v.toPrecision(4))); }
+    if (typeof v === "number") {
+      if (!isFinite(v)) { return v > 0 ? "∞" : "−∞"; }
+      return Number.isInteger(v) ? String(v) : String(Number(v.toPrecision(4)));
+    }
     if (typeof v === "boolean") { return v ? "yes" : "no"; }
     return esc(v);
   }
   function cmp(a, b, num) {
-    if (num && typeof a === "number" && typeof b === "number") { return a - b; }
+    if (a === b) { return 0; }
+    if (num && typeof a === "number" && typeof b === "number") { return a < b ? -1 : 1; }
     if (typeof a === "boolean") { a = a ? 1 : 0; b = b ? 1 : 0; return a - b; }
     return String(a).localeCompare(String(b), undefined, { numeric: true });
   }

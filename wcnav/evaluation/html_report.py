@@ -548,7 +548,8 @@ def _table_data(results, matrix_keys, href) -> dict:
     for c in cols:                       # a column is numeric if every value in it is
         if c.get("num") or c["k"].startswith("set:"):
             i = cols.index(c)
-            c["num"] = all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in (rw[i] for rw in rows))
+            c["num"] = all(v is None or v in ("inf", "-inf") or (isinstance(v, (int, float)) and not isinstance(v, bool))
+                           for v in (rw[i] for rw in rows))
     return {"cols": cols, "rows": rows, "href": [href(r) for r in results], "page": 100}
 
 
