@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wcnav import cli, config
-from wcnav.evaluation import axes, html_report, report
+from wcnav.evaluation import axes, html_report, report, svg as svg_mod
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 REQUIRE = bool(os.environ.get("WCNAV_REQUIRE_BROWSER"))        # set by .ci/run: absence is a failure
@@ -130,7 +130,7 @@ def test_value_axis_holds_every_value_and_no_negative_tick(values):
 
 def test_svg_boxes_fit_and_log_axis_when_values_span_decades():
     odom, est = [0.8, 1.1, 2.9, 40.0], [0.01, 0.02, 0.015, 0.03]
-    svg = html_report.box_chart([("a", [("odometry", "#d62728", odom), ("estimate", "#2ca02c", est)])], "m")
+    svg = svg_mod.box_chart([("a", [("odometry", "#d62728", odom), ("estimate", "#2ca02c", est)])], "m")
     assert 'data-scale="log"' in svg
     ticks = [float(t) for t in re.findall(r'class="tick ytick"[^>]*>([^<]+)<', svg)]
     assert ticks and min(ticks) > 0
