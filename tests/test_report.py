@@ -226,8 +226,9 @@ def _local(page, href_abs: str) -> Path:
 def test_real_suite_report_in_chromium(tmp_path):
     sync_playwright, exe = _browser()
     suite = tmp_path / "mini.toml"
-    suite.write_text('name = "mini"\ndescription = "two short kinematic runs"\nscenarios = ["paper-fig3"]\n'
-                     'seeds = [0, 1]\nengine = "kinematic"\n[matrix]\n"time_limit" = [6.0]\n')
+    suite.write_text('name = "mini"\ndescription = "the paper agent against one without telemetry"\n'
+                     'scenarios = ["paper-fig3"]\nseeds = [0, 1]\nengine = "kinematic"\n[matrix]\n'
+                     '"agent.kind" = ["paper", "agent_fixtures:blind"]\n"time_limit" = [6.0]\n')
     out = tmp_path / "out"
     assert cli.main(["suite", str(suite), "--jobs", "1", "--out", str(out)]) in (0, 1)
     results = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
@@ -235,6 +236,8 @@ def test_real_suite_report_in_chromium(tmp_path):
         b, page, problems = _open(pw, exe)
         page.goto((out / "report.html").as_uri(), wait_until="load")
         assert page.inner_text("h1").startswith("Suite mini")
+        compare = page.inner_text("table.compare")                 # the agent.kind sweep side by side
+        assert "kind=paper" in compare and "kind=agent_fixtures:blind" in compare
         cells = page.eval_on_selector_all("#grid a.cell", "els => els.map(e => e.href)")
         assert len(cells) == len(results)
         links = page.eval_on_selector_all("a[href]", "els => els.map(e => e.href)")

@@ -203,7 +203,9 @@ def run_body(result: dict, run_dir: Path, sc=None, arrays=None, back: str | None
     parts = [_back_link(back) if back else BACK_MARK]
     parts.append(f'<h1>{_E(str(result.get("scenario", "?")))} · {_E(str(result.get("engine", "")))} · seed '
                  f'{_E(str(result.get("seed", "")))} <span class="badge {st}">{st.upper()}</span></h1>')
+    agent = result.get("agent") if isinstance(result.get("agent"), dict) else {}
     parts.append(f'<p class="muted">run <code>{_E(rid)}</code> · termination {_E(str(result.get("termination")))}'
+                 + (f' · agent <code>{_E(str(agent.get("kind")))}</code>' if agent.get("kind") else "")
                  + "".join(f" · <code>{_E(k)}={_E(str(v))}</code>" for k, v in ov.items()) + "</p>")
     links = [("result.json", "result.json")] if (run_dir / "result.json").exists() else []
     for name in ("run.mcap", "trace.npz", "trajectory.png"):
@@ -240,6 +242,11 @@ def run_body(result: dict, run_dir: Path, sc=None, arrays=None, back: str | None
     m = flat_metrics(result.get("metrics"))
     if m:
         parts.append("<h2>Metrics</h2>" + _kv_table(m, "kv metrics"))
+    if result.get("unavailable"):
+        parts.append('<p class="muted">Not available from this agent\'s telemetry: '
+                     + ", ".join(f"<code>{_E(str(k))}</code>" for k in result["unavailable"]) + "</p>")
+    if agent:
+        parts.append("<h2>Agent</h2>" + _kv_table(agent))
     if isinstance(result.get("environment"), dict):
         parts.append("<h2>Environment</h2>" + _kv_table(flat_metrics(result["environment"])))
     return "".join(parts)
@@ -293,7 +300,8 @@ def _table_data(results, matrix_keys, href) -> dict:
                 seen.add(k)
                 metric_keys.append(k)
     cols = ([{"k": "run", "label": "run"}, {"k": "status", "label": "status"}, {"k": "scenario", "label": "scenario"},
-             {"k": "engine", "label": "engine"}, {"k": "seed", "label": "seed", "num": True}]
+             {"k": "engine", "label": "engine"}, {"k": "agent", "label": "agent"},
+             {"k": "seed", "label": "seed", "num": True}]
             + [{"k": f"set:{k}", "label": _short(k), "title": k} for k in matrix_keys]
             + [{"k": "termination", "label": "termination"}, {"k": "failures", "label": "failures"}]
             + [{"k": k, "label": k, "num": True} for k in metric_keys])
@@ -301,7 +309,8 @@ def _table_data(results, matrix_keys, href) -> dict:
     for r in results:
         m = flat_metrics(r.get("metrics"))
         ov = r.get("overrides") or {}
-        row = [r.get("run_id"), status(r), r.get("scenario"), r.get("engine"), r.get("seed")]
+        agent = r.get("agent") if isinstance(r.get("agent"), dict) else {}
+        row = [r.get("run_id"), status(r), r.get("scenario"), r.get("engine"), agent.get("kind"), r.get("seed")]
         row += [_cell(ov.get(k)) for k in matrix_keys]
         row += [r.get("termination"), ", ".join(str(f.get("criterion")) for f in r.get("failures") or [])]
         row += [_cell(m.get(k)) for k in metric_keys]
@@ -416,6 +425,8 @@ def _comparison(variants, keys_vary) -> str:
     """Variants side by side: runs, verdicts, and the median of each main metric (best bold)."""
     metrics = [k for k in MAIN_METRICS + tuple(k for k, _, _ in LOCALIZATION)
                if any(number(flat_metrics(r.get("metrics")).get(k)) is not None for rs in variants.values() for r in rs)]
+    if "est_final_error_m" in metrics and "pf_final_error_m" in metrics:      # the alias, once is enough
+        metrics.remove("pf_final_error_m")
     best = {"min_clearance_m": max}
     head = "".join(f"<th>{_E(_variant_label(v, keys_vary) or v[0])}</th>" for v in variants)
     rows = []
