@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wcnav.evaluation.axes import value_axis
 from wcnav.evaluation.suite import ERROR, PASSED, status_of
 
 # metric -> which end is worst
@@ -162,7 +163,9 @@ def plots(results, suite, suite_path: Path, out: Path):
                patch_artist=True, boxprops={"facecolor": "tab:green", "alpha": 0.5})
     ax.set_xticks(pos, labels, fontsize=7)
     ax.set_ylabel("final position error (m): odometry red, filter green")
-    ax.set_yscale("symlog", linthresh=0.1)
+    scale, lo, hi = value_axis(np.concatenate([np.ravel(x) for x in odom + pf]))   # every box inside, none below 0
+    ax.set_yscale(scale)
+    ax.set_ylim(lo, hi)
     fig.tight_layout()
     fig.savefig(out / "localization_errors.png", dpi=100)
     plt.close(fig)
@@ -208,6 +211,8 @@ def write_all(results, suite, suite_path: Path, out: Path, junit: str | None = N
         Path(junit).write_text(junit_xml(results, suite))
     if results:
         plots(results, suite, suite_path, out)
+    from wcnav.evaluation import html_report
+    html_report.write_suite(results, suite, suite_path, out)
 
 
 def print_table(results, rich_terminal: bool):

@@ -74,6 +74,8 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
             if plot:
                 from wcnav.evaluation import plots
                 plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
+                from wcnav.evaluation import html_report
+                html_report.write_run(out, {**result, "overrides": overrides or {}}, sc, a)
         except OSError as e:             # a full disk: the log's error said so first; else name the folder
             raise log_error or OSError(e.errno, e.strerror, e.filename or str(out)) from e
     if log_error is not None:
