@@ -133,3 +133,13 @@ class ParticleFilter:
         x, y = w @ self.particles[:, 0], w @ self.particles[:, 1]
         th = np.arctan2(w @ np.sin(self.particles[:, 2]), w @ np.cos(self.particles[:, 2]))
         return np.array([x, y, th])
+
+    def covariance(self) -> np.ndarray:
+        """Weighted particle covariance sum_i w^i e^i e^i^T, e^i = x^i - mean with the heading
+        difference wrapped around the circular mean (the spread of the posterior, whichever
+        ``estimate`` is reported)."""
+        w = self.weights
+        p = self.particles
+        th = np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2]))
+        e = np.column_stack([p[:, 0] - w @ p[:, 0], p[:, 1] - w @ p[:, 1], wrap(p[:, 2] - th)])
+        return (e * w[:, None]).T @ e
