@@ -98,7 +98,7 @@ def test_filterpy_ukf_update_before_predict_uses_zero_sigma_points():
     """filterpy 2.0.0: UKF.update uses the sigma points of the last predict (zeros before the
     first one). The localizer recomputes them from (x, P): its first update (the start, no
     motion yet) agrees with the EKF's on a nearly linear measurement."""
-    points = MerweScaledSigmaPoints(3, alpha=1.0, beta=2.0, kappa=0.0)
+    points = MerweScaledSigmaPoints(3, alpha=0.5, beta=2.0, kappa=0.0)
     ukf = UnscentedKalmanFilter(3, 1, 1.0, hx=lambda x: x[:1], fx=lambda x, dt: x, points=points)
     ukf.x, ukf.P = np.array([1.0, 0.0, 0.0]), np.eye(3) * 0.01
     ukf.update(np.array([1.5]))
@@ -108,7 +108,7 @@ def test_filterpy_ukf_update_before_predict_uses_zero_sigma_points():
     e, _, _ = make("ekf", over=small)
     z = sonar.read(world, np.zeros(3))[0] + 0.02
     assert u.update(z) and e.update(z)
-    assert np.linalg.norm(e.estimate()) > 2e-4                  # it moved
+    assert np.linalg.norm(e.estimate()) > 5e-5                  # it moved
     np.testing.assert_allclose(u.estimate(), e.estimate(), rtol=0.02, atol=1e-5)
     np.testing.assert_allclose(u.covariance(), e.covariance(), rtol=0.02, atol=1e-8)
 
@@ -148,7 +148,7 @@ def test_an_echo_of_an_unknown_obstacle_is_gated(kind):
     z = sonar.read(world, np.zeros(3))[0]
     before = kf.estimate()
     bad = z.copy()
-    bad[np.argmin(z)] = 0.6                # a person in front, not in the map
+    bad[np.argmin(z)] = 0.4                # a person in front, not in the map
     kf.update(bad)
     assert kf.gated == 1 and kf.used == int(np.sum(z < sonar.max_range)) - 1
     assert np.linalg.norm(kf.estimate()[:2] - before[:2]) < 0.02

@@ -46,7 +46,12 @@ class DeadReckoning:
         self.prediction = Prediction(localization, track)
         self.reset(pose0)
 
-    def reset(self, pose0):
+    @classmethod
+    def from_spec(cls, spec):
+        return cls(spec.agent.localization, [spec.start.x, spec.start.y, spec.start.theta], spec.chair.track)
+
+    def reset(self, pose0, rng=None):
+        """Start at ``pose0`` with covariance diag(init_std^2); ``rng`` is not used."""
         self.x = np.array(pose0, dtype=float)
         self.P = np.diag(np.square(np.asarray(self.cfg.init_std, dtype=float)))
         self.updated = False
@@ -66,5 +71,15 @@ class DeadReckoning:
     def covariance(self) -> np.ndarray:
         return self.P.copy()
 
-    def scalars(self) -> dict:
-        return {}
+    def telemetry(self) -> dict:
+        """The localizer's part of the agent's Telemetry (the Localizer protocol)."""
+        return {"estimate_cov": self.covariance()}
+
+
+def odometry(spec, seed: int = 0):
+    """Agent ``odometry``: the paper's controllers on dead reckoning alone (the paper's Fig. 5
+    baseline); ``[agent.params]`` must be empty."""
+    from wcnav.agent.navigator import Navigator
+    from wcnav.agent.registry import NoParams, validate_params
+    validate_params(NoParams, spec)
+    return Navigator(spec, seed=seed, localizer=DeadReckoning.from_spec)

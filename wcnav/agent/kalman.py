@@ -5,10 +5,11 @@ Both use the particle filter's models (docs/estimators.md):
 * prediction from the encoder increments through eq. (3), with the covariance of the motion
   model of ``[agent.localization.motion_model]`` (:class:`wcnav.agent.dead_reckoning.Prediction`);
   the start is the believed pose with covariance diag(``init_std``^2) (eq. 16's spread);
-* update from each echo y^j against the known map: z_j = h_j(x) + v, v ~ N(0, sigma^2), h the
-  ray-cast reading of eq. (18) (:class:`wcnav.agent.range_model.RangeModel`), sigma the
-  likelihood's sigma of eq. (19). Max-range readings (no echo) are not used, as in the filter's
-  default ``update_on = "detections"``;
+* update from each echo y^j against the known map: z_j = h_j(x) + v, v ~ N(0, range_std^2), h
+  the ray-cast reading of eq. (18) (:class:`wcnav.agent.range_model.RangeModel`). range_std
+  (0.3 m) is wider than the particle filter's sigma (0.15 m): a unimodal filter must also cover
+  its linearization across the cone's rays and surfaces. Max-range readings (no echo) are not
+  used, as in the filter's default ``update_on = "detections"``;
 * gating: an echo is used only if its expected reading is an echo too and its squared
   Mahalanobis distance y_j^2 / S_jj (S = H P H^T + R, or its unscented estimate) is within the
   chi-square(1) quantile ``gate_probability``; the used echoes then update the state jointly.
@@ -47,7 +48,9 @@ class KalmanParams(BaseModel):
                           description="EKF range Jacobian: the hit surface's normal, or central differences")
     lost_after: int = Field(20, ge=1, description="control steps in a row with echoes and none inside "
                                                   "the gate after which the filter reports itself lost")
-    ukf_alpha: float = Field(1.0, gt=0, le=1, description="UKF: Merwe's alpha (sigma-point spread)")
+    range_std: float = Field(0.3, gt=0, description="m, std of the range model's error, R = range_std^2 I: the sonar's "
+                                                "noise, the cone's ray spacing and the linearization (docs/estimators.md)")
+    ukf_alpha: float = Field(0.5, gt=0, le=1, description="UKF: Merwe's alpha (sigma-point spread)")
     ukf_beta: float = Field(2.0, ge=0, description="UKF: Merwe's beta (2: optimal for a Gaussian)")
     ukf_kappa: float = Field(0.0, description="UKF: Merwe's kappa")
 
@@ -91,11 +94,20 @@ class _Localizer:
         self.params = params or KalmanParams()
         self.prediction = Prediction(localization, track)
         self.ranges = RangeModel(sonar, known_map, self.params.jacobian)
-        self.sigma = float(localization.sigma)
+        self.sigma = float(self.params.range_std)
         self.gate = self.params.gate
         self.reset(pose0)
 
-    def reset(self, pose0):
+    @classmethod
+    def from_spec(cls, spec, params: KalmanParams | None = None):
+        """The localizer of an :class:`~wcnav.agent.protocol.AgentSpec` (its known map and sonar)."""
+        from wcnav import geometry
+        start = np.array([spec.start.x, spec.start.y, spec.start.theta])
+        return cls(spec.agent.localization, params, start, spec.chair.track,
+                   geometry.Sonar.from_config(spec.sensors), geometry.Map.from_obstacles(spec.known_map))
+
+    def reset(self, pose0, rng=None):
+        """Start at ``pose0`` with covariance diag(init_std^2); ``rng`` is not used (no draws)."""
         self._make(np.array(pose0, dtype=float), np.diag(np.square(np.asarray(self.cfg.init_std, float))))
         self.updated = False
         self.echoes = self.used = self.gated = 0
@@ -157,6 +169,10 @@ class _Localizer:
     def scalars(self) -> dict:
         return {"echoes": float(self.echoes), "echoes_used": float(self.used),
                 "echoes_gated": float(self.gated), "nis": self.nis, "lost": float(self.lost)}
+
+    def telemetry(self) -> dict:
+        """The localizer's part of the agent's Telemetry (the Localizer protocol)."""
+        return {"estimate_cov": self.covariance(), "scalars": self.scalars(), "events": tuple(self.events)}
 
     def _R(self, n: int) -> np.ndarray:
         return np.eye(n) * self.sigma ** 2      # a matrix: filterpy's scalar R is eye(dim_z) * R
@@ -233,3 +249,21 @@ class UKFLocalizer(_Localizer):
 
     def _update(self, z, use):
         self.kf.update(z, R=self._R(len(z)), sensors=use)
+
+
+def _paper_agent(spec, seed, cls):
+    from wcnav.agent.navigator import Navigator
+    from wcnav.agent.registry import validate_params
+    params = validate_params(KalmanParams, spec)
+    return Navigator(spec, seed=seed, localizer=lambda s: cls.from_spec(s, params))
+
+
+def paper_ekf(spec, seed: int = 0):
+    """Agent ``paper-ekf``: the paper's controllers (fuzzy go-to-goal, DVZ, hysteresis) on the
+    EKF's estimate; ``[agent.params]`` are :class:`KalmanParams`."""
+    return _paper_agent(spec, seed, EKFLocalizer)
+
+
+def paper_ukf(spec, seed: int = 0):
+    """Agent ``paper-ukf``: the paper's controllers on the UKF's estimate."""
+    return _paper_agent(spec, seed, UKFLocalizer)

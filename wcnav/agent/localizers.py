@@ -36,5 +36,5 @@ class ParticleLocalizer:
 
     def telemetry(self) -> dict:
         pf = self.pf
-        return {"particles": pf.particles, "weights": pf.weights,
+        return {"particles": pf.particles, "weights": pf.weights, "estimate_cov": pf.covariance(),
                 "scalars": {"N_eff": pf.n_eff, "pf_updated": float(pf.updated), "resampled": float(pf.resampled)}}

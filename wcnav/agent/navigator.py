@@ -108,7 +108,7 @@ class Navigator:
         scalars.update(loc.get("scalars", {}))
         return Telemetry(estimate=np.array(self.estimate, float), estimate_cov=loc.get("estimate_cov"),
                          odometry=self.odometry_pose, particles=loc.get("particles"), weights=loc.get("weights"),
-                         mode=self.mode, events=tuple(self.events), zone=zone, scalars=scalars, arrived=self.done)
+                         mode=self.mode, events=tuple(self.events) + tuple(loc.get("events", ())), zone=zone, scalars=scalars, arrived=self.done)
 
     def attachments(self) -> dict[str, str]:
         """The rule base, recorded with the run so that a replay uses the same one."""

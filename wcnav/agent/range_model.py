@@ -46,28 +46,15 @@ class RangeModel:
         pose = np.asarray(pose, float)
         if self.method == "central":
             return self.expected(pose, sensors)[0], self.central(pose, sensors)
-        rays = self._rays
-        h = self.sonar.read(self.map, pose, rays_out=rays, sensors=sensors)[0]
-        ray_x, ray_y, ray_angle, group = self._rays_of(sensors)
-        r = rays[0, :len(ray_x)]
-        H = np.zeros((len(h), 3))
-        x, y, th = pose
-        c, s = np.cos(th), np.sin(th)
-        for j in range(len(h)):
-            t = h[j]
-            if not 0.0 < t < self.max_range:
-                continue
-            k = np.flatnonzero(group == j)
-            k = k[np.argmin(r[k])]                 # the winning ray (the caster's min)
-            ox = x + c * ray_x[k] - s * ray_y[k]
-            oy = y + s * ray_x[k] + c * ray_y[k]
-            dx, dy = np.cos(th + ray_angle[k]), np.sin(th + ray_angle[k])
-            qx, qy = ox + t * dx, oy + t * dy
-            nx, ny = self.normal(qx, qy)
-            nd = nx * dx + ny * dy
-            if abs(nd) < 1e-12:                      # grazing: range not differentiable
-                continue
-            H[j] = (-nx / nd, -ny / nd, -((qx - x) * ny - (qy - y) * nx) / nd)
+        h, q, d, _ = self.hits(pose[None], sensors)
+        h, q, d = h[0], q[0], d[0]
+        n, _ = self.surfaces(q)
+        nd = np.einsum("ij,ij->i", n, d)
+        ok = (h > 0.0) & (h < self.max_range) & (np.abs(nd) > 1e-12)   # grazing: not differentiable
+        nd = np.where(ok, nd, 1.0)
+        v = q - pose[:2]
+        H = -np.column_stack([n[:, 0], n[:, 1], v[:, 0] * n[:, 1] - v[:, 1] * n[:, 0]]) / nd[:, None]
+        H[~ok] = 0.0
         return h, H
 
     def central(self, pose, sensors=None, step=CENTRAL_STEP) -> np.ndarray:
@@ -77,27 +64,60 @@ class RangeModel:
         hp = self.expected(np.concatenate([pose + e, pose - e]), sensors)
         return ((hp[:3] - hp[3:]) / (2.0 * np.asarray(step)[:, None])).T
 
-    def normal(self, qx: float, qy: float) -> tuple[float, float]:
-        """Unit normal of the known map's surface through the point (qx, qy): the shape with the
-        smallest |signed distance| there; a rectangle's face is the one the point is nearest."""
-        best, n = np.inf, (0.0, 0.0)
-        for cx, cy, hx, hy, rc, rs in self.map.rects[:, :6]:
-            lx = rc * (qx - cx) + rs * (qy - cy)
-            ly = -rs * (qx - cx) + rc * (qy - cy)
-            ex, ey = abs(lx) - hx, abs(ly) - hy
-            sdf = np.hypot(max(ex, 0.0), max(ey, 0.0)) + min(max(ex, ey), 0.0)
-            if abs(sdf) < best:
-                best = abs(sdf)
-                if ex > ey:
-                    n = (rc * np.sign(lx), rs * np.sign(lx))          # local (+-1, 0)
-                else:
-                    n = (-rs * np.sign(ly), rc * np.sign(ly))         # local (0, +-1)
-        for cx, cy, rad in self.map.circles:
-            dist = np.hypot(qx - cx, qy - cy)
-            if abs(dist - rad) < best and dist > 0.0:
-                best = abs(dist - rad)
-                n = ((qx - cx) / dist, (qy - cy) / dist)
-        return n
+    def hits(self, poses, sensors=None):
+        """The winning ray of each sensor at each pose (P, 3): its reading h (P, k), hit point
+        q (P, k, 2), direction d (P, k, 2), and whether it is an echo (0 < h < max range)."""
+        poses = np.asarray(poses, float).reshape(-1, 3)
+        ray_x, ray_y, ray_angle, group = self._rays_of(sensors)
+        if self._rays.shape[0] < len(poses):
+            self._rays = np.empty((len(poses), len(self.sonar.ray_x)))
+        rays = self._rays[:len(poses)]
+        h = self.sonar.read(self.map, poses, rays_out=rays, sensors=sensors)
+        r = rays[:, :len(ray_x)]
+        k = h.shape[1]
+        masked = np.where(group[None, :] == np.arange(k)[:, None, None], r[None], np.inf)   # (k, P, R)
+        win = np.argmin(masked, axis=2).T                                                    # (P, k)
+        th = poses[:, 2:3] + ray_angle[win]
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+        ox = poses[:, 0:1] + c * ray_x[win] - s * ray_y[win]
+        oy = poses[:, 1:2] + s * ray_x[win] + c * ray_y[win]
+        d = np.stack([np.cos(th), np.sin(th)], axis=-1)
+        q = np.stack([ox, oy], axis=-1) + h[..., None] * d
+        return h, q, d, (h > 0.0) & (h < self.max_range)
+
+    def surfaces(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """For points q (..., 2) on the known map's surfaces: the unit normal (..., 2) and an id
+        (...,) of the surface each lies on — the shape with the smallest |signed distance| there,
+        and for a rectangle the face (id 4 k + face) nearest to the point; a circle k is id
+        4 n_rects + k."""
+        q = np.asarray(q, float)
+        pts = q.reshape(-1, 2)
+        best = np.full(len(pts), np.inf)
+        n = np.zeros((len(pts), 2))
+        ids = np.full(len(pts), -1, dtype=np.int64)
+        for i, (cx, cy, hx, hy, rc, rs) in enumerate(self.map.rects[:, :6]):
+            lx = rc * (pts[:, 0] - cx) + rs * (pts[:, 1] - cy)
+            ly = -rs * (pts[:, 0] - cx) + rc * (pts[:, 1] - cy)
+            ex, ey = np.abs(lx) - hx, np.abs(ly) - hy
+            sdf = np.abs(np.hypot(np.maximum(ex, 0.0), np.maximum(ey, 0.0)) + np.minimum(np.maximum(ex, ey), 0.0))
+            xface = ex > ey
+            sx, sy = np.sign(lx), np.sign(ly)
+            nx = np.where(xface, rc * sx, -rs * sy)       # local (+-1, 0) or (0, +-1) in the world
+            ny = np.where(xface, rs * sx, rc * sy)
+            face = np.where(xface, np.where(sx > 0, 0, 1), np.where(sy > 0, 2, 3))
+            better = sdf < best
+            best = np.where(better, sdf, best)
+            n[better] = np.column_stack([nx, ny])[better]
+            ids[better] = 4 * i + face[better]
+        base = 4 * len(self.map.rects)
+        for i, (cx, cy, rad) in enumerate(self.map.circles):
+            dist = np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)
+            better = (np.abs(dist - rad) < best) & (dist > 0.0)
+            best = np.where(better, np.abs(dist - rad), best)
+            safe = np.where(dist > 0.0, dist, 1.0)
+            n[better] = np.column_stack([(pts[:, 0] - cx) / safe, (pts[:, 1] - cy) / safe])[better]
+            ids[better] = base + i
+        return n.reshape(q.shape), ids.reshape(q.shape[:-1])
 
     def _rays_of(self, sensors):
         s = self.sonar

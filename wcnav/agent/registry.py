@@ -47,7 +47,10 @@ def paper(spec: AgentSpec, seed: int = 0):
     return Navigator(spec, seed=seed)
 
 
-SHIPPED = {"paper": "wcnav.agent.registry:paper"}
+SHIPPED = {"paper": "wcnav.agent.registry:paper",
+           "paper-ekf": "wcnav.agent.kalman:paper_ekf",           # the paper's controllers on an EKF
+           "paper-ukf": "wcnav.agent.kalman:paper_ukf",           # ... on a UKF
+           "odometry": "wcnav.agent.dead_reckoning:odometry"}     # ... on dead reckoning alone
 
 
 @dataclass(frozen=True)
