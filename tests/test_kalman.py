@@ -159,17 +159,21 @@ def test_an_echo_of_an_unknown_obstacle_is_gated(kind):
 
 @pytest.mark.parametrize("kind", ["ekf", "ukf"])
 def test_filter_reports_itself_lost_and_recovered(kind):
-    kf, sonar, world = make(kind, lost_after=3)
+    """Lost: over the last lost_window steps with echoes, more than lost_fraction of them gated."""
+    kf, sonar, world = make(kind, lost_window=3)
     z = sonar.read(world, np.zeros(3))[0]
-    wrong = np.where(z < sonar.max_range, 0.5, sonar.max_range)
+    wrong = np.where(z < sonar.max_range, 0.4, sonar.max_range)
     events = []
     for k in range(4):
         kf.update(wrong)
         events += kf.events
-        assert kf.lost == (k >= 2)
-    kf.update(z)
+        assert kf.lost == (k >= 2) and kf.scalars()["echoes_gated"] == np.sum(z < sonar.max_range)
+    kf.update(z)                           # window: wrong, wrong, right -> 2/3 gated
+    assert kf.lost
+    kf.update(z)                           # wrong, right, right -> 1/3
     events += kf.events
     assert events == ["localization lost", "localization recovered"] and kf.scalars()["lost"] == 0.0
+    assert not kf.update(np.full(sonar.n, sonar.max_range)) and not kf.lost   # no echo: the window waits
 
 
 @pytest.mark.parametrize("kind", ["ekf", "ukf"])

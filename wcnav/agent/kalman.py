@@ -27,6 +27,7 @@ filterpy 2.0.0's classes are used as they are, with three work-arounds (each tes
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
@@ -46,8 +47,9 @@ class KalmanParams(BaseModel):
         0.99, gt=0, le=1, description="an echo is used when y^2/S is within this chi-square(1) quantile (1: no gate)")
     jacobian: str = Field("analytic", pattern="^(analytic|central)$",
                           description="EKF range Jacobian: the hit surface's normal, or central differences")
-    lost_after: int = Field(20, ge=1, description="control steps in a row with echoes and none inside "
-                                                  "the gate after which the filter reports itself lost")
+    lost_window: int = Field(20, ge=1, description="the last this many control steps with echoes ...")
+    lost_fraction: float = Field(0.5, gt=0, le=1, description="... in which more than this fraction of the echoes "
+                                                            "fell outside the gate: the filter reports itself lost")
     range_std: float = Field(0.3, gt=0, description="m, std of the range model's error, R = range_std^2 I: the sonar's "
                                                 "noise, the cone's ray spacing and the linearization (docs/estimators.md)")
     ukf_alpha: float = Field(0.5, gt=0, le=1, description="UKF: Merwe's alpha (sigma-point spread)")
@@ -112,7 +114,7 @@ class _Localizer:
         self.updated = False
         self.echoes = self.used = self.gated = 0
         self.nis = math.nan
-        self.rejected_steps = 0
+        self._window: deque = deque(maxlen=self.params.lost_window)    # (echoes, gated) per step with echoes
         self.lost = False
         self.events: list[str] = []
 
@@ -139,10 +141,9 @@ class _Localizer:
             self.P = 0.5 * (self.P + self.P.T)
             self.nis = float(self.kf.y @ self.kf.SI @ self.kf.y)
             self.updated = True
-            self.rejected_steps = 0
-        else:
-            self.rejected_steps += 1
-        lost = self.rejected_steps >= self.params.lost_after
+        self._window.append((self.echoes, self.gated))
+        lost = (len(self._window) == self._window.maxlen and
+                sum(g for _, g in self._window) > self.params.lost_fraction * sum(e for e, _ in self._window))
         if lost != self.lost:
             self.events.append("localization lost" if lost else "localization recovered")
             self.lost = lost

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wcnav.agent.navigator import AVOID, GOAL
+from wcnav.evaluation import consistency
 
 SWITCH_MODES = [GOAL, AVOID]       # a mode switch: between these two (the paper's hysteresis)
 
@@ -29,6 +30,7 @@ class Trace:
     truth: list = field(default_factory=list)
     odom: list = field(default_factory=list)
     estimate: list = field(default_factory=list)
+    cov: list = field(default_factory=list)        # estimate_cov (NaN where the agent gives none)
     mode: list = field(default_factory=list)
     ranges: list = field(default_factory=list)
     speed: list = field(default_factory=list)
@@ -42,6 +44,7 @@ class Trace:
         self.truth.append((gt.x, gt.y, gt.theta))
         self.odom.append(_NAN3 if tel.odometry is None else tuple(tel.odometry))
         self.estimate.append(_NAN3 if tel.estimate is None else tuple(tel.estimate))
+        self.cov.append(_NAN33 if tel.estimate_cov is None else np.asarray(tel.estimate_cov, float))
         self.mode.append(tel.mode or "")
         self.ranges.append(tuple(float(r) for r in ranges))
         self.speed.append(gt.v)
@@ -56,10 +59,12 @@ class Trace:
 
 
 _NAN3 = (math.nan, math.nan, math.nan)
+_NAN33 = np.full((3, 3), math.nan)
 
 # metric -> the telemetry field it needs (absent -> the metric is listed as unavailable)
 NEEDS = {"est_rmse_m": "estimate", "est_final_error_m": "estimate", "odom_rmse_m": "odometry",
-         "odom_final_error_m": "odometry", "mode_switches": "mode"}
+         "odom_final_error_m": "odometry", "mode_switches": "mode",
+         "est_anees": "estimate_cov", "est_nees_in_95_frac": "estimate_cov", "est_consistency": "estimate_cov"}
 # the paper agent's former names of the estimate's metrics, kept for one release
 PF_ALIASES = {"pf_rmse_m": "est_rmse_m", "pf_final_error_m": "est_final_error_m"}
 
@@ -93,6 +98,30 @@ def unavailable(trace: Trace, pf_aliases: bool = True) -> list[str]:
     return sorted(out)
 
 
+PER_STEP_ENOUGH = 0.9     # steps inside the 95 % NEES interval for "consistent per step"
+
+
+def estimate_consistency(est, cov, truth) -> dict:
+    """``est_anees``, ``est_nees_in_95_frac`` (:mod:`wcnav.evaluation.consistency`) and
+    ``est_consistency``: "consistent" (ANEES within its 95 % bounds and at least 90 % of the steps
+    inside the 95 % interval), "consistent on average, not per step", "optimistic" (ANEES above
+    the bounds) or "pessimistic" (below). The bounds treat the steps as independent, which
+    successive errors are not: a guide (docs/estimators.md)."""
+    m = consistency.metrics("est", est, cov, truth)
+    if not m:
+        return {}
+    n = int(np.sum(np.isfinite(consistency.nees(est, cov, truth))))
+    lo, hi = consistency.anees_bounds(n)
+    if m["est_anees"] > hi:
+        m["est_consistency"] = "optimistic"
+    elif m["est_anees"] < lo:
+        m["est_consistency"] = "pessimistic"
+    else:
+        m["est_consistency"] = ("consistent" if m["est_nees_in_95_frac"] >= PER_STEP_ENOUGH
+                                else "consistent on average, not per step")
+    return m
+
+
 def compute(trace: Trace, scenario, gt_final, wall_time: float, pf_aliases: bool = True) -> dict:
     """The metrics of a run (those in :func:`unavailable` left out)."""
     a = trace.arrays()
@@ -115,6 +144,7 @@ def compute(trace: Trace, scenario, gt_final, wall_time: float, pf_aliases: bool
         "min_clearance_m": float(gt_final.min_clearance),
         "path_length_m": float(steps.sum()),
         **localization(est, odom, truth, pf_aliases),
+        **(estimate_consistency(est, a["cov"], truth) if "estimate_cov" in trace.given else {}),
         "mode_switches": switches,
         "max_wheel_slip": float(np.max(a["slip"])) if len(a["slip"]) else 0.0,
         "p95_wheel_slip": float(np.percentile(a["slip"], 95)) if len(a["slip"]) else 0.0,

@@ -161,7 +161,11 @@ def plots(results, suite, suite_path: Path, out: Path):
 
 
 def write_all(results, suite, suite_path: Path, out: Path, junit: str | None = None):
-    (out / "summary.md").write_text(summary_md(results, suite))
+    from wcnav.evaluation import estimators
+    text = summary_md(results, suite)
+    if results and estimators.applies(results):          # agent kinds compared (the estimators suite)
+        text += "\n" + estimators.write(results, out)
+    (out / "summary.md").write_text(text)
     if junit:
         Path(junit).parent.mkdir(parents=True, exist_ok=True)
         Path(junit).write_text(junit_xml(results, suite))
