@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from wcnav.agent.kinematics import wrap
+from wcnav.agent.kinematics import wrap, wrap_one
 from wcnav.agent.odometry import noise_model
 
 
@@ -68,6 +68,29 @@ def _normalize(log_w, log_sum, w) -> int:
         if w[i] > w[best]:
             best = i
     return best
+
+
+@numba.njit(cache=True)
+def _covariance(p, w):
+    """:meth:`ParticleFilter.covariance` in one compiled pass for the means, one for the sums."""
+    mx = my = ms = mc = 0.0
+    for i in range(p.shape[0]):
+        mx += w[i] * p[i, 0]
+        my += w[i] * p[i, 1]
+        ms += w[i] * math.sin(p[i, 2])
+        mc += w[i] * math.cos(p[i, 2])
+    th = math.atan2(ms, mc)
+    out = np.zeros((3, 3))
+    for i in range(p.shape[0]):
+        e0, e1, e2 = p[i, 0] - mx, p[i, 1] - my, wrap_one(p[i, 2] - th)
+        out[0, 0] += w[i] * e0 * e0
+        out[0, 1] += w[i] * e0 * e1
+        out[0, 2] += w[i] * e0 * e2
+        out[1, 1] += w[i] * e1 * e1
+        out[1, 2] += w[i] * e1 * e2
+        out[2, 2] += w[i] * e2 * e2
+    out[1, 0], out[2, 0], out[2, 1] = out[0, 1], out[0, 2], out[1, 2]
+    return out
 
 
 class ParticleFilter:
@@ -138,8 +161,4 @@ class ParticleFilter:
         """Weighted particle covariance sum_i w^i e^i e^i^T, e^i = x^i - mean with the heading
         difference wrapped around the circular mean (the spread of the posterior, whichever
         ``estimate`` is reported)."""
-        w = self.weights
-        p = self.particles
-        th = np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2]))
-        e = np.column_stack([p[:, 0] - w @ p[:, 0], p[:, 1] - w @ p[:, 1], wrap(p[:, 2] - th)])
-        return (e * w[:, None]).T @ e
+        return _covariance(self.particles, self.weights)
