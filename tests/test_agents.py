@@ -105,7 +105,7 @@ def test_an_agent_without_telemetry_through_run_suite_and_replay(tmp_path, capsy
     res = json.loads((out / "result.json").read_text())
     assert res["agent"] == {"kind": BLIND, "entry_point": BLIND, "source": "module:factory", "version": "unknown"}
     assert set(res["unavailable"]) == {"est_rmse_m", "est_final_error_m", "odom_rmse_m", "odom_final_error_m",
-                                       "mode_switches"}
+                                       "mode_switches", "est_anees", "est_nees_in_95_frac", "est_consistency"}
     assert not set(res["unavailable"]) & set(res["metrics"])
     assert "not available" in capsys.readouterr().out
     # a log without estimate, odometry, particles or zone topics, which replays exactly
@@ -236,7 +236,8 @@ def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
     out = tmp_path / "run"
     r = wcnav.run("paper-fig3", engine="kinematic", out=out, plot=False,
                   overrides={"agent.kind": "my_pkg.nav:make_agent", "agent.params.speed": 0.3})
-    assert r["unavailable"] == [] or set(r["unavailable"]) <= {"mode_switches"}
+    assert r["unavailable"] == [] or set(r["unavailable"]) <= {"mode_switches", "est_anees", "est_nees_in_95_frac",
+                                                                 "est_consistency"}      # no estimate_cov
     assert r["metrics"]["est_rmse_m"] == r["metrics"]["odom_rmse_m"] and "pf_rmse_m" not in r["metrics"]
     assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
     assert r["metrics"]["path_length_m"] > 1.0

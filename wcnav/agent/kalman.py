@@ -168,8 +168,11 @@ class _Localizer:
         return np.array(self.kf.P, dtype=float)
 
     def scalars(self) -> dict:
-        return {"echoes": float(self.echoes), "echoes_used": float(self.used),
-                "echoes_gated": float(self.gated), "nis": self.nis, "lost": float(self.lost)}
+        out = {"echoes": float(self.echoes), "echoes_used": float(self.used),
+               "echoes_gated": float(self.gated), "lost": float(self.lost)}
+        if self.updated:
+            out["nis"] = self.nis                  # of the last update (scalars are finite)
+        return out
 
     def telemetry(self) -> dict:
         """The localizer's part of the agent's Telemetry (the Localizer protocol)."""

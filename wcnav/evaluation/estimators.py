@@ -120,6 +120,19 @@ def markdown(results, out) -> str:
                 f"{_f(row['heading_deg'][1])} | {_f(row['ms_per_step'])} | {row['collisions']} | "
                 f"{row['reached']}/{row['runs']} | {_f(row['anees'])} | {_f(row['nees_in_95'], 2)} |")
         lines.append("")
+    lines += ["Per scenario: position RMSE median / worst (m), runs that reached the target.", ""]
+    kinds = _kinds(results)
+    for engine in sorted({r["engine"] for r in results}):
+        lines += [f"| {engine} | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
+        for scenario in sorted({r["scenario"] for r in results}):
+            cells = []
+            for kind in kinds:
+                rs = [r for r in results if (r["engine"], r["scenario"], kind_of(r)) == (engine, scenario, kind)]
+                v = [r.get("metrics", {}).get("est_rmse_m") for r in rs]
+                reached = sum(bool(r.get("metrics", {}).get("reached_target")) for r in rs)
+                cells.append(f"{_f(_median(v))} / {_f(_worst(v))}, {reached}/{len(rs)}" if rs else "–")
+            lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
+        lines.append("")
     lines += ["Localization error over time: " + ", ".join(f"`estimator_{k}.png`" for k in _kinds(results)) + ".", ""]
     return "\n".join(lines)
 
