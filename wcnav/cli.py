@@ -1,7 +1,8 @@
 """The ``wcnav`` command line (a contract: docs/cli.md).
 
 Exit status (:mod:`wcnav.status`): 0 passed, 1 ran but failed its criteria, 2 bad input or usage
-(one line on stderr, no traceback unless --debug), 3 internal error, 130 interrupted.
+(one line on stderr, no traceback unless --debug), 3 internal error, 4 (``suite``) no verdict
+failed but some runs could not be carried out (infrastructure errors), 130 interrupted.
 """
 from __future__ import annotations
 
@@ -70,12 +71,18 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("suite", help="shipped name or path of a suite TOML file")
     s.add_argument("--jobs", type=int, default=None, help="runs at once (default: the number of CPUs)")
     s.add_argument("--backend", choices=("local", "dask"), default="local",
-                   help="a local process pool, or Dask")
+                   help="a process per run on this machine, or Dask")
     s.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: a local cluster)")
     s.add_argument("--out", default=None, help="output folder (default runs/suite-NAME)")
     s.add_argument("--junit", default=None, metavar="FILE", help="also write a JUnit XML report here (default: none)")
-    s.add_argument("--resume", action="store_true", help="run only the runs missing from the folder's results.jsonl (default: run all)")
+    s.add_argument("--resume", action="store_true", help="run only the runs missing from the folder's results.jsonl "
+                   "or recorded there as infrastructure errors (default: run all)")
     s.add_argument("--no-log", action="store_true", help="write no per-run MCAP logs (default: write them)")
+    s.add_argument("--retries", type=int, default=None, metavar="N",
+                   help="run a run whose worker was lost up to N more times (default: the suite's retries, 2)")
+    for k, what in (("ca", "the CA certificate"), ("cert", "this client's certificate"), ("key", "its private key")):
+        s.add_argument(f"--tls-{k}", default=None, metavar="FILE",
+                       help=f"Dask over TLS: {what}, PEM (default: Dask's configuration)")
 
     q = command("info", "summarize a log")
     q.add_argument("log", help="a run.mcap")
