@@ -1,0 +1,179 @@
+"""Mutation audit: ``python -m mutation [--full KEY ...] [--sample N] [--budget-min M]``.
+
+Cosmic Ray's operators make one mutant at a time on disk in a private copy of the source tree
+(never in the checkout) and run that module's fast test selection (the golden test excluded); a
+failing selection kills the mutant. Numba's on-disk cache does not notice a change in a kernel of
+another file that a kernel inlines or calls, so each run gets the cache entries of the mutated
+module and of the modules whose kernels depend on it deleted first (``mutation/runtest.py``).
+Sessions are Cosmic Ray work databases under ``.mutation/`` and resume where they stopped.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+from mutation.modules import MODULES, audited
+
+ROOT = Path(__file__).resolve().parent.parent
+WORK = ROOT / ".mutation"
+TREE = WORK / "tree"
+
+
+def _copy_tree() -> None:
+    """A private copy of the tracked (and new, unignored) files: the mutants never touch the checkout."""
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, check=True,
+                           capture_output=True, text=True).stdout.split()
+    if TREE.exists():
+        shutil.rmtree(TREE)
+    for name in files:
+        src = ROOT / name
+        if src.is_file():
+            dst = TREE / name
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+
+
+def _equivalents() -> list[dict]:
+    with open(Path(__file__).parent / "equivalent.toml", "rb") as f:
+        return tomllib.load(f).get("mutant", [])
+
+
+def _judged(key: str, line: str, operator: str, judged: list[dict]) -> dict | None:
+    for j in judged:
+        if j["module"] == key and j["line"].strip() == line.strip() and operator.startswith(j["operator"]):
+            return j
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    from cosmic_ray.commands.init import init
+    from cosmic_ray.mutating import mutate_and_test
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    ap = argparse.ArgumentParser(prog="python -m mutation", description=__doc__.splitlines()[0])
+    ap.add_argument("--modules", nargs="*", default=list(MODULES), help="module keys (default: all)")
+    ap.add_argument("--full", nargs="*", default=[], help="keys whose every mutant runs")
+    ap.add_argument("--sample", type=int, default=15, help="mutants drawn per other module (default 15)")
+    ap.add_argument("--seed", type=int, default=20)
+    ap.add_argument("--budget-min", type=float, default=60.0, help="stop scheduling after this many minutes")
+    ap.add_argument("--fresh", action="store_true", help="drop the sessions and start again")
+    ap.add_argument("--report", action="store_true", help="only summarize the sessions")
+    args = ap.parse_args(argv)
+    unknown = [k for k in args.modules + args.full if k not in MODULES]
+    if unknown:
+        print(f"python -m mutation: unknown module key(s) {unknown}; known: {sorted(MODULES)}", file=sys.stderr)
+        return 2
+    WORK.mkdir(exist_ok=True)
+    if args.fresh:
+        for db in WORK.glob("*.sqlite"):
+            db.unlink()
+    if not args.report:
+        _copy_tree()
+    os.chdir(TREE if TREE.exists() else ROOT)
+    start = time.monotonic()
+    rng = random.Random(args.seed)
+    judged = _equivalents()
+    summary = {}
+    for key in args.modules:
+        spec = MODULES[key]
+        db_path = WORK / f"{key}.sqlite"
+        new = not db_path.exists()
+        with use_db(str(db_path), WorkDB.Mode.create) as db:
+            if new:
+                init([Path(p) for p in spec["paths"]], db, {})
+                items = list(db.work_items)
+                dropped = [w for w in items if not audited(w.mutations[0].operator_name)]
+                db.set_multiple_results([w.job_id for w in dropped], WorkResult(worker_outcome=WorkerOutcome.SKIPPED,
+                                                                                 output="operator not audited"))
+                rest = sorted((w for w in items if audited(w.mutations[0].operator_name)),
+                              key=lambda w: (str(w.mutations[0].module_path), w.mutations[0].operator_name,
+                                             w.mutations[0].occurrence))
+                if key not in args.full and len(rest) > args.sample:
+                    chosen = {w.job_id for w in rng.sample(rest, args.sample)}
+                    db.set_multiple_results([w.job_id for w in rest if w.job_id not in chosen],
+                                            WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not sampled"))
+            command = f"{sys.executable} -m mutation.runtest {key}"
+            if not args.report and any(True for _ in db.pending_work_items):
+                t0 = time.monotonic()
+                if subprocess.call(command.split()) != 0:
+                    print(f"[{key}] the unmutated tree fails its selection: module skipped", flush=True)
+                    summary[key] = _summarize(key, db, judged)
+                    continue
+                print(f"[{key}] baseline passes ({time.monotonic() - t0:.0f} s)", flush=True)
+            for item in list(db.pending_work_items):
+                if args.report or (time.monotonic() - start) / 60 > args.budget_min:
+                    break
+                m = item.mutations[0]
+                t0 = time.monotonic()
+                result = mutate_and_test(item.mutations, command, spec["timeout"])
+                db.set_result(item.job_id, result)
+                print(f"[{key}] {m.module_path}:{m.start_pos[0]} {m.operator_name}#{m.occurrence}: "
+                      f"{(result.test_outcome or result.worker_outcome).value} ({time.monotonic() - t0:.0f} s)", flush=True)
+            summary[key] = _summarize(key, db, judged)
+    out = WORK / "summary.json"
+    out.write_text(json.dumps(summary, indent=1))
+    _print(summary)
+    return 0
+
+
+def _summarize(key: str, db, judged: list[dict]) -> dict:
+    counts = {"killed": 0, "survived": 0, "equivalent": 0, "pending": 0, "sampled_out": 0, "not_audited": 0,
+              "no_test": 0}
+    survivors = []
+    results = dict(db.results)
+    for item in db.work_items:
+        r = results.get(item.job_id)
+        m = item.mutations[0]
+        if r is None:
+            counts["pending"] += 1
+            continue
+        if r.worker_outcome == "skipped":
+            counts["not_audited" if r.output == "operator not audited" else "sampled_out"] += 1
+            continue
+        if r.worker_outcome == "no-test":
+            counts["no_test"] += 1
+            continue
+        if r.is_killed:
+            counts["killed"] += 1
+            continue
+        line = Path(m.module_path).read_text().splitlines()[m.start_pos[0] - 1]
+        j = _judged(key, line, m.operator_name, judged)
+        if j is not None and j.get("verdict") == "equivalent":
+            counts["equivalent"] += 1
+            continue
+        counts["survived"] += 1
+        survivors.append({"where": f"{m.module_path}:{m.start_pos[0]}", "operator": m.operator_name,
+                          "occurrence": m.occurrence, "line": line.strip(),
+                          "verdict": j.get("verdict") if j else "unjudged",
+                          "reason": j.get("reason") if j else "", "diff": r.diff})
+    run = counts["killed"] + counts["survived"]
+    counts["score"] = round(counts["killed"] / run, 3) if run else None
+    return {"counts": counts, "survivors": survivors}
+
+
+def _print(summary: dict) -> None:
+    k = sum(s["counts"]["killed"] for s in summary.values())
+    s_ = sum(s["counts"]["survived"] for s in summary.values())
+    e = sum(s["counts"]["equivalent"] for s in summary.values())
+    for key, s in summary.items():
+        c = s["counts"]
+        print(f"{key:16s} killed {c['killed']:4d}  survived {c['survived']:3d}  equivalent {c['equivalent']:3d}  "
+              f"pending {c['pending']:4d}  sampled-out {c['sampled_out']:4d}  score {c['score']}")
+        for v in s["survivors"]:
+            print(f"    SURVIVED {v['where']} {v['operator']}#{v['occurrence']} [{v['verdict']}]: {v['line']}")
+    if k + s_:
+        print(f"total: {k} killed of {k + s_} non-equivalent mutants run ({k / (k + s_):.1%}); {e} equivalent")
+    return None
+
+
+if __name__ == "__main__":
+    sys.exit(main())

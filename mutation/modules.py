@@ -1,0 +1,65 @@
+"""What the audit mutates, which fast tests judge each module, and which operators it applies."""
+from __future__ import annotations
+
+import re
+
+# The AVX-512 last-bit failure (issue 20 item 3) would make every mutant look killed.
+_LAST_BIT = "--deselect=tests/test_dvz.py::test_polar_bins_hold_the_nearest_point_of_each_front_sector"
+
+# key -> the files it mutates, the pytest selection that judges it (never tests/test_golden.py), the
+# Numba modules (file stems) whose cached kernels inline or call its kernels, and a per-mutant timeout (s).
+MODULES: dict[str, dict] = {
+    "geometry": dict(paths=["wcnav/geometry.py"],
+                     tests=["tests/test_geometry.py", "tests/test_kinematic.py", "tests/test_generators.py",
+                            "tests/test_oracles.py"],
+                     numba=["geometry", "kinematic", "physics", "dvz"], timeout=600),
+    "sensors": dict(paths=["wcnav/world/sensors.py"],
+                    tests=["tests/test_oracles.py", "tests/test_geometry.py", "tests/test_kinematic.py"],
+                    numba=["kinematic", "physics"], timeout=600),
+    "kinematics": dict(paths=["wcnav/agent/kinematics.py"],
+                       tests=["tests/test_kinematics.py", "tests/test_particle_filter.py", "tests/test_odometry.py",
+                              "-k", "not physics"],
+                       numba=["kinematics", "odometry", "particle_filter"], timeout=600),
+    "odometry": dict(paths=["wcnav/agent/odometry.py"],
+                     tests=["tests/test_odometry.py", "tests/test_particle_filter.py", "tests/test_oracles.py",
+                            "-k", "not physics"],
+                     numba=["odometry", "particle_filter"], timeout=600),
+    "particle_filter": dict(paths=["wcnav/agent/particle_filter.py"],
+                            tests=["tests/test_particle_filter.py", "tests/test_oracles.py"],
+                            numba=["particle_filter"], timeout=600),
+    "dvz": dict(paths=["wcnav/agent/dvz.py"], tests=["tests/test_dvz.py", "tests/test_navigation.py", _LAST_BIT],
+                numba=["dvz"], timeout=600),
+    "fuzzy": dict(paths=["wcnav/agent/fuzzy.py"], tests=["tests/test_fuzzy.py", "tests/test_oracles.py"],
+                  numba=[], timeout=600),
+    "navigator": dict(paths=["wcnav/agent/navigator.py", "wcnav/agent/localizers.py"],
+                      tests=["tests/test_navigation.py", "tests/test_oracles.py", "tests/test_agents.py"],
+                      numba=[], timeout=900),
+    "kalman": dict(paths=["wcnav/agent/kalman.py", "wcnav/agent/range_model.py", "wcnav/agent/dead_reckoning.py"],
+                   tests=["tests/test_kalman.py"], numba=[], timeout=600),
+    "agent_api": dict(paths=["wcnav/agent/protocol.py", "wcnav/agent/registry.py"],
+                      tests=["tests/test_agents.py"], numba=[], timeout=900),
+    "metrics": dict(paths=["wcnav/evaluation/metrics.py"],
+                    tests=["tests/test_oracles.py", "tests/test_navigation.py", "tests/test_particle_filter.py"],
+                    numba=[], timeout=600),
+    "replay": dict(paths=["wcnav/logs/replay.py"], tests=["tests/test_oracles.py", "tests/test_logs.py", "-k",
+                                                           "replay"], numba=[], timeout=600),
+    "odometry_check": dict(paths=["wcnav/evaluation/odometry_check.py"], tests=["tests/test_odometry.py"],
+                           numba=[], timeout=900),
+}
+
+_ARITH = "Add|Sub|Mul|Div|Pow"
+_ORDER = "Eq|NotEq|Lt|LtE|Gt|GtE"
+_AUDITED = re.compile(
+    rf"core/(ReplaceBinaryOperator_({_ARITH})_({_ARITH})"
+    rf"|ReplaceComparisonOperator_({_ORDER})_({_ORDER})|ReplaceComparisonOperator_(Is_IsNot|IsNot_Is|In_NotIn|NotIn_In)"
+    r"|ReplaceUnaryOperator_(USub|UAdd|Not)_(USub|UAdd|Not|Delete)"
+    r"|AddNot|ReplaceAndWithOr|ReplaceOrWithAnd|ReplaceTrueWithFalse|ReplaceFalseWithTrue"
+    r"|ReplaceBreakWithContinue|ReplaceContinueWithBreak|ZeroIterationForLoop|NumberReplacer|ExceptionReplacer)$")
+
+
+def audited(operator: str) -> bool:
+    """Plausible slips only: arithmetic among + - * / **, ordering comparisons, signs, negations, boolean
+    operators and constants, loop control, numbers, exception types. Not audited: bitwise and shift
+    operators, // and % as targets (on floats they mostly crash at once), decorator removal (an
+    ``@njit`` removed is the same computation) and Cosmic Ray's variable inserter/replacer."""
+    return _AUDITED.match(operator) is not None
