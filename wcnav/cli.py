@@ -61,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
         if name == "replay":
             q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
 
+    x = sub.add_parser("export", help="write a log's trajectories for other tools (TUM for evo)")
+    x.add_argument("log")
+    x.add_argument("--format", choices=("tum",), default="tum")
+    x.add_argument("--out", required=True, help="output folder")
+
     o = sub.add_parser("odometry", help="validate odometry error models against physics")
     o.add_argument("--config", default=None)
     o.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -152,6 +157,11 @@ def _cmd_logs(args) -> int:
     return getattr(commands, args.command)(args)
 
 
+def _cmd_export(args) -> int:
+    from wcnav.logs import export
+    return export.main(args)
+
+
 def _cmd_odometry(args) -> int:
     from wcnav.evaluation import odometry_check
     return odometry_check.main(args)
@@ -159,7 +169,7 @@ def _cmd_odometry(args) -> int:
 
 COMMANDS = {"scenarios": _cmd_scenarios, "check": _cmd_check, "run": _cmd_run, "suite": _cmd_suite,
             "info": _cmd_logs, "plot": _cmd_logs, "replay": _cmd_logs, "render": _cmd_logs,
-            "odometry": _cmd_odometry}
+            "odometry": _cmd_odometry, "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,34 @@
+"""``wcnav export LOG --format FORMAT --out DIR``: a run log's trajectories for other tools.
+
+Formats: ``tum`` (:mod:`wcnav.logs.export.tum`, for evo and the TUM RGB-D tools).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from wcnav.config import ConfigError
+
+FORMATS = ("tum",)
+
+
+def export(log_path, fmt: str, out):
+    """Write the log's trajectories in ``fmt`` under ``out``; return (files written, the log)."""
+    from wcnav.logs import reader
+    if fmt not in FORMATS:
+        raise ConfigError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    from wcnav.logs.export import tum
+    log = reader.read(log_path, topics=tum.TOPICS)
+    log.run                                     # ConfigError if not a wcnav run log
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"{out}: cannot create the output folder ({e.strerror or e})") from None
+    return tum.write(log, out), log
+
+
+def main(args) -> int:
+    files, log = export(args.log, args.format, args.out)
+    note = "" if log.complete else f" (incomplete log: {log.problem}; the recovered prefix)"
+    print(f"wrote {', '.join(str(f) for f in files)}{note}")
+    return 0
