@@ -17,27 +17,30 @@
   r (w_R - w_L) / L (nominal r and L: what the controller asked for).
 
 The shortest path (docs/metrics.md): the obstacles (known and unknown) are inflated by the
-footprint's inscribed radius — the distance from the axle midpoint to the nearest footprint edge,
-so that every collision-free pose has its reference point at least that far from every obstacle
-and ``l`` never exceeds a path the chair could drive (SPL <= 1). Cells of an occupancy grid are
-free when their centre is at least that radius from every obstacle; Dijkstra's algorithm
-runs over the 16-neighbourhood (moves (1,0), (1,1), (2,1) and their symmetries, each allowed
-when every cell of the rectangle it spans is free; cost = the move's Euclidean length), and the
-cell path is then shortened by string pulling (a vertex is dropped while the straight segment
-past it stays at least the radius from every obstacle).
+footprint's inscribed radius r — the distance from the axle midpoint to the nearest footprint
+edge, so that every collision-free pose has its reference point at least r from every obstacle
+and ``l`` is never longer than a path the chair could drive (SPL <= 1). A cell of an occupancy
+grid (side h) is free when its centre is at least r from every obstacle. Theta* (Nash, Daniel,
+Koenig & Felner, "Theta*: Any-Angle Path Planning on Grids", AAAI 2007) searches the free cells
+8-connected (no corner cutting) and lets a cell take its predecessor's parent when the straight
+segment between them has line of sight — every point sampled along it, four per cell, lies in a
+free cell — so the path is a polyline of any angle, not a staircase. The segments from the exact
+start and to the exact target close it. A point in a free cell may be up to h/sqrt(2) closer to
+an obstacle than r; at the default h = 0.05 m the length is within about 1 % of the exact
+shortest path (measured against the tangent-arc-tangent path around a disc in the tests).
 """
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from wcnav import geometry
 
 TOUCH = 1e-9        # m: a disc touching an obstacle (distance == radius, up to rounding) is free
-MOVES = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)
-         if (abs(di), abs(dj)) in ((1, 0), (0, 1), (1, 1), (2, 1), (1, 2))]
 
 
 def inscribed_radius(footprint) -> float:
@@ -72,66 +75,77 @@ def occupancy(world: geometry.Map, radius: float, bounds, cell: float) -> Grid:
     return Grid(x0, y0, cell, free)
 
 
-def move_allowed(free: np.ndarray, di: int, dj: int) -> np.ndarray:
-    """(rows, cols) bool: the move (di, dj) from each cell stays inside the grid and every cell
-    of the rectangle spanned by the two cells is free."""
+@numba.njit(cache=True)
+def line_of_sight(free, a, b) -> bool:
+    """Every point sampled along the segment between cells a and b (four per cell along the
+    longer axis) lies in a free cell."""
+    di, dj = b[0] - a[0], b[1] - a[1]
+    n = 4 * max(abs(di), abs(dj))
+    for k in range(n + 1):
+        t = k / n if n > 0 else 0.0
+        i = int(math.floor(a[0] + t * di + 0.5))
+        j = int(math.floor(a[1] + t * dj + 0.5))
+        if not free[i, j]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _theta_star(free, s0, s1, g0, g1):
     rows, cols = free.shape
-    ok = np.zeros_like(free)
-    i0, i1 = max(0, -di), rows - max(0, di)
-    j0, j1 = max(0, -dj), cols - max(0, dj)
-    block = np.ones((i1 - i0, j1 - j0), bool)
-    for a in range(min(0, di), max(0, di) + 1):
-        for b in range(min(0, dj), max(0, dj) + 1):
-            block &= free[i0 + a:i1 + a, j0 + b:j1 + b]
-    ok[i0:i1, j0:j1] = block
-    return ok
+    n = rows * cols
+    cost = np.full(n, np.inf)
+    parent = np.full(n, -1, np.int64)
+    closed = np.zeros(n, np.bool_)
+    s, g = s0 * cols + s1, g0 * cols + g1
+    cost[s] = 0.0
+    parent[s] = s
+    heap = [(math.hypot(g0 - s0, g1 - s1), s)]
+    while len(heap):
+        _, u = heapq.heappop(heap)
+        if closed[u]:
+            continue
+        closed[u] = True
+        if u == g:
+            break
+        ui, uj = u // cols, u % cols
+        p = parent[u]
+        pi, pj = p // cols, p % cols
+        for di in range(-1, 2):
+            for dj in range(-1, 2):
+                vi, vj = ui + di, uj + dj
+                if (di == 0 and dj == 0) or vi < 0 or vj < 0 or vi >= rows or vj >= cols:
+                    continue
+                if not free[vi, vj] or (di != 0 and dj != 0 and not (free[ui, vj] and free[vi, uj])):
+                    continue
+                v = vi * cols + vj
+                if closed[v]:
+                    continue
+                if line_of_sight(free, (pi, pj), (vi, vj)):
+                    par, c = p, cost[p] + math.hypot(vi - pi, vj - pj)
+                else:
+                    par, c = u, cost[u] + math.hypot(di, dj)
+                if c < cost[v]:
+                    cost[v] = c
+                    parent[v] = par
+                    heapq.heappush(heap, (c + math.hypot(g0 - vi, g1 - vj), v))
+    return cost[g], parent
 
 
 def grid_path(grid: Grid, s: tuple[int, int], g: tuple[int, int]):
-    """Dijkstra over the 16-neighbourhood: (length in m, cell path (K, 2)) or (inf, None)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-    rows, cols = grid.free.shape
-    n = rows * cols
-    src, dst, w = [], [], []
-    flat = np.arange(n).reshape(rows, cols)
-    for di, dj in MOVES:
-        ok = move_allowed(grid.free, di, dj)
-        a = flat[ok]
-        src.append(a)
-        dst.append(a + di * cols + dj)
-        w.append(np.full(len(a), grid.h * math.hypot(di, dj)))
-    graph = coo_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(n, n)).tocsr()
-    si, gi = s[0] * cols + s[1], g[0] * cols + g[1]
-    dist, pred = dijkstra(graph, directed=True, indices=si, return_predecessors=True)
-    if not np.isfinite(dist[gi]):
+    """Theta* from cell s to cell g: (length in m, the path's cells (K, 2)) or (inf, None)."""
+    cost, parent = _theta_star(grid.free, int(s[0]), int(s[1]), int(g[0]), int(g[1]))
+    if not np.isfinite(cost):
         return math.inf, None
-    path = [gi]
-    while path[-1] != si:
-        path.append(int(pred[path[-1]]))
+    cols = grid.free.shape[1]
+    u, path = g[0] * cols + g[1], []
+    while True:
+        path.append(u)
+        if parent[u] == u:
+            break
+        u = int(parent[u])
     path = np.array(path[::-1])
-    return float(dist[gi]), np.column_stack([path // cols, path % cols])
-
-
-def segment_clear(world: geometry.Map, a, b, radius: float, step: float) -> bool:
-    """The segment a-b stays at least ``radius`` from every obstacle (sampled every ``step``)."""
-    n = max(2, int(math.ceil(math.dist(a, b) / step)) + 1)
-    s = np.linspace(0.0, 1.0, n)[:, None]
-    pts = np.asarray(a, float)[None, :] * (1.0 - s) + np.asarray(b, float)[None, :] * s
-    return bool(np.all(world.points_distance(pts) >= radius - TOUCH))
-
-
-def string_pull(world: geometry.Map, pts: np.ndarray, radius: float, step: float) -> np.ndarray:
-    """Drop polyline vertices while the shortcut past them stays clear."""
-    out = [pts[0]]
-    i = 0
-    while i < len(pts) - 1:
-        k = i + 1
-        while k + 1 < len(pts) and segment_clear(world, pts[i], pts[k + 1], radius, step):
-            k += 1
-        out.append(pts[k])
-        i = k
-    return np.array(out)
+    return float(cost) * grid.h, np.column_stack([path // cols, path % cols])
 
 
 def shortest_path(world: geometry.Map, start, goal, radius: float, cell: float = 0.05,
@@ -158,12 +172,24 @@ def shortest_path(world: geometry.Map, start, goal, radius: float, cell: float =
         if best is None:
             return math.inf, None
         ends.append(best[1])
-    length, cells = grid_path(grid, ends[0], ends[1])
+    _, cells = grid_path(grid, ends[0], ends[1])
     if cells is None:
         return math.inf, None
-    pts = np.vstack([start, grid.centre(cells), goal])
-    poly = string_pull(world, pts, radius, cell / 4)
+    poly = np.vstack([start, grid.centre(cells), goal])
+    keep = np.r_[True, np.any(np.diff(poly, axis=0) != 0, axis=1)]
+    poly = poly[keep]
+    if len(poly) > 2 and _clear(world, poly[0], poly[2], radius, cell):     # the exact ends replace
+        poly = np.delete(poly, 1, axis=0)                                    # their cells' centres
+    if len(poly) > 2 and _clear(world, poly[-3], poly[-1], radius, cell):
+        poly = np.delete(poly, -2, axis=0)
     return float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1))), poly
+
+
+def _clear(world, a, b, radius, cell) -> bool:
+    n = max(2, int(math.ceil(4 * math.dist(a, b) / cell)) + 1)
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    pts = np.asarray(a)[None, :] * (1.0 - s) + np.asarray(b)[None, :] * s
+    return bool(np.all(world.points_distance(pts) >= radius - cell / math.sqrt(2)))
 
 
 def spl(success: bool, path_length: float, shortest: float) -> float | None:
