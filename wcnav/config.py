@@ -260,6 +260,23 @@ class PassCriteria(Strict):
     max_pf_rmse: NonNeg | None = Field(None, description="m")
     max_time_to_target: PosFloat | None = Field(None, description="s")
     pf_beats_odometry: bool | None = Field(None, description="pf_rmse_m < odom_rmse_m")
+    # navigation metrics (docs/metrics.md)
+    min_spl: Annotated[float, Field(ge=0, le=1)] | None = Field(None, description="smallest spl allowed")
+    max_danger_time_frac: Annotated[float, Field(ge=0, le=1)] | None = Field(
+        None, description="largest fraction of steps closer than metrics.safety_distance")
+    max_mean_abs_accel: NonNeg | None = Field(None, description="m/s^2, mean_abs_accel_mps2")
+    max_rms_jerk: NonNeg | None = Field(None, description="m/s^3, rms_jerk_mps3")
+    max_cmd_speed_tv: NonNeg | None = Field(None, description="m/s, cmd_speed_tv_mps")
+    max_cmd_yaw_rate_tv: NonNeg | None = Field(None, description="rad/s, cmd_yaw_rate_tv_rps")
+    max_curvature_p95: NonNeg | None = Field(None, description="1/m, curvature_p95_per_m")
+    max_total_turn: NonNeg | None = Field(None, description="deg, total_turn_deg")
+
+
+class MetricsParams(Strict):
+    """Parameters of the navigation metrics (docs/metrics.md)."""
+    safety_distance: NonNeg = Field(0.2, description="m; danger_time_frac counts the steps with clearance below this")
+    pivot_speed: NonNeg = Field(0.05, description="m/s; slower steps are pivot turns, left out of curvature_p95_per_m")
+    path_cell: PosFloat = Field(0.05, description="m, grid cell of the shortest path behind spl")
 
 
 class Generator(Strict):
@@ -290,6 +307,7 @@ class Scenario(Strict):
     generator: Generator | None = None
     generated_seed: int | None = Field(None, description="set by the generator: the seed whose field this is")
     pass_: PassCriteria = Field(default_factory=PassCriteria, alias="pass")
+    metrics: MetricsParams = Field(default_factory=MetricsParams, description="navigation-metric parameters")
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
 

@@ -230,3 +230,41 @@ def command_variation(action, wheel_radius: float, track: float) -> dict:
     om = wheel_radius * (w[:, 1] - w[:, 0]) / track
     return {"cmd_speed_tv_mps": float(np.sum(np.abs(np.diff(v)))),
             "cmd_yaw_rate_tv_rps": float(np.sum(np.abs(np.diff(om))))}
+
+
+def metrics(scenario, t, truth, v, omega, clearance, action, reached: bool) -> dict:
+    """Every navigation metric of one run from its per-step arrays (truth (N, 3), the world's
+    v, omega and clearance, the commanded wheel speeds (N, 2)); parameters from ``scenario.metrics``."""
+    truth = np.asarray(truth, float).reshape(-1, 3)
+    p = float(np.sum(np.hypot(np.diff(truth[:, 0]), np.diff(truth[:, 1]))))
+    world = geometry.Map.from_obstacles(scenario.obstacles)
+    prm = scenario.metrics
+    shortest, _ = shortest_path(world, truth[0, :2], (scenario.target.x, scenario.target.y),
+                                inscribed_radius(scenario.chair.footprint), cell=prm.path_cell)
+    out = {"shortest_path_m": shortest if math.isfinite(shortest) else None,
+           "spl": spl(reached, p, shortest),
+           "danger_time_frac": danger_time_frac(clearance, prm.safety_distance),
+           **comfort(t, v, omega, truth[:, 2], prm.pivot_speed)}
+    if action is not None and len(action):
+        out.update(command_variation(action, scenario.chair.wheel_radius, scenario.chair.track))
+    return out
+
+
+# [pass] criterion -> (metric, "max" | "min")
+CRITERIA = {"min_spl": ("spl", "min"), "max_danger_time_frac": ("danger_time_frac", "max"),
+            "max_mean_abs_accel": ("mean_abs_accel_mps2", "max"), "max_rms_jerk": ("rms_jerk_mps3", "max"),
+            "max_cmd_speed_tv": ("cmd_speed_tv_mps", "max"), "max_cmd_yaw_rate_tv": ("cmd_yaw_rate_tv_rps", "max"),
+            "max_curvature_p95": ("curvature_p95_per_m", "max"), "max_total_turn": ("total_turn_deg", "max")}
+
+
+def failures(m: dict, criteria) -> list[dict]:
+    """The navigation criteria of ``criteria`` that ``m`` fails (a missing metric fails)."""
+    out = []
+    for name, (metric, kind) in CRITERIA.items():
+        bound = getattr(criteria, name, None)
+        if bound is None:
+            continue
+        value = m.get(metric)
+        if value is None or (value < bound if kind == "min" else value > bound):
+            out.append({"criterion": name, "value": value, "bound": bound})
+    return out
