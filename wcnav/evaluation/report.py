@@ -1,6 +1,7 @@
 """Suite reports: summary.md (a table per scenario), plots, JUnit XML, and the terminal table."""
 from __future__ import annotations
 
+import math
 import statistics
 import xml.etree.ElementTree as ET
 from collections import defaultdict
@@ -12,6 +13,20 @@ import numpy as np
 METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
            "odom_rmse_m": max, "odom_final_error_m": max, "pf_rmse_m": max, "pf_final_error_m": max,
            "max_wheel_slip": max, "p95_wheel_slip": max, "real_time_factor": min}
+
+
+def _farthest_from_1(vals):
+    return max(vals, key=lambda v: abs(math.log(v)) if v > 0 else math.inf)
+
+
+# the field-standard metrics (docs/metrics.md), a second table per scenario
+FIELD_METRICS = {"odom_ape_rot_rmse_deg": max, "odom_ape_trans_rmse_origin_m": max,
+                 "odom_rpe_trans_1m_rmse_m": max, "odom_drift_pct_5m": max,
+                 "est_ape_trans_rmse_m": max, "est_ape_rot_rmse_deg": max, "est_rpe_trans_1m_rmse_m": max,
+                 "est_drift_pct_5m": max, "est_anees": _farthest_from_1, "est_nees_in_95_frac": min,
+                 "spl": min, "danger_time_frac": max, "mean_abs_accel_mps2": max, "rms_jerk_mps3": max,
+                 "cmd_speed_tv_mps": max, "cmd_yaw_rate_tv_rps": max, "curvature_p95_per_m": max,
+                 "total_turn_deg": max}
 
 
 def _groups(results):
@@ -27,12 +42,12 @@ def _fmt(v):
     return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
-def summary_rows(results):
-    """(scenario, engine, runs, passed, {metric: (median, worst)})."""
+def summary_rows(results, metrics=None):
+    """(scenario, engine, runs, passed, {metric: (median, worst)}) for ``metrics`` (METRICS)."""
     rows = []
     for (scenario, engine), rs in sorted(_groups(results).items()):
         stats = {}
-        for m, worst in METRICS.items():
+        for m, worst in (metrics or METRICS).items():
             vals = [r["metrics"].get(m) for r in rs if r["metrics"].get(m) is not None]
             stats[m] = (statistics.median(vals), worst(vals)) if vals else (None, None)
         rows.append((scenario, engine, len(rs), sum(r["passed"] for r in rs), stats))
@@ -53,6 +68,7 @@ def summary_md(results, suite) -> str:
             cells = " | ".join(f"{_fmt(a)} / {_fmt(b)}" for a, b in stats.values())
             lines.append(f"| {engine} | {n} | {ok / n:.0%} | {cells} |")
         lines.append("")
+        lines += _field_table(results, scenario)
         fails = [r for r in results if r["scenario"] == scenario and not r["passed"]]
         if fails:
             lines += ["Failed runs:", ""]
@@ -61,8 +77,22 @@ def summary_md(results, suite) -> str:
                                 for f in r["failures"])
                 lines.append(f"- `{r['run_id']}`: {why}")
             lines.append("")
-    lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.", ""]
+    lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.",
+              "Metric definitions and the evo commands that reproduce them: wcnav's docs/metrics.md.", ""]
     return "\n".join(lines)
+
+
+def _field_table(results, scenario) -> list[str]:
+    """The field-standard metrics of ``scenario`` (those any run has), median / worst."""
+    rows = summary_rows([r for r in results if r["scenario"] == scenario], FIELD_METRICS)
+    have = [m for m in FIELD_METRICS if any(row[4][m][0] is not None for row in rows)]
+    if not have:
+        return []
+    lines = ["| engine | " + " | ".join(f"{m} (median / worst)" for m in have) + " |",
+             "|---|" + "---|" * len(have)]
+    for _, engine, _, _, stats in rows:
+        lines.append(f"| {engine} | " + " | ".join(f"{_fmt(stats[m][0])} / {_fmt(stats[m][1])}" for m in have) + " |")
+    return lines + [""]
 
 
 def junit_xml(results, suite) -> str:
