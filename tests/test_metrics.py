@@ -343,3 +343,30 @@ def test_unusable_covariances_are_left_out():
     q = consistency.nees(est, cov, truth)
     assert q[0] == pytest.approx(0.03) and np.isnan(q[1:]).all()
     assert consistency.metrics("est", est, np.full((3, 3, 3), np.nan), truth) == {}
+
+
+# --------------------------------------------------------------------------- reports and verdicts
+def test_summary_shows_the_field_metrics_median_and_worst():
+    from wcnav.config import Suite
+    from wcnav.evaluation import report
+    base = {"final_distance_m": 0.1, "collisions": 0, "min_clearance_m": 0.3}
+    results = [{"scenario": "s", "engine": "kinematic", "seed": i, "passed": True, "failures": [],
+                "run_id": f"s-{i}", "metrics": {**base, "spl": spl, "est_anees": an}}
+               for i, (spl, an) in enumerate([(0.9, 1.1), (0.5, 0.2), (0.8, 3.0)])]
+    md = report.summary_md(results, Suite(name="t", scenarios=["s"]))
+    head = next(line for line in md.splitlines() if "spl (median / worst)" in line)
+    row = md.splitlines()[md.splitlines().index(head) + 2]
+    cells = dict(zip([c.strip() for c in head.split("|")], [c.strip() for c in row.split("|")]))
+    assert cells["spl (median / worst)"] == "0.8 / 0.5"
+    assert cells["est_anees (median / worst)"] == "1.1 / 0.2"       # 0.2 is farther from 1 than 3.0
+    assert "danger_time_frac (median / worst)" not in head          # no run has it: no column
+
+
+def test_navigation_criteria_fail_with_value_and_bound():
+    from wcnav.config import PassCriteria
+    c = PassCriteria(min_spl=0.8, max_danger_time_frac=0.05, max_rms_jerk=2.0)
+    m = {"spl": 0.7, "danger_time_frac": 0.05, "rms_jerk_mps3": None}
+    assert navigation.failures(m, c) == [{"criterion": "min_spl", "value": 0.7, "bound": 0.8},
+                                         {"criterion": "max_rms_jerk", "value": None, "bound": 2.0}]
+    assert navigation.failures({"spl": 0.9, "danger_time_frac": 0.0, "rms_jerk_mps3": 1.0}, c) == []
+    assert set(navigation.CRITERIA) <= set(PassCriteria.model_fields)
