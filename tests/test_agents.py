@@ -104,8 +104,10 @@ def test_an_agent_without_telemetry_through_run_suite_and_replay(tmp_path, capsy
     assert code in (0, 1)
     res = json.loads((out / "result.json").read_text())
     assert res["agent"] == {"kind": BLIND, "entry_point": BLIND, "source": "module:factory", "version": "unknown"}
-    assert set(res["unavailable"]) == {"est_rmse_m", "est_final_error_m", "odom_rmse_m", "odom_final_error_m",
-                                       "mode_switches"}
+    from wcnav.evaluation.metrics import NEEDS          # with the evo/consistency metrics of each track
+    assert set(res["unavailable"]) == set(NEEDS) >= {"est_rmse_m", "est_final_error_m", "odom_rmse_m",
+                                                     "odom_final_error_m", "mode_switches", "est_ape_rot_rmse_deg",
+                                                     "odom_drift_pct_5m", "est_anees"}
     assert not set(res["unavailable"]) & set(res["metrics"])
     assert "not available" in capsys.readouterr().out
     # a log without estimate, odometry, particles or zone topics, which replays exactly
@@ -132,7 +134,9 @@ def test_an_agent_without_telemetry_through_run_suite_and_replay(tmp_path, capsy
     lines = [json.loads(x) for x in (tmp_path / "suite" / "results.jsonl").read_text().splitlines()]
     kinds = {r["agent"]["kind"]: r for r in lines}
     assert set(kinds) == {"paper", BLIND}
-    assert kinds["paper"]["unavailable"] == [] and "pf_rmse_m" in kinds["paper"]["metrics"]
+    # the paper agent's particle filter gives no covariance (yet): no consistency metrics
+    assert set(kinds["paper"]["unavailable"]) <= {"est_anees", "est_nees_in_95_frac"}
+    assert "pf_rmse_m" in kinds["paper"]["metrics"]
     assert "est_rmse_m" in kinds[BLIND]["unavailable"] and "pf_rmse_m" not in kinds[BLIND]["metrics"]
 
 
@@ -236,7 +240,7 @@ def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
     out = tmp_path / "run"
     r = wcnav.run("paper-fig3", engine="kinematic", out=out, plot=False,
                   overrides={"agent.kind": "my_pkg.nav:make_agent", "agent.params.speed": 0.3})
-    assert r["unavailable"] == [] or set(r["unavailable"]) <= {"mode_switches"}
+    assert set(r["unavailable"]) <= {"mode_switches", "est_anees", "est_nees_in_95_frac"}
     assert r["metrics"]["est_rmse_m"] == r["metrics"]["odom_rmse_m"] and "pf_rmse_m" not in r["metrics"]
     assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
     assert r["metrics"]["path_length_m"] > 1.0

@@ -22,10 +22,11 @@ RUNS.append(("paper-fig3", 0, "physics"))
 
 
 def trace_sha256(trace_npz) -> str:
-    """sha256 of every array of a run's trace.npz (truth, odometry, estimate, mode, t): bit for bit."""
+    """sha256 of the arrays a run's trace.npz had when the hashes were made (truth, odometry,
+    estimate, mode, t; arrays added since are not hashed): bit for bit."""
     z = np.load(trace_npz)
     h = hashlib.sha256()
-    for k in sorted(z.files):
+    for k in sorted(set(z.files) & {"t", "truth", "odom", "estimate", "mode"}):
         h.update(k.encode())
         h.update(np.ascontiguousarray(z[k]).tobytes())
     return h.hexdigest()

@@ -35,11 +35,12 @@ REL = 1e-9
 
 @pytest.fixture(scope="module", params=["kinematic", "physics"])
 def run(request, tmp_path_factory):
-    """A paper-fig5 run of each engine (long enough for 5 m drift pairs), exported to TUM."""
+    """A whole paper-fig3 run of each engine (it reaches the target after 6 m: pairs 5 m apart
+    exist), its log exported to TUM files."""
     out = tmp_path_factory.mktemp(request.param)
-    limit = 30 if request.param == "kinematic" else 25
-    result = wcnav.run("paper-fig5", engine=request.param, seed=0, out=out / "run",
-                       overrides={"time_limit": limit}, plot=False, log_particles="none")
+    result = wcnav.run("paper-fig3", engine=request.param, seed=0, out=out / "run", plot=False,
+                       log_particles="none")
+    assert result["metrics"]["reached_target"] and result["metrics"]["path_length_m"] > 5.5
     assert cli.main(["export", str(out / "run" / "run.mcap"), "--format", "tum", "--out", str(out / "tum")]) == 0
     log = reader.read(out / "run" / "run.mcap", topics=[L.AGENT_STATE, L.GROUND_TRUTH, L.OBSERVATION])
     return {"dir": out, "tum": out / "tum", "result": result, "log": log, "trace": log.trace().arrays()}
@@ -69,35 +70,50 @@ def _evo_values(tum: Path, name: str, key: str) -> dict:
     return out
 
 
-@pytest.mark.parametrize("track", [("odometry.tum", "odom", "odom"), ("estimate.tum", "est", "estimate")])
-def test_every_evo_metric_agrees_with_evo_on_the_exported_files(run, track):
-    name, key, field = track
-    a = run["trace"]
-    ours = localization.metrics(key, a[field], a["truth"], origin=(key == "odom"))
+@pytest.mark.parametrize("track", [("odometry.tum", "odom"), ("estimate.tum", "est")])
+def test_every_evo_metric_in_result_json_agrees_with_evo_on_the_exported_files(run, track):
+    name, key = track
+    ours = run["result"]["metrics"]
     want = _evo_values(run["tum"], name, key)
     assert set(want) <= set(ours)
     for k, v in want.items():
         assert ours[k] == pytest.approx(float(v), rel=REL, abs=0), k
-    # the legacy RMSE keeps its meaning: it is evo's APE translation RMSE
-    legacy = "odom_rmse_m" if key == "odom" else "pf_rmse_m"
-    assert run["result"]["metrics"][legacy] == pytest.approx(want[f"{key}_ape_trans_rmse_m"], rel=REL)
+    # the former RMSE keeps its meaning: it is evo's APE translation RMSE
+    assert ours[f"{key}_rmse_m"] == pytest.approx(want[f"{key}_ape_trans_rmse_m"], rel=REL)
+    assert ours["path_length_m"] == pytest.approx(
+        file_interface.read_tum_trajectory_file(run["tum"] / "truth.tum").path_length, rel=REL)
 
 
 def test_the_documented_evo_commands_reproduce_the_numbers(run, tmp_path):
     """docs/metrics.md gives evo commands: run two of them as a user would, read evo's results."""
-    a = run["trace"]
-    ours = localization.metrics("odom", a["odom"], a["truth"], origin=True)
+    ours = run["result"]["metrics"]
     bindir = Path(sys.executable).parent
     tum = run["tum"]
     cases = [(["evo_ape", "tum", tum / "truth.tum", tum / "odometry.tum", "--align_origin"], "rmse",
               ours["odom_ape_trans_rmse_origin_m"]),
-             (["evo_rpe", "tum", tum / "truth.tum", tum / "odometry.tum", "-d", "5", "-u", "m", "--all_pairs",
-               "--pairs_from_reference"], "mean", ours["odom_drift_pct_5m"] * 5 / 100)]
+             (["evo_rpe", "tum", tum / "truth.tum", tum / "estimate.tum", "-d", "5", "-u", "m", "--all_pairs",
+               "--pairs_from_reference"], "mean", ours["est_drift_pct_5m"] * 5 / 100)]
     for i, (cmd, stat, value) in enumerate(cases):
         res = tmp_path / f"r{i}.zip"
         cmd = [str(bindir / cmd[0])] + [str(c) for c in cmd[1:]] + ["--save_results", str(res), "--no_warnings"]
         subprocess.run(cmd, check=True, capture_output=True)
         assert file_interface.load_res_file(res).stats[stat] == pytest.approx(value, rel=REL, abs=0)
+
+
+def test_the_log_and_trace_npz_keep_what_every_metric_needs(run):
+    """Recomputed from trace.npz the metrics are result.json's exactly; from the MCAP log too, but
+    for the time steps (integer nanoseconds there) in the finite differences."""
+    from wcnav.evaluation import metrics
+    res = run["result"]["metrics"]
+    sc = run["log"].scenario()
+    z = dict(np.load(run["dir"] / "run" / "trace.npz"))
+    again = metrics.field_metrics(z, sc, res["reached_target"])
+    assert len(again) == 30 and again == {k: res[k] for k in again}
+    from_log = metrics.field_metrics(run["trace"], sc, res["reached_target"])
+    assert from_log.keys() == again.keys()
+    assert all(from_log[k] == pytest.approx(v, rel=1e-9) for k, v in again.items())
+    assert set(run["result"]["unavailable"]) == {"est_anees", "est_nees_in_95_frac"}   # no covariance given
+    assert np.isnan(z["estimate_cov"]).all() and z["action"].shape == (len(z["t"]), 2)
 
 
 def test_tum_files_hold_every_step_at_full_precision(run):
@@ -274,10 +290,10 @@ def test_spl_definition():
 
 
 def test_navigation_metrics_of_a_run_against_plain_numpy(run):
-    """SPL and the comfort metrics from the logged truth and commands, recomputed here."""
-    log, res = run["log"], run["result"]
+    """SPL and the comfort metrics in result.json, recomputed here from the logged messages."""
+    log, m = run["log"], run["result"]["metrics"]
     sc = log.scenario()
-    gt = [m for _, m in log.series(L.GROUND_TRUTH)]
+    gt = [g for _, g in log.series(L.GROUND_TRUTH)]
     st_ = dict(log.series(L.AGENT_STATE))
     t = np.array([t for t, _ in log.series(L.GROUND_TRUTH)]) / 1e9
     v, om = np.array([g["v"] for g in gt]), np.array([g["omega"] for g in gt])
@@ -286,22 +302,32 @@ def test_navigation_metrics_of_a_run_against_plain_numpy(run):
     act = np.array([st_[k]["action"] for k, _ in log.series(L.GROUND_TRUTH)])
     dt = sc.agent.control_period
     assert np.allclose(np.diff(t), dt)
-    c = navigation.comfort(t, v, om, th, pivot_speed=0.05)
-    assert c["mean_abs_accel_mps2"] == pytest.approx(np.mean(np.abs(np.diff(v))) / dt, rel=1e-9)
-    assert c["rms_jerk_mps3"] == pytest.approx(np.sqrt(np.mean(((v[2:] - 2 * v[1:-1] + v[:-2]) / dt ** 2) ** 2)), rel=1e-6)
-    keep = np.abs(v) >= 0.05
-    assert c["curvature_p95_per_m"] == pytest.approx(np.quantile(np.abs(om[keep]) / np.abs(v[keep]), 0.95), rel=1e-12)
-    assert c["total_turn_deg"] == pytest.approx(np.degrees(np.abs(np.diff(np.unwrap(th))).sum()), rel=1e-9)
+    assert m["mean_abs_accel_mps2"] == pytest.approx(np.mean(np.abs(np.diff(v))) / dt, rel=1e-9)
+    assert m["rms_jerk_mps3"] == pytest.approx(np.sqrt(np.mean(((v[2:] - 2 * v[1:-1] + v[:-2]) / dt ** 2) ** 2)),
+                                               rel=1e-6)
+    keep = np.abs(v) >= sc.metrics.pivot_speed
+    assert 0 < keep.sum() < len(v)                          # the run has pivot turns to leave out
+    assert m["curvature_p95_per_m"] == pytest.approx(np.quantile(np.abs(om[keep]) / np.abs(v[keep]), 0.95), rel=1e-12)
+    assert m["total_turn_deg"] == pytest.approx(np.degrees(np.abs(np.diff(np.unwrap(th))).sum()), rel=1e-9)
     r, track = sc.chair.wheel_radius, sc.chair.track
-    cv = navigation.command_variation(act, r, track)
-    assert cv["cmd_speed_tv_mps"] == pytest.approx(np.abs(np.diff(act @ [r / 2, r / 2])).sum(), rel=1e-9)
-    assert cv["cmd_yaw_rate_tv_rps"] == pytest.approx(np.abs(np.diff(act @ [-r / track, r / track])).sum(), rel=1e-9)
+    assert m["cmd_speed_tv_mps"] == pytest.approx(np.abs(np.diff(act @ [r / 2, r / 2])).sum(), rel=1e-9)
+    assert m["cmd_yaw_rate_tv_rps"] == pytest.approx(np.abs(np.diff(act @ [-r / track, r / track])).sum(), rel=1e-9)
+    assert m["danger_time_frac"] == np.count_nonzero(clear < sc.metrics.safety_distance) / len(clear)
     assert navigation.danger_time_frac(clear, 0.4) == np.count_nonzero(clear < 0.4) / len(clear)
     world = geometry.Map.from_obstacles(sc.obstacles)
     l, _ = navigation.shortest_path(world, xy[0], (sc.target.x, sc.target.y), navigation.inscribed_radius(sc.chair.footprint))
     p = np.hypot(*np.diff(xy, axis=0).T).sum()
-    assert p == pytest.approx(res["metrics"]["path_length_m"], rel=1e-12)
-    assert navigation.spl(res["metrics"]["reached_target"], p, l) == (l / max(p, l) if res["metrics"]["reached_target"] else 0.0)
+    assert m["shortest_path_m"] == l and math.dist(xy[0], (sc.target.x, sc.target.y)) <= l
+    assert m["reached_target"] and m["spl"] == pytest.approx(l / max(p, l), rel=1e-12) and 0 < m["spl"] <= 1
+
+
+def test_navigation_criteria_in_the_verdict(run, tmp_path):
+    m = run["result"]["metrics"]
+    res = wcnav.run("paper-fig3", engine="kinematic", seed=0, out=tmp_path, plot=False, log=False,
+                    overrides={"pass.min_spl": 0.999, "pass.max_total_turn": 1e6})
+    assert [f["criterion"] for f in res["failures"]] == ["min_spl"] and not res["passed"]
+    assert res["failures"][0]["bound"] == 0.999 and res["failures"][0]["value"] < 0.999
+    assert m["spl"] < 0.999
 
 
 # --------------------------------------------------------------------------- consistency
@@ -369,4 +395,5 @@ def test_navigation_criteria_fail_with_value_and_bound():
     assert navigation.failures(m, c) == [{"criterion": "min_spl", "value": 0.7, "bound": 0.8},
                                          {"criterion": "max_rms_jerk", "value": None, "bound": 2.0}]
     assert navigation.failures({"spl": 0.9, "danger_time_frac": 0.0, "rms_jerk_mps3": 1.0}, c) == []
-    assert set(navigation.CRITERIA) <= set(PassCriteria.model_fields)
+    from wcnav.config import NAVIGATION_CRITERIA
+    assert set(navigation.CRITERIA) == set(NAVIGATION_CRITERIA) <= set(PassCriteria.model_fields)

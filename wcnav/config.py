@@ -279,6 +279,10 @@ class PassCriteria(Strict):
     max_total_turn: NonNeg | None = Field(None, description="deg, total_turn_deg")
 
 
+NAVIGATION_CRITERIA = ("min_spl", "max_danger_time_frac", "max_mean_abs_accel", "max_rms_jerk",
+                       "max_cmd_speed_tv", "max_cmd_yaw_rate_tv", "max_curvature_p95", "max_total_turn")
+
+
 class MetricsParams(Strict):
     """Parameters of the navigation metrics (docs/metrics.md)."""
     safety_distance: NonNeg = Field(0.2, description="m; danger_time_frac counts the steps with clearance below this")
@@ -491,10 +495,16 @@ def config_hash(scenario: Scenario) -> str:
     """sha256 of the resolved scenario as canonical JSON (sorted keys, no whitespace).
 
     ``agent.kind`` and ``agent.params`` at their defaults ("paper", empty) are left out, so that a
-    scenario hashes as it did before agents could be chosen."""
+    scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
+    defaults and the navigation ``[pass]`` criteria while unset (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
+    if data["metrics"] == MetricsParams().model_dump(mode="json"):
+        del data["metrics"]
+    for k in NAVIGATION_CRITERIA:
+        if data["pass"].get(k) is None:
+            data["pass"].pop(k, None)
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 

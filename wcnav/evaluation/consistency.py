@@ -54,6 +54,10 @@ def nees(est, cov, truth) -> np.ndarray:
     return out
 
 
+def names(prefix: str) -> list[str]:
+    return [f"{prefix}_anees", f"{prefix}_nees_in_95_frac"]
+
+
 def metrics(prefix: str, est, cov, truth) -> dict:
     """``<prefix>_anees`` and ``<prefix>_nees_in_95_frac`` (empty without usable covariances)."""
     q = nees(est, cov, truth)

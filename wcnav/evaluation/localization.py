@@ -117,6 +117,16 @@ def rpe(est, ref, pairs) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.norm(dp - dq, axis=1), np.degrees(np.abs(wrap(tp - tq)))
 
 
+def names(prefix: str, origin: bool = False) -> list[str]:
+    """The names :func:`metrics` gives."""
+    out = [f"{prefix}_ape_trans_rmse_m", f"{prefix}_ape_trans_mean_m", f"{prefix}_ape_trans_max_m",
+           f"{prefix}_ape_rot_rmse_deg"] + ([f"{prefix}_ape_trans_rmse_origin_m"] if origin else [])
+    out += [f"{prefix}_rpe_trans_1m_rmse_m", f"{prefix}_rpe_rot_1m_rmse_deg"]
+    for d in DRIFT_DISTANCES:
+        out += [f"{prefix}_drift_pct_{d:g}m", f"{prefix}_rot_drift_deg_per_m_{d:g}m"]
+    return out
+
+
 def metrics(prefix: str, est, ref, origin: bool = False) -> dict:
     """The ``<prefix>_ape_*``, ``<prefix>_rpe_*`` and ``<prefix>_*drift*`` numbers of one track
     against the reference (None where the run is too short for a pair)."""

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wcnav.agent.navigator import AVOID, GOAL
+from wcnav.evaluation import consistency, navigation
+from wcnav.evaluation import localization as trajectory   # evo's errors (this module has a localization())
 
 SWITCH_MODES = [GOAL, AVOID]       # a mode switch: between these two (the paper's hysteresis)
 
@@ -24,7 +26,9 @@ ZONE_EVERY, ZONE_MAX = 10, 400        # a zone drawn every 10th step of avoidanc
 @dataclass
 class Trace:
     """Per control step, from the ground truth and the agent's :class:`~wcnav.Telemetry`: time,
-    true pose, odometry and estimate (NaN where the agent gives none), mode ("" if none)."""
+    true pose, odometry and estimate (NaN where the agent gives none), mode ("" if none), the
+    true speed, yaw rate, clearance and wheel slip, the commanded wheel speeds [left, right]
+    (rad/s) and the estimate's covariance (NaN where not given): what docs/metrics.md needs."""
     t: list = field(default_factory=list)
     truth: list = field(default_factory=list)
     odom: list = field(default_factory=list)
@@ -32,12 +36,17 @@ class Trace:
     mode: list = field(default_factory=list)
     ranges: list = field(default_factory=list)
     speed: list = field(default_factory=list)
+    omega: list = field(default_factory=list)
+    clearance: list = field(default_factory=list)
     slip: list = field(default_factory=list)
+    action: list = field(default_factory=list)
+    estimate_cov: list = field(default_factory=list)
     zones: list = field(default_factory=list)      # (t, true pose, zone polygon in the chair frame)
     given: set = field(default_factory=set)        # telemetry fields given at some step
 
-    def add(self, t, gt, tel, ranges):
-        """One step: ``gt`` a GroundTruth, ``tel`` the agent's Telemetry after it acted."""
+    def add(self, t, gt, tel, ranges, action=None):
+        """One step: ``gt`` a GroundTruth, ``tel`` the agent's Telemetry after it acted, ``action``
+        the command it returned."""
         self.t.append(float(t))
         self.truth.append((gt.x, gt.y, gt.theta))
         self.odom.append(_NAN3 if tel.odometry is None else tuple(tel.odometry))
@@ -45,7 +54,12 @@ class Trace:
         self.mode.append(tel.mode or "")
         self.ranges.append(tuple(float(r) for r in ranges))
         self.speed.append(gt.v)
+        self.omega.append(gt.omega)
+        self.clearance.append(gt.clearance)
         self.slip.append(gt.max_wheel_slip)
+        self.action.append((math.nan, math.nan) if action is None else tuple(float(a) for a in action))
+        self.estimate_cov.append(_NAN33 if tel.estimate_cov is None
+                                 else np.asarray(tel.estimate_cov, float).reshape(3, 3))
         self.given |= tel.given()
         if (tel.mode == AVOID and tel.zone is not None and len(self.zones) < ZONE_MAX
                 and len(self.t) % ZONE_EVERY == 0):
@@ -56,10 +70,14 @@ class Trace:
 
 
 _NAN3 = (math.nan, math.nan, math.nan)
+_NAN33 = np.full((3, 3), math.nan)
 
 # metric -> the telemetry field it needs (absent -> the metric is listed as unavailable)
 NEEDS = {"est_rmse_m": "estimate", "est_final_error_m": "estimate", "odom_rmse_m": "odometry",
-         "odom_final_error_m": "odometry", "mode_switches": "mode"}
+         "odom_final_error_m": "odometry", "mode_switches": "mode",
+         **{k: "odometry" for k in trajectory.names("odom", origin=True)},
+         **{k: "estimate" for k in trajectory.names("est")},
+         **{k: "estimate_cov" for k in consistency.names("est")}}
 # the paper agent's former names of the estimate's metrics, kept for one release
 PF_ALIASES = {"pf_rmse_m": "est_rmse_m", "pf_final_error_m": "est_final_error_m"}
 
@@ -123,8 +141,26 @@ def compute(trace: Trace, scenario, gt_final, wall_time: float, pf_aliases: bool
         "wall_time_s": float(wall_time),
         "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else math.inf,
     }
+    m.update(field_metrics(a, scenario, m["reached_target"]))
     for k in unavailable(trace, pf_aliases):
         m.pop(k, None)
+    return m
+
+
+def field_metrics(a: dict, scenario, reached: bool) -> dict:
+    """evo's trajectory errors of the odometry and the estimate, the estimate's consistency, and
+    the navigation metrics, from the trace's arrays ``a`` (docs/metrics.md). A track the agent
+    did not give at every step gives none of its metrics."""
+    truth = a["truth"]
+    m = {}
+    if len(truth) and np.isfinite(a["odom"]).all():
+        m.update(trajectory.metrics("odom", a["odom"], truth, origin=True))
+    if len(truth) and np.isfinite(a["estimate"]).all():
+        m.update(trajectory.metrics("est", a["estimate"], truth))
+        m.update(consistency.metrics("est", a["estimate"], a["estimate_cov"], truth))
+    if len(truth):
+        m.update(navigation.metrics(scenario, a["t"], truth, a["speed"], a["omega"], a["clearance"],
+                                    a["action"], reached))
     return m
 
 
@@ -167,4 +203,5 @@ def verdict(metrics: dict, criteria) -> list[dict]:
             fail("pf_beats_odometry", None, "est_rmse_m or odom_rmse_m not available for this agent")
         elif not metrics[est_rmse] < metrics["odom_rmse_m"]:
             fail("pf_beats_odometry", metrics[est_rmse], metrics["odom_rmse_m"])
+    fails += navigation.failures(metrics, c)
     return fails

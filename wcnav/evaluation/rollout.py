@@ -81,7 +81,7 @@ class TraceObserver:
         self.trace = Trace()
 
     def step(self, ts, action, tel, gt):
-        self.trace.add(ts.observation["time"], gt, tel, ts.observation["ranges"])
+        self.trace.add(ts.observation["time"], gt, tel, ts.observation["ranges"], action)
 
 
 class ProgressObserver:

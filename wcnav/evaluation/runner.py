@@ -64,7 +64,9 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
         (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
         a = trace.arrays()
         np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
-                            estimate=a["estimate"], mode=a["mode"].astype("U8"))
+                            estimate=a["estimate"], mode=a["mode"].astype("U8"), speed=a["speed"],
+                            omega=a["omega"], clearance=a["clearance"], slip=a["slip"], action=a["action"],
+                            estimate_cov=a["estimate_cov"])
         if plot:
             from wcnav.evaluation import plots
             plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")

@@ -110,8 +110,9 @@ class RunLog:
         """A :class:`wcnav.evaluation.metrics.Trace` rebuilt from the log (one row per step)."""
         from wcnav.evaluation.metrics import Trace
         tr = Trace()
+        actions = {t_ns: st.get("action") for t_ns, st in self.series(L.AGENT_STATE)}
         for t_ns, o, tel, g in self.steps():
-            tr.add(t_ns / 1e9, g, tel, o["ranges"] if o else ())
+            tr.add(t_ns / 1e9, g, tel, o["ranges"] if o else (), actions.get(t_ns))
         return tr
 
 
