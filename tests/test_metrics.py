@@ -397,3 +397,21 @@ def test_navigation_criteria_fail_with_value_and_bound():
     assert navigation.failures({"spl": 0.9, "danger_time_frac": 0.0, "rms_jerk_mps3": 1.0}, c) == []
     from wcnav.config import NAVIGATION_CRITERIA
     assert set(navigation.CRITERIA) == set(NAVIGATION_CRITERIA) <= set(PassCriteria.model_fields)
+
+
+def test_export_of_a_killed_runs_log_writes_its_prefix(run, tmp_path, capsys):
+    log = run["dir"] / "run" / "run.mcap"
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    assert cli.main(["export", str(cut), "--format", "tum", "--out", str(tmp_path / "tum")]) == 0
+    assert "incomplete log" in capsys.readouterr().out
+    full = (run["tum"] / "truth.tum").read_text().splitlines()
+    part = (tmp_path / "tum" / "truth.tum").read_text().splitlines()
+    assert 1 < len(part) < len(full) and part == full[:len(part)]
+
+
+def test_export_skips_the_tracks_an_agent_does_not_give(tmp_path):
+    wcnav.run("paper-fig3", engine="kinematic", out=tmp_path / "run", plot=False,
+              overrides={"agent.kind": "agent_fixtures:blind", "time_limit": 1.0})
+    assert cli.main(["export", str(tmp_path / "run" / "run.mcap"), "--out", str(tmp_path / "tum")]) == 0
+    assert sorted(p.name for p in (tmp_path / "tum").iterdir()) == ["truth.tum"]

@@ -3,7 +3,8 @@ IROS 2012): one pose a line, ``t x y z qx qy qz qw``, space-separated.
 
 From a run log, one file per track: ``truth.tum`` (the world's ground truth), ``odometry.tum``
 (the agent's dead reckoning), ``estimate.tum`` (the agent's estimate), each with one line per
-control step at the step's simulation time. Planar poses: z = 0 and the unit quaternion of the
+control step at the step's simulation time (a track the agent does not give is not written).
+Planar poses: z = 0 and the unit quaternion of the
 yaw, (0, 0, sin(theta/2), cos(theta/2)). Every number is written at full precision (Python's
 shortest round-trip repr), so a tool reading the file sees exactly wcnav's float64 values.
 """
@@ -29,12 +30,15 @@ def write_track(path: Path, t, poses) -> None:
 
 
 def write(log, out: Path) -> list[Path]:
-    """Write the three tracks of ``log`` (a :class:`wcnav.logs.reader.RunLog`) under ``out``."""
+    """Write the tracks of ``log`` (a :class:`wcnav.logs.reader.RunLog`) under ``out``: the
+    steps where the pose is known (an agent that gives no odometry or estimate gets no file)."""
     tr = log.trace()
     if not tr.t:
         raise ConfigError(f"{log.path}: no control steps in the log: nothing to export")
     files = []
     for key, name in FILES.items():
-        write_track(out / name, tr.t, getattr(tr, key))
-        files.append(out / name)
+        rows = [(t, p) for t, p in zip(tr.t, getattr(tr, key)) if all(math.isfinite(v) for v in p)]
+        if rows:
+            write_track(out / name, *zip(*rows))
+            files.append(out / name)
     return files
