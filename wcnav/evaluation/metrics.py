@@ -152,15 +152,25 @@ def field_metrics(a: dict, scenario, reached: bool) -> dict:
     the navigation metrics, from the trace's arrays ``a`` (docs/metrics.md). A track the agent
     did not give at every step gives none of its metrics."""
     truth = a["truth"]
-    m = {}
-    if len(truth) and np.isfinite(a["odom"]).all():
-        m.update(trajectory.metrics("odom", a["odom"], truth, origin=True))
+    m = trajectory_errors(a["estimate"], a["odom"], truth)
     if len(truth) and np.isfinite(a["estimate"]).all():
-        m.update(trajectory.metrics("est", a["estimate"], truth))
         m.update(consistency.metrics("est", a["estimate"], a["estimate_cov"], truth))
     if len(truth):
         m.update(navigation.metrics(scenario, a["t"], truth, a["speed"], a["omega"], a["clearance"],
                                     a["action"], reached))
+    return m
+
+
+def trajectory_errors(est, odom, truth) -> dict:
+    """evo's APE/RPE/drift (``odom_*``, ``est_*``) of each track given at every step."""
+    truth = np.asarray(truth, float).reshape(-1, 3)
+    m = {}
+    if not len(truth) or not np.isfinite(truth).all():
+        return m
+    for name, track in (("odom", odom), ("est", est)):
+        track = np.asarray(track, float).reshape(-1, 3)
+        if len(track) == len(truth) and np.isfinite(track).all():
+            m.update(trajectory.metrics(name, track, truth, origin=(name == "odom")))
     return m
 
 

@@ -186,8 +186,10 @@ def what_if(rp: Replay, out) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paper = rp.agent.get("kind") == "paper"
-    logged = metrics.localization(rp.logged_estimate, rp.logged_odometry, rp.truth, pf_aliases=paper)
-    replayed = metrics.localization(rp.estimate, rp.odometry, rp.truth, pf_aliases=paper)
+    logged = {**metrics.localization(rp.logged_estimate, rp.logged_odometry, rp.truth, pf_aliases=paper),
+              **metrics.trajectory_errors(rp.logged_estimate, rp.logged_odometry, rp.truth)}
+    replayed = {**metrics.localization(rp.estimate, rp.odometry, rp.truth, pf_aliases=paper),
+                **metrics.trajectory_errors(rp.estimate, rp.odometry, rp.truth)}
     meta = rp.log.run
     result = {
         "kind": "what-if replay", "log": str(rp.log.path), "scenario": rp.scenario.name, "seed": rp.seed,
@@ -198,7 +200,8 @@ def what_if(rp: Replay, out) -> dict:
         "note": "observations are the logged ones: the world did not react to the replayed commands",
         "steps": rp.steps, "sim_time_s": rp.t[-1] if rp.t else 0.0,
         "metrics": {"logged": logged, "replayed": replayed,
-                    "delta": {k: replayed[k] - logged[k] for k in replayed if k in logged}},
+                    "delta": {k: replayed[k] - logged[k] for k in replayed
+                              if logged.get(k) is not None and replayed[k] is not None}},
         "commands_identical": rp.command_mismatch is None,
         "first_command_divergence_s": rp.command_mismatch["t"] if rp.command_mismatch else None,
         "mode_agreement": (float(np.mean([a == b for a, b in zip(rp.mode, rp.logged_mode)]))
