@@ -112,8 +112,11 @@ def test_the_log_and_trace_npz_keep_what_every_metric_needs(run):
     from_log = metrics.field_metrics(run["trace"], sc, res["reached_target"])
     assert from_log.keys() == again.keys()
     assert all(from_log[k] == pytest.approx(v, rel=1e-9) for k, v in again.items())
-    assert set(run["result"]["unavailable"]) == {"est_anees", "est_nees_in_95_frac"}   # no covariance given
-    assert np.isnan(z["estimate_cov"]).all() and z["action"].shape == (len(z["t"]), 2)
+    # the particle filter's covariance is kept: the consistency metrics are recomputed from it
+    assert run["result"]["unavailable"] == [] and np.isfinite(z["estimate_cov"]).all()
+    assert consistency.metrics("est", z["estimate"], z["estimate_cov"], z["truth"]) == \
+        {k: res[k] for k in ("est_anees", "est_nees_in_95_frac")}
+    assert z["action"].shape == (len(z["t"]), 2)
 
 
 def test_tum_files_hold_every_step_at_full_precision(run):
