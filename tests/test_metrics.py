@@ -5,7 +5,6 @@ plain numpy for SPL and the comfort metrics, filterpy and chi-square draws for N
 from __future__ import annotations
 
 import copy
-import json
 import math
 import subprocess
 import sys
@@ -186,8 +185,7 @@ def test_rpe_and_pairs_agree_with_evo_on_random_tracks(steps, seed):
 # --------------------------------------------------------------------------- shortest path / SPL
 def _shapely_free(world_obstacles, grid, radius):
     import shapely
-    from shapely.geometry import LineString, Point, box
-    from shapely import affinity
+    from shapely.geometry import LineString, Point
     shapes = []
     for ob in world_obstacles:
         if ob.kind == "cylinder":

@@ -62,6 +62,7 @@ class Grid:
         return np.column_stack([self.x0 + ij[..., 1] * self.h, self.y0 + ij[..., 0] * self.h])
 
     def index(self, p) -> tuple[int, int]:
+        """The cell whose centre is nearest the point p."""
         return int(round((p[1] - self.y0) / self.h)), int(round((p[0] - self.x0) / self.h))
 
 
@@ -186,6 +187,7 @@ def shortest_path(world: geometry.Map, start, goal, radius: float, cell: float =
 
 
 def _clear(world, a, b, radius, cell) -> bool:
+    """The segment a-b keeps the line-of-sight clearance (r - h/sqrt(2)), sampled four per cell."""
     n = max(2, int(math.ceil(4 * math.dist(a, b) / cell)) + 1)
     s = np.linspace(0.0, 1.0, n)[:, None]
     pts = np.asarray(a)[None, :] * (1.0 - s) + np.asarray(b)[None, :] * s
