@@ -97,6 +97,10 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write")
 
+    x = command("export", "write a log's trajectories for other tools (TUM files for evo)")
+    x.add_argument("log", help="a run.mcap")
+    x.add_argument("--format", choices=("tum",), default="tum", help="file format")
+    x.add_argument("--out", required=True, help="output folder")
     h = command("report", "(re)build report.html of a suite's results or of one run")
     h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder (results.jsonl) or a run's folder (result.json)")
 
@@ -181,7 +185,8 @@ def _print_result(result: dict, out: Path):
     verdict = "PASSED" if result["passed"] else "FAILED"
     print(f"{result['scenario']} · {result['engine']} · seed {result['seed']}: {verdict} ({result['termination']})")
     keys = ("reached_target", "final_distance_m", "time_to_target_s", "collisions", "min_clearance_m",
-            "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip", "real_time_factor")
+            "spl", "danger_time_frac", "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip",
+            "real_time_factor")
     print(f"  {'agent':18s} {result['agent']['kind']} ({result['agent']['version']})")
     for k in keys:
         if k not in m:
@@ -222,6 +227,11 @@ def _cmd_render(args) -> int:
     return render.render(args.log, args.out)
 
 
+def _cmd_export(args) -> int:
+    from wcnav.logs import export
+    return export.main(args)
+
+
 def _cmd_odometry(args) -> int:
     from wcnav.evaluation import odometry_check
     return odometry_check.main(args)
@@ -234,7 +244,8 @@ def _cmd_report(args) -> int:
 
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report}
+            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report,
+            "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -267,6 +267,27 @@ class PassCriteria(Strict):
     max_pf_rmse: NonNeg | None = Field(None, description="m")
     max_time_to_target: PosFloat | None = Field(None, description="s")
     pf_beats_odometry: bool | None = Field(None, description="pf_rmse_m < odom_rmse_m")
+    # navigation metrics (docs/metrics.md)
+    min_spl: Annotated[float, Field(ge=0, le=1)] | None = Field(None, description="smallest spl allowed")
+    max_danger_time_frac: Annotated[float, Field(ge=0, le=1)] | None = Field(
+        None, description="largest fraction of steps closer than metrics.safety_distance")
+    max_mean_abs_accel: NonNeg | None = Field(None, description="m/s^2, mean_abs_accel_mps2")
+    max_rms_jerk: NonNeg | None = Field(None, description="m/s^3, rms_jerk_mps3")
+    max_cmd_speed_tv: NonNeg | None = Field(None, description="m/s, cmd_speed_tv_mps")
+    max_cmd_yaw_rate_tv: NonNeg | None = Field(None, description="rad/s, cmd_yaw_rate_tv_rps")
+    max_curvature_p95: NonNeg | None = Field(None, description="1/m, curvature_p95_per_m")
+    max_total_turn: NonNeg | None = Field(None, description="deg, total_turn_deg")
+
+
+NAVIGATION_CRITERIA = ("min_spl", "max_danger_time_frac", "max_mean_abs_accel", "max_rms_jerk",
+                       "max_cmd_speed_tv", "max_cmd_yaw_rate_tv", "max_curvature_p95", "max_total_turn")
+
+
+class MetricsParams(Strict):
+    """Parameters of the navigation metrics (docs/metrics.md)."""
+    safety_distance: NonNeg = Field(0.2, description="m; danger_time_frac counts the steps with clearance below this")
+    pivot_speed: NonNeg = Field(0.05, description="m/s; slower steps are pivot turns, left out of curvature_p95_per_m")
+    path_cell: PosFloat = Field(0.05, description="m, grid cell of the shortest path behind spl")
 
 
 class Generator(Strict):
@@ -297,6 +318,7 @@ class Scenario(Strict):
     generator: Generator | None = None
     generated_seed: int | None = Field(None, description="set by the generator: the seed whose field this is")
     pass_: PassCriteria = Field(default_factory=PassCriteria, alias="pass")
+    metrics: MetricsParams = Field(default_factory=MetricsParams, description="navigation-metric parameters")
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
 
@@ -475,10 +497,16 @@ def config_hash(scenario: Scenario) -> str:
     """sha256 of the resolved scenario as canonical JSON (sorted keys, no whitespace).
 
     ``agent.kind`` and ``agent.params`` at their defaults ("paper", empty) are left out, so that a
-    scenario hashes as it did before agents could be chosen."""
+    scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
+    defaults and the navigation ``[pass]`` criteria while unset (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
+    if data["metrics"] == MetricsParams().model_dump(mode="json"):
+        del data["metrics"]
+    for k in NAVIGATION_CRITERIA:
+        if data["pass"].get(k) is None:
+            data["pass"].pop(k, None)
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 
