@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from wcnav import paths
 
@@ -28,7 +28,8 @@ class ConfigError(ValueError):
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    # inf and nan (TOML has both) are bad input in every number of a scenario or suite
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------- the world
@@ -291,7 +292,8 @@ class Scenario(Strict):
     generated_seed: int | None = Field(None, description="set by the generator: the seed whose field this is")
     pass_: PassCriteria = Field(default_factory=PassCriteria, alias="pass")
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True,
+                              allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _feasible(self):
@@ -321,7 +323,28 @@ class Suite(Strict):
     time_budget: PosFloat = Field(600.0, description="s of wall time per run")
     pass_: PassCriteria | None = Field(None, alias="pass", description="overrides the scenarios' criteria")
 
-    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, allow_inf_nan=False)
+
+    @field_validator("matrix")
+    @classmethod
+    def _finite_matrix(cls, matrix):
+        for key, values in matrix.items():
+            bad = _non_finite(values)
+            if bad is not None:
+                raise ValueError(f"{key}: {bad!r} is not a finite number")
+        return matrix
+
+
+def _non_finite(value):
+    """The first inf or nan anywhere in a TOML value (lists and tables included), else None."""
+    if isinstance(value, float):
+        return None if math.isfinite(value) else value
+    items = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+    for v in items:
+        bad = _non_finite(v)
+        if bad is not None:
+            return bad
+    return None
 
 
 # --------------------------------------------------------------------------- loading
