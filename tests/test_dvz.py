@@ -116,7 +116,12 @@ def test_V_I_does_not_increase_in_closed_loop_avoidance():
 @given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), max_size=40), st.integers(1, 36))
 def test_polar_bins_hold_the_nearest_point_of_each_front_sector(points, n_bins):
     """Brute force by sector edges: each sector's reading is its nearest point, empty ones read
-    inf at the sector's centre bearing, and points behind the chair are ignored."""
+    inf at the sector's centre bearing, and points behind the chair are ignored.
+
+    numpy's ``arctan2`` here and the kernel's libm ``atan2`` may differ in the last bit (AVX-512
+    kernels, FMA variants), so the property is stated to 1e-12: points within 1e-9 rad of a
+    sector edge are excluded, and among points whose distances tie within 1e-12 the reading may
+    be any (which of exact equals wins: the next test)."""
     px = np.array([p[0] for p in points], float)
     py = np.array([p[1] for p in points], float)
     rho, beta = dvz.polar_bins(px, py, n_bins)
@@ -126,8 +131,18 @@ def test_polar_bins_hold_the_nearest_point_of_each_front_sector(points, n_bins):
     for k in range(n_bins):
         inside = (bearing >= edges[k]) & (bearing < edges[k + 1])
         if inside.any():
-            assert rho[k] == dist[inside].min()
-            first = np.flatnonzero(inside & (dist == rho[k]))[0]
-            assert beta[k] == bearing[first]
+            nearest = dist[inside].min()
+            assert rho[k] == pytest.approx(nearest, rel=1e-12, abs=1e-300)
+            ties = inside & (dist <= nearest * (1 + 1e-12))
+            assert np.abs(bearing[ties] - beta[k]).min() <= 1e-12
         else:
             assert rho[k] == math.inf and beta[k] == pytest.approx(0.5 * (edges[k] + edges[k + 1]))
+
+
+def test_of_points_at_exactly_the_same_distance_the_first_one_holds_the_sector():
+    """(3, 4), (4, 3) and (5, 0) are all 5 m away (exactly, in binary): the first given wins."""
+    for order in ([(3.0, 4.0), (4.0, 3.0), (5.0, 0.0)], [(4.0, 3.0), (5.0, 0.0), (3.0, 4.0)]):
+        px, py = np.array(order).T
+        rho, beta = dvz.polar_bins(px, py, 1)
+        assert rho[0] == 5.0
+        assert beta[0] == pytest.approx(math.atan2(order[0][1], order[0][0]), abs=1e-12)
