@@ -59,7 +59,7 @@ def test_kill_and_resume_runs_only_the_missing(tmp_path):
     while time.time() < deadline:
         if results.exists() and len(results.read_text().splitlines()) >= 2:
             break
-        time.sleep(0.2)
+        time.sleep(0.01)        # killed within ~10 ms of the 2nd result, 6 runs before the end
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = suite_mod.read_results(results)
@@ -83,11 +83,13 @@ def test_a_raising_run_and_an_over_budget_run_fail_with_reasons(tmp_path):
     assert all("rules.toml" in r["failures"][0]["value"] for r in bad)
     assert all(r["passed"] for r in good)
 
-    slow = SUITE.replace('scenarios = ["paper-fig3"]', 'scenarios = ["paper-fig3", "paper-fig5"]\ntime_budget = 0.4')
+    # over budget by construction on any machine: no CPU runs a control step (1000 particles x
+    # 28 sonar rays cast) in a microsecond, so every run exceeds it after its first step
+    slow = SUITE.replace('scenarios = ["paper-fig3"]', 'scenarios = ["paper-fig3"]\ntime_budget = 1e-6')
     rs = suite_mod.run_suite(write(tmp_path, slow, "slow.toml"), tmp_path / "b", jobs=2, log=False)
-    over = [r for r in rs if r["termination"] == "error"]
-    assert over and all("budget" in r["failures"][0]["value"] for r in over)
-    assert len(rs) == 8
+    assert len(rs) == 4
+    assert all(not r["passed"] and r["termination"] == "error" for r in rs)
+    assert all("over its wall-time budget of 1e-06 s" in r["failures"][0]["value"] for r in rs)
 
 
 def test_junit_file_parses_with_the_right_counts(tmp_path):
