@@ -1,10 +1,18 @@
-"""Performance work must not change results: the same seed gives the same result objects as
-before it (``tests/data/golden-results.jsonl``, written by ``python tests/test_golden.py --write``
-from the commit before an optimization), down to a hash of every step of the trajectory trace
-(the hashes in the file were computed at 8371b03, before the issue-8 optimizations). This is a
-regression guard, not an oracle: when a change is *meant* to change behaviour, regenerate the
-file in that change and say so."""
+"""Behaviour must not change unnoticed: the same seed gives the same outcome as when the golden
+files were written (``tests/data/golden.json`` and ``golden-traces.npz``, by
+``python tests/test_golden.py --write``).
+
+On any x86-64 machine the discrete outcomes must be the same exactly (termination, verdict,
+failed criteria, number of steps, the mode at every step, collisions, mode switches, the times
+that count steps) and the continuous ones — the true, dead-reckoned and estimated pose at every
+step, every metric — within ``wcnav.environment.CROSS_MACHINE_BOUNDS``, measured across emulated
+CPUs with ``python -m bench.cross_cpu`` (docs/reproducibility.md). Where this machine's
+environment fingerprint is the one the files were written with, the trace must also be the same
+bit for bit (its sha256). This is a regression guard, not an oracle: when a change is *meant*
+to change behaviour, regenerate the files in that change and say so.
+"""
 import hashlib
+import itertools
 import json
 import sys
 import tempfile
@@ -15,48 +23,146 @@ import numpy as np
 import pytest
 
 import wcnav
+from wcnav import environment
 
-GOLDEN = Path(__file__).parent / "data" / "golden-results.jsonl"
+DATA = Path(__file__).parent / "data"
+GOLDEN, TRACES = DATA / "golden.json", DATA / "golden-traces.npz"
 RUNS = [(sc, seed, "kinematic") for sc in ("paper-fig3", "paper-fig4", "paper-fig5", "hallway") for seed in (0, 1)]
 RUNS.append(("paper-fig3", 0, "physics"))
+POSES = ("truth", "odom", "estimate")
+BOUND = environment.CROSS_MACHINE_BOUNDS
+POSE_BOUND = {"truth": BOUND["truth_m"], "odom": BOUND["odometry_m"], "estimate": BOUND["estimate_m"]}
+DISCRETE_METRICS = ("collisions", "mode_switches", "reached_target", "sim_time_s", "time_to_target_s")
+NOT_COMPARED = ("wall_time_s", "real_time_factor")           # the machine's speed
 
 
-def trace_sha256(trace_npz) -> str:
-    """sha256 of every array of a run's trace.npz (truth, odometry, estimate, mode, t): bit for bit."""
-    z = np.load(trace_npz)
+def trace_sha256(z) -> str:
+    """sha256 of every array of a run's trace (t, truth, odom, estimate, mode): bit for bit."""
     h = hashlib.sha256()
-    for k in sorted(z.files):
+    for k in sorted(z):
         h.update(k.encode())
         h.update(np.ascontiguousarray(z[k]).tobytes())
     return h.hexdigest()
 
 
+def run_length(modes) -> list:
+    """The mode at every step as [mode, number of steps] runs."""
+    return [[str(m), len(list(g))] for m, g in itertools.groupby(modes)]
+
+
 def compute(scenario, seed, engine):
+    """(summary, poses) of one run: what the golden files hold."""
     with tempfile.TemporaryDirectory() as out:
         r = wcnav.run(scenario, seed=seed, engine=engine, out=out, log=False, plot=False)
-        r["_trace_sha256"] = trace_sha256(Path(out) / "trace.npz")
-    r["metrics"].pop("wall_time_s")
-    r["metrics"].pop("real_time_factor")
-    r["_mujoco"] = mujoco.__version__
-    return json.loads(json.dumps(r, sort_keys=True))
+        z = dict(np.load(Path(out) / "trace.npz"))
+    for k in NOT_COMPARED:
+        r["metrics"].pop(k)
+    r.pop("environment", None)
+    summary = {"scenario": scenario, "seed": seed, "engine": engine, "mujoco": mujoco.__version__,
+               "result": json.loads(json.dumps(r, sort_keys=True)), "steps": len(z["t"]),
+               "modes": run_length(z["mode"]), "trace_sha256": trace_sha256(z)}
+    return summary, {k: z[k] for k in POSES}
 
 
 def golden():
-    return [json.loads(line) for line in GOLDEN.read_text().splitlines()]
+    return json.loads(GOLDEN.read_text())
+
+
+def discrete(s: dict) -> dict:
+    r = s["result"]
+    return {"termination": r["termination"], "passed": r["passed"], "config_sha256": r["config_sha256"],
+            "failed criteria": [(f["criterion"], f["bound"]) for f in r["failures"]],
+            "steps": s["steps"], "modes": s["modes"], **{k: r["metrics"][k] for k in DISCRETE_METRICS}}
+
+
+def pose_difference(a, b) -> tuple[float, int]:
+    """Largest planar distance or heading difference between two pose tracks, and its step."""
+    d = np.maximum(np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]), np.abs(np.angle(np.exp(1j * (a[:, 2] - b[:, 2])))))
+    return float(d.max()), int(d.argmax())
+
+
+def of_estimate(key: str) -> bool:
+    return key.startswith(("pf_", "est_"))
+
+
+def metric_bound(key: str, value: float) -> float:
+    """A metric of the estimate moves no more than the estimate; the others, as the truth."""
+    return BOUND["estimate_m"] if of_estimate(key) else BOUND["metric_rel"] * abs(value) + BOUND["truth_m"]
+
+
+@pytest.fixture(scope="module")
+def files():
+    g = golden()
+    with np.load(TRACES) as z:
+        poses = {k: z[k] for k in z.files}
+    return g, poses
+
+
+_computed = {}
+
+
+def computed(index):
+    """Each golden run computed once per session (the mean test reuses the runs)."""
+    if index not in _computed:
+        _computed[index] = compute(*RUNS[index])
+    return _computed[index]
 
 
 @pytest.mark.parametrize("index", range(len(RUNS)))
-def test_same_seed_same_result_as_before_the_optimizations(index):
-    want = golden()[index]
+def test_same_seed_same_outcome_as_the_golden_run(index, files):
+    g, poses = files
+    want = g["runs"][index]
     scenario, seed, engine = RUNS[index]
     assert (want["scenario"], want["seed"], want["engine"]) == (scenario, seed, engine)
-    if engine == "physics" and want["_mujoco"] != mujoco.__version__:
-        pytest.skip(f"golden physics result is for MuJoCo {want['_mujoco']}, this is {mujoco.__version__}")
-    got = compute(scenario, seed, engine)
-    for k in set(got["metrics"]) - set(want["metrics"]):      # metrics added since: not compared
-        got["metrics"].pop(k)
-    assert got == want
+    if engine == "physics" and want["mujoco"] != mujoco.__version__:
+        pytest.skip(f"golden physics run is for MuJoCo {want['mujoco']}, this is {mujoco.__version__}")
+    got, got_poses = computed(index)
+
+    assert discrete(got) == discrete(want)
+    for k in POSES:
+        d, step = pose_difference(got_poses[k], poses[f"{index}/{k}"])
+        assert d <= POSE_BOUND[k], f"{k} differs by {d:.3g} at step {step} (bound {POSE_BOUND[k]:g})"
+    wm, gm = want["result"]["metrics"], got["result"]["metrics"]
+    assert set(wm) <= set(gm), f"metrics gone: {sorted(set(wm) - set(gm))}"
+    for k, v in wm.items():
+        if k not in DISCRETE_METRICS:
+            assert abs(gm[k] - v) <= metric_bound(k, v), f"{k}: {gm[k]!r}, golden {v!r}"
+    if g["environment"]["fingerprint"] == environment.describe()["fingerprint"]:
+        assert got["trace_sha256"] == want["trace_sha256"], "same environment as the golden run: must be bit for bit"
+
+
+def test_the_filters_metrics_averaged_over_seeds_agree_more_tightly(files):
+    """A flipped resampling draw moves one run's estimate; a behaviour change moves them all:
+    the mean over the kinematic runs of each pf_* metric agrees within 1e-3 relative."""
+    g, _ = files
+    kinematic = [i for i, r in enumerate(RUNS) if r[2] == "kinematic"]
+    for k in [k for k in g["runs"][0]["result"]["metrics"] if of_estimate(k)]:
+        want = np.mean([g["runs"][i]["result"]["metrics"][k] for i in kinematic])
+        got = np.mean([computed(i)[0]["result"]["metrics"][k] for i in kinematic])
+        assert abs(got - want) <= BOUND["estimate_mean_rel"] * abs(want), f"mean {k}: {got!r}, golden {want!r}"
+
+
+def test_the_golden_files_record_the_environment_they_were_written_in(files):
+    g, poses = files
+    env = g["environment"]
+    assert env["fingerprint"] == environment.fingerprint(env)
+    assert {"numpy_simd", "cpu_model", "libc", "numpy_version", "mujoco_version"} <= set(env)
+    assert len(poses) == len(RUNS) * len(POSES) == len(g["runs"]) * len(POSES)
+
+
+def write():
+    DATA.mkdir(exist_ok=True)
+    summaries, poses = [], {}
+    for i, r in enumerate(RUNS):
+        s, p = compute(*r)
+        summaries.append(s)
+        poses.update({f"{i}/{k}": v for k, v in p.items()})
+        print(f"{r}: {s['result']['termination']}, {s['steps']} steps", file=sys.stderr)
+    GOLDEN.write_text(json.dumps({"written_by": "python tests/test_golden.py --write",
+                                  "environment": environment.describe(), "runs": summaries},
+                                 indent=1, sort_keys=True) + "\n")
+    np.savez_compressed(TRACES, **poses)
 
 
 if __name__ == "__main__" and "--write" in sys.argv:
-    GOLDEN.write_text("".join(json.dumps(compute(*r), sort_keys=True) + "\n" for r in RUNS))
+    write()

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wcnav import environment
+
 # metric -> which end is worst
 METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
            "odom_rmse_m": max, "odom_final_error_m": max, "pf_rmse_m": max, "pf_final_error_m": max,
@@ -61,6 +63,7 @@ def summary_md(results, suite) -> str:
                                 for f in r["failures"])
                 lines.append(f"- `{r['run_id']}`: {why}")
             lines.append("")
+    lines += environment.summary_lines(results)
     lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.", ""]
     return "\n".join(lines)
 

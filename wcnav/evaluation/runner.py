@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 import wcnav
+from wcnav import environment
 from wcnav.config import ConfigError, config_hash, load_scenario
 from wcnav.evaluation import metrics
 
@@ -81,7 +82,8 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     result = {"scenario": sc.name, "seed": seed, "engine": engine, "passed": not fails,
               "failures": fails, "metrics": m, "termination": gt.get("termination") or
               ("stopped" if agent.done else "time_limit"),
-              "config_sha256": config_hash(sc), "log": "run.mcap" if writer is not None else None}
+              "config_sha256": config_hash(sc), "log": "run.mcap" if writer is not None else None,
+              "environment": environment.describe()}
     if out is not None:
         (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
         a = trace.arrays()

@@ -154,6 +154,14 @@ def replay(args) -> int:
     rp = rpl.run(args.log, overrides)
     meta = rp.log.run
     what = f"{rp.scenario.name} ({meta.get('engine')}, seed {rp.seed})"
+    from wcnav import environment
+    logged_env = environment.from_json(meta.get("environment"))
+    other = environment.differences(logged_env) if logged_env else []
+    if other:
+        rp.notes.append(f"the log comes from another environment ({', '.join(other)} differ): "
+                        f"expect {environment.expected_agreement()}")
+    elif logged_env is None:
+        rp.notes.append("the log does not record its environment (an older wcnav): expecting bit for bit")
     for n in rp.notes:
         print(f"note: {n}")
     if not rp.steps:
@@ -163,6 +171,12 @@ def replay(args) -> int:
         if rp.identical:
             print(f"replayed {rp.steps} steps of {what}: estimates and commands identical to the log")
             return EXIT_OK
+        if other:
+            ok, how = environment.within_bounds(rp.logged_estimate, rp.estimate, rp.logged_mode, rp.mode,
+                                                len(rp.log.series(L.AGENT_STATE)))
+            print(f"replay of {what} {'agrees with' if ok else 'DIFFERS from'} the log within the "
+                  f"cross-machine bounds: {how}")
+            return EXIT_OK if ok else EXIT_FAIL
         m = rp.mismatch
         print(f"replay of {what} DIFFERS from the log at step {m['step']} (t = {m['t']:.3f} s):")
         for k in ("action", "estimate", "mode"):

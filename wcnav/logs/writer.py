@@ -31,6 +31,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
 
 import wcnav
+from wcnav import environment
 from wcnav import logs as L
 from wcnav.config import config_hash, to_toml
 from wcnav.logs.sink import Sink, compression_type, dumps
@@ -283,7 +284,7 @@ class RunLogWriter:
             "control_period": repr(float(sc.agent.control_period)), "time_limit": repr(float(sc.time_limit)),
             "particles": str(n_particles), "log_particles": subsample,
             "observation_keys": json.dumps(self._obs_keys), "observation_dtypes": json.dumps(dtypes),
-            "flush_period_s": repr(float(flush_period)),
+            "flush_period_s": repr(float(flush_period)), "environment": environment.as_json(),
         })
         w.add_attachment(0, 0, L.SCENARIO_ATTACHMENT, "application/toml", to_toml(sc).encode())
         rules = getattr(getattr(agent, "rules", None), "text", None)
