@@ -19,13 +19,21 @@ from wcnav.logs import reader
 SHORT = {"time_limit": 3.0, "agent.localization.particles": 100}
 
 
+NO_FMA = "glibc.cpu.hwcaps=-AVX2,-FMA"
+
+
 def other_cpu_env():
-    """This environment as another CPU: numpy's AVX-512 groups (their names in this numpy) off,
-    glibc's FMA/AVX2 libm variants off."""
+    """Another CPU than this process's: numpy's AVX-512 groups (their names in this numpy) and
+    glibc's FMA/AVX2 libm variants off — or, where this process already runs so (CI's emulated
+    pass), the machine's own CPU."""
+    env = dict(os.environ)
+    if env.get("GLIBC_TUNABLES") == NO_FMA:
+        env.pop("GLIBC_TUNABLES")
+        env.pop("NPY_DISABLE_CPU_FEATURES", None)
+        return env
     groups = [t for t in environment.numpy_simd()["found"] + environment.numpy_simd()["not_found"]
               if "512" in t or t == "X86_V4"]
-    return dict(os.environ, NPY_DISABLE_CPU_FEATURES=" ".join(groups) or "AVX512F",
-                GLIBC_TUNABLES="glibc.cpu.hwcaps=-AVX2,-FMA")
+    return dict(env, NPY_DISABLE_CPU_FEATURES=" ".join(groups) or "AVX512F", GLIBC_TUNABLES=NO_FMA)
 
 
 def test_the_environment_names_what_decides_the_last_bits():
@@ -48,8 +56,9 @@ def test_another_cpu_has_another_fingerprint():
     out = subprocess.run([sys.executable, "-m", "wcnav.environment"], env=other_cpu_env(),
                          capture_output=True, text=True, check=True).stdout
     e = json.loads(out)
-    assert e["glibc_tunables"] == "glibc.cpu.hwcaps=-AVX2,-FMA"
-    assert not [t for t in e["numpy_simd"]["found"] if "512" in t or t == "X86_V4"]
+    assert e["glibc_tunables"] == other_cpu_env().get("GLIBC_TUNABLES", "")
+    if "NPY_DISABLE_CPU_FEATURES" in other_cpu_env():
+        assert not [t for t in e["numpy_simd"]["found"] if "512" in t or t == "X86_V4"]
     assert e["fingerprint"] != environment.describe()["fingerprint"]
     assert "glibc_tunables" in environment.differences(e)
 
