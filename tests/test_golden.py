@@ -71,6 +71,7 @@ def golden():
 def discrete(s: dict) -> dict:
     r = s["result"]
     return {"termination": r["termination"], "passed": r["passed"], "config_sha256": r["config_sha256"],
+            "agent": r["agent"]["kind"],
             "failed criteria": [(f["criterion"], f["bound"]) for f in r["failures"]],
             "steps": s["steps"], "modes": s["modes"], **{k: r["metrics"][k] for k in DISCRETE_METRICS}}
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import platform
 import sys
@@ -163,7 +164,12 @@ def within_bounds(logged_estimate, replayed_estimate, logged_mode, replayed_mode
     import numpy as np
     a = np.asarray(logged_estimate, float).reshape(-1, 3)
     b = np.asarray(replayed_estimate, float).reshape(-1, 3)
-    dev = float(np.max(np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]))) if len(a) else 0.0
+    if len(a) != len(b):
+        dev = math.inf
+    else:                   # an agent without an estimate logs NaN: NaN on both sides agrees
+        d = np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1])
+        d = np.where(np.isnan(a[:, 0]) & np.isnan(b[:, 0]), 0.0, np.nan_to_num(d, nan=math.inf))
+        dev = float(d.max()) if len(d) else 0.0
     same_modes = list(logged_mode) == list(replayed_mode)
     bound = CROSS_MACHINE_BOUNDS["estimate_m"]
     ok = same_modes and len(b) == logged_steps and dev <= bound
