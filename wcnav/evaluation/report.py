@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from wcnav import environment
+from wcnav.evaluation.axes import value_axis
 
 # metric -> which end is worst
 METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
@@ -124,7 +125,9 @@ def plots(results, suite, suite_path: Path, out: Path):
                patch_artist=True, boxprops={"facecolor": "tab:green", "alpha": 0.5})
     ax.set_xticks(pos, labels, fontsize=7)
     ax.set_ylabel("final position error (m): odometry red, filter green")
-    ax.set_yscale("symlog", linthresh=0.1)
+    scale, lo, hi = value_axis(np.concatenate([np.ravel(x) for x in odom + pf]))   # every box inside, none below 0
+    ax.set_yscale(scale)
+    ax.set_ylim(lo, hi)
     fig.tight_layout()
     fig.savefig(out / "localization_errors.png", dpi=100)
     plt.close(fig)
@@ -164,12 +167,18 @@ def plots(results, suite, suite_path: Path, out: Path):
 
 
 def write_all(results, suite, suite_path: Path, out: Path, junit: str | None = None):
-    (out / "summary.md").write_text(summary_md(results, suite))
+    from wcnav.evaluation import estimators
+    text = summary_md(results, suite)
+    if results and estimators.applies(results):          # agent kinds compared (the estimators suite)
+        text += "\n" + estimators.write(results, out)
+    (out / "summary.md").write_text(text)
     if junit:
         Path(junit).parent.mkdir(parents=True, exist_ok=True)
         Path(junit).write_text(junit_xml(results, suite))
     if results:
         plots(results, suite, suite_path, out)
+    from wcnav.evaluation import html_report
+    html_report.write_suite(results, suite, suite_path, out)
 
 
 def print_table(results, rich_terminal: bool):
