@@ -36,11 +36,11 @@ def comparable(path):
     return sorted((json.dumps(r, sort_keys=True) for r in lines))
 
 
-def test_same_results_with_1_and_2_jobs_and_dask(tmp_path):
+def test_same_results_with_1_and_2_jobs_and_dask(tmp_path, undisturbed):
     pytest.importorskip("dask.distributed")
     s = write(tmp_path, SUITE)
-    outs = {}
-    for name, kw in {"j1": dict(jobs=1), "j2": dict(jobs=2), "dask": dict(jobs=2, backend="dask")}.items():
+    outs = {"j2": undisturbed}
+    for name, kw in {"j1": dict(jobs=1), "dask": dict(jobs=2, backend="dask")}.items():
         suite_mod.run_suite(s, tmp_path / name, log=False, **kw)
         outs[name] = comparable(tmp_path / name / "results.jsonl")
     assert len(outs["j1"]) == 4
@@ -79,17 +79,19 @@ def test_a_raising_run_and_an_over_budget_run_fail_with_reasons(tmp_path):
     rs = suite_mod.run_suite(write(tmp_path, raising), out, jobs=2, log=False)
     bad = [r for r in rs if r["overrides"]["agent.rules"] != "default"]
     good = [r for r in rs if r["overrides"]["agent.rules"] == "default"]
-    assert len(bad) == 2 and all(not r["passed"] and r["termination"] == "error" for r in bad)
-    assert all("rules.toml" in r["failures"][0]["value"] for r in bad)
-    assert all(r["passed"] for r in good)
+    # a run that raised is a verdict on the navigator (it failed), not an infrastructure error
+    assert len(bad) == 2 and all(r["status"] == "failed" and r["termination"] == "exception" for r in bad)
+    assert all(not r["passed"] and "rules.toml" in r["failures"][0]["value"] for r in bad)
+    assert all(r["passed"] and r["status"] == "passed" for r in good)
 
-    # over budget by construction on any machine: no CPU runs a control step (1000 particles x
+    # a run cut off by the wall clock was not judged: an infrastructure error, not a verdict.
+    # Over budget by construction on any machine: no CPU runs a control step (1000 particles x
     # 28 sonar rays cast) in a microsecond, so every run exceeds it after its first step
     slow = SUITE.replace('scenarios = ["paper-fig3"]', 'scenarios = ["paper-fig3"]\ntime_budget = 1e-6')
     rs = suite_mod.run_suite(write(tmp_path, slow, "slow.toml"), tmp_path / "b", jobs=2, log=False)
-    assert len(rs) == 4
-    assert all(not r["passed"] and r["termination"] == "error" for r in rs)
-    assert all("over its wall-time budget of 1e-06 s" in r["failures"][0]["value"] for r in rs)
+    assert len(rs) == 4 and all(r["status"] == "error" for r in rs)
+    assert all(r["error"]["kind"] == "wall-budget" and "budget of 1e-06 s" in r["error"]["reason"] for r in rs)
+    assert all(not r["passed"] and r["failures"] == [] for r in rs)
 
 
 def test_junit_file_parses_with_the_right_counts(tmp_path):
@@ -130,3 +132,226 @@ def test_a_suite_runs_after_the_parallel_ray_caster_was_used_in_this_process(tmp
     sonar.read(world, np.zeros((500, 3)))                    # >= 64 poses: the threaded kernel
     rs = suite_mod.run_suite(write(tmp_path, SUITE), tmp_path / "o", jobs=1, log=False)  # 2 threads
     assert len(rs) == 4 and all(r["passed"] for r in rs), [r["failures"] for r in rs]
+
+
+# ----------------------------------------------------------------------------- lost workers
+# A run kills its own worker with SIGKILL by construction (the suite's test-only ``fault``), so
+# that these tests depend on nothing timed: what the OOM killer or a preempted node does.
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("undisturbed")
+    s = write(out, SUITE)
+    suite_mod.run_suite(s, out / "o", jobs=2, log=False)
+    return comparable(out / "o" / "results.jsonl")
+
+
+VICTIM = "paper-fig3-kinematic-{}-s1"
+
+
+def victim(tmp_path):
+    """The run id of the third run of SUITE (particles = 500, seed 1)."""
+    ids = [s.run_id for s in suite_mod.expand(*suite_mod.config.load_suite(write(tmp_path, SUITE)))]
+    return ids[3]
+
+
+def test_a_worker_killed_mid_suite_loses_nothing(tmp_path, undisturbed):
+    s = write(tmp_path, SUITE)
+    fault = [{"run_id": victim(tmp_path), "once": str(tmp_path / "killed-once")}]
+    rs = suite_mod.run_suite(s, tmp_path / "o", jobs=2, log=False, fault=fault)
+    assert (tmp_path / "killed-once").exists()                 # the worker was killed
+    assert [r["status"] for r in rs] == ["passed"] * 4
+    assert comparable(tmp_path / "o" / "results.jsonl") == undisturbed
+
+
+def test_a_run_that_kills_its_worker_every_time_is_an_error_then_resume_runs_it(tmp_path, undisturbed):
+    from wcnav.evaluation import report
+    s = write(tmp_path, SUITE)
+    out = tmp_path / "o"
+    bad = victim(tmp_path)
+    rs = suite_mod.run_suite(s, out, jobs=2, log=False, retries=1, fault=[{"run_id": bad}])
+    by_id = {r["run_id"]: r for r in rs}
+    e = by_id[bad]
+    assert e["status"] == "error" and e["passed"] is False and e["failures"] == []
+    assert e["error"]["kind"] == "worker-lost" and e["error"]["attempts"] == 2
+    assert "signal 9 (SIGKILL)" in e["error"]["reason"]
+    assert all(r["status"] == "passed" for i, r in by_id.items() if i != bad)
+    assert suite_mod.exit_status(rs) == suite_mod.EXIT_ERRORS
+    import psutil                                  # every run's process was reaped: no zombie
+    assert [c for c in psutil.Process().children(recursive=True) if c.status() == psutil.STATUS_ZOMBIE] == []
+    # counted apart: the pass rate is over the 3 verdicts, JUnit has one <error> and no <failure>
+    row, = report.summary_rows(rs)
+    assert (row.runs, row.passed, row.errors) == (3, 3, 1)
+    assert "| kinematic | 3 | 100% | 1 |" in report.summary_md(rs, suite_mod.config.load_suite(s)[0])
+    root = ET.fromstring(report.junit_xml(rs, suite_mod.config.load_suite(s)[0]))
+    ts = root.find("testsuite")
+    assert (ts.get("tests"), ts.get("failures"), ts.get("errors")) == ("4", "0", "1")
+    assert [tc.get("name") for tc in root.iter("testcase") if tc.find("error") is not None] == [bad]
+    # --resume runs the error again (and only it); the file then holds one line per run
+    seen = []
+    suite_mod.run_suite(s, out, jobs=2, log=False, resume=True, on_result=lambda r, n, t: seen.append(r["run_id"]))
+    assert seen == [bad]
+    assert comparable(out / "results.jsonl") == undisturbed
+
+
+def test_dask_a_lost_worker_is_retried_and_then_an_error(tmp_path, undisturbed):
+    """On a real LocalCluster: one run kills its worker process once (it is run again and its
+    result is the undisturbed one), another every time (an error after 1 + retries attempts,
+    the others unharmed); --resume runs it again."""
+    pytest.importorskip("dask.distributed")
+    s = write(tmp_path, SUITE)
+    ids = [sp.run_id for sp in suite_mod.expand(*suite_mod.config.load_suite(s))]
+    once, bad = ids[1], ids[3]
+    fault = [{"run_id": once, "once": str(tmp_path / "killed-once")}, {"run_id": bad}]
+    rs = suite_mod.run_suite(s, tmp_path / "o", jobs=2, backend="dask", log=False, retries=1, fault=fault)
+    assert (tmp_path / "killed-once").exists()
+    by_id = {r["run_id"]: r for r in rs}
+    e = by_id.pop(bad)
+    assert e["status"] == "error" and e["error"]["kind"] == "worker-lost" and e["error"]["attempts"] == 2
+    assert "KilledWorker" in e["error"]["reason"]
+    assert [r["status"] for r in by_id.values()] == ["passed"] * 3
+    others = [x for x in comparable(tmp_path / "o" / "results.jsonl") if f'"run_id": "{bad}"' not in x]
+    assert others == [x for x in undisturbed if f'"run_id": "{bad}"' not in x]
+    suite_mod.run_suite(s, tmp_path / "o", jobs=2, backend="dask", log=False, resume=True)
+    assert comparable(tmp_path / "o" / "results.jsonl") == undisturbed
+
+
+MEMORY = SUITE.replace('name = "tiny"', 'name = "memory"\nmemory_limit_mb = 100').replace(
+    "[200, 500]", "[200, 200000]")       # 200 000 particles: 43 MiB arrays of ranges, each a few times
+
+
+def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_path):
+    """A run over its memory limit is that run's error (MemoryError, not the OOM killer); with
+    a worker killed as well, the suite's process exits leaving no process and no semaphore."""
+    import psutil
+    s = write(tmp_path, MEMORY)
+    ids = [sp.run_id for sp in suite_mod.expand(*suite_mod.config.load_suite(s))]
+    small = [i for i, sp in zip(ids, suite_mod.expand(*suite_mod.config.load_suite(s)))
+             if sp.overrides["agent.localization.particles"] == 200]
+    script = textwrap.dedent(f"""
+        import sys
+        from pathlib import Path
+        from wcnav.evaluation import suite
+        rs = suite.run_suite(Path({str(s)!r}), Path({str(tmp_path / 'o')!r}), jobs=2, log=False, retries=0,
+                             fault=[{{"run_id": {small[0]!r}}}])
+        sys.exit(suite.exit_status(rs))
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    sid = proc.pid
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == suite_mod.EXIT_ERRORS, err
+    assert "leaked" not in err and "Traceback" not in err, err
+    def left():                               # anything of the suite's session, zombies too
+        out = []
+        for p in psutil.process_iter():
+            try:
+                if os.getsid(p.pid) == sid:
+                    out.append((p.pid, p.status(), p.cmdline()))
+            except (psutil.Error, OSError):
+                pass
+        return out
+    # the forkserver and the resource tracker see their parent gone and exit on their own
+    deadline = time.monotonic() + 20
+    while left() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert left() == []
+    rs = {r["run_id"]: r for r in suite_mod.read_results(tmp_path / "o" / "results.jsonl")}
+    assert rs[small[0]]["error"]["kind"] == "worker-lost" and "memory limit was 100 MiB" in rs[small[0]]["error"]["reason"]
+    assert rs[small[1]]["status"] == "passed"
+    big = [rs[i] for i in ids if i not in small]
+    assert [r["error"]["kind"] for r in big] == ["memory", "memory"]
+    assert all("memory limit of 100 MiB" in r["error"]["reason"] and "MemoryError" in r["error"]["reason"] for r in big)
+
+
+# ----------------------------------------------------------------------------- Dask over TLS
+
+def _certificates(folder):
+    """A CA and one certificate it signs (for scheduler, workers and client), as PEM files."""
+    import datetime
+    import ipaddress
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    now = datetime.datetime.now(datetime.timezone.utc)
+
+    def cert(subject, issuer, key, sign_key, ca):
+        b = (x509.CertificateBuilder().subject_name(subject).issuer_name(issuer).public_key(key.public_key())
+             .serial_number(x509.random_serial_number()).not_valid_before(now - datetime.timedelta(minutes=5))
+             .not_valid_after(now + datetime.timedelta(days=1))
+             .add_extension(x509.BasicConstraints(ca=ca, path_length=None), critical=True))
+        if not ca:
+            b = b.add_extension(x509.SubjectAlternativeName(
+                [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]), critical=False)
+        return b.sign(sign_key, hashes.SHA256())
+
+    ca_key, key = ec.generate_private_key(ec.SECP256R1()), ec.generate_private_key(ec.SECP256R1())
+    ca_name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "wcnav test CA")])
+    ca = cert(ca_name, ca_name, ca_key, ca_key, True)
+    leaf = cert(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "localhost")]), ca_name, key, ca_key, False)
+    files = {"ca": folder / "ca.pem", "cert": folder / "cert.pem", "key": folder / "key.pem"}
+    files["ca"].write_bytes(ca.public_bytes(serialization.Encoding.PEM))
+    files["cert"].write_bytes(leaf.public_bytes(serialization.Encoding.PEM))
+    files["key"].write_bytes(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                               serialization.NoEncryption()))
+    return {k: str(v) for k, v in files.items()}
+
+
+def test_dask_over_tls_runs_the_suite_and_refuses_a_client_without_certificates(tmp_path, undisturbed):
+    pytest.importorskip("cryptography")
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    from wcnav import cli, config
+    tls = _certificates(tmp_path)
+    sec = Security(tls_ca_file=tls["ca"], tls_scheduler_cert=tls["cert"], tls_scheduler_key=tls["key"],
+                   tls_worker_cert=tls["cert"], tls_worker_key=tls["key"], tls_client_cert=tls["cert"],
+                   tls_client_key=tls["key"], require_encryption=True)
+    s = write(tmp_path, SUITE)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tls://", security=sec,
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        code = cli.main(["suite", str(s), "--backend", "dask", "--scheduler", address, "--no-log",
+                         "--out", str(tmp_path / "o"), "--tls-ca", tls["ca"], "--tls-cert", tls["cert"],
+                         "--tls-key", tls["key"]])
+        assert code == 0
+        assert comparable(tmp_path / "o" / "results.jsonl") == undisturbed
+        with pytest.raises(config.ConfigError, match="cannot connect"):       # no certificate: refused
+            suite_mod.run_suite(s, tmp_path / "p", backend="dask", scheduler=address, log=False)
+        assert cli.main(["suite", str(s), "--backend", "dask", "--scheduler", address, "--out", str(tmp_path / "q"),
+                         "--tls-ca", tls["ca"], "--tls-cert", str(tmp_path / "none.pem"), "--tls-key", tls["key"]]) == 2
+
+
+def test_ctrl_c_stops_the_suite_keeps_what_finished_and_leaves_no_process(tmp_path):
+    import psutil
+    s = write(tmp_path, SUITE.replace("seeds = [0, 1]", "seeds = [0, 1, 2, 3]"))
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "wcnav.cli", "suite", str(s), "--jobs", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.time() + 240
+    while time.time() < deadline and not (results.exists() and results.read_text().count("\n") >= 1):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)                 # what a terminal's Ctrl-C sends
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    kept = suite_mod.read_results(results)
+    assert 1 <= len(kept) < 8 and len(results.read_text().splitlines()) == len(kept)
+    assert all(r["status"] == "passed" for r in kept)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        left = []
+        for p in psutil.process_iter():
+            try:
+                if os.getsid(p.pid) == proc.pid:
+                    left.append(p.pid)
+            except (psutil.Error, OSError):
+                pass
+        if not left:
+            break
+        time.sleep(0.1)
+    assert left == []

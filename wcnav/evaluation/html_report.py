@@ -141,7 +141,14 @@ def _environment_html(results) -> str:
 def _failure_text(r: dict) -> str:
     return "; ".join(str(f.get("value")) if f.get("criterion") == "error" and f.get("bound") is None else
                      f"{f.get('criterion')} (value {_fmt(f.get('value'))}, bound {_fmt(f.get('bound'))})"
-                     for f in r.get("failures") or []) or str(r.get("reason") or r.get("termination") or "")
+                     for f in r.get("failures") or []) or str(r.get("reason") or _error_reason(r)
+                                                              or r.get("termination") or "")
+
+
+def _error_reason(r: dict) -> str:
+    """An infrastructure error's ``error: {kind, reason, attempts}`` as one line (docs/suites.md)."""
+    e = r.get("error") or {}
+    return f"{e.get('kind')}: {e.get('reason')} ({e.get('attempts')} attempts)" if e else ""
 
 
 def _failure_list(results, which: str, href) -> str:

@@ -51,8 +51,13 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     try:
         ep = rollout(env, agent, observers, name=sc.name)
     finally:
+        log_error = None
         if writer is not None:
-            writer.close()
+            from wcnav.logs.sink import SinkError
+            try:
+                writer.close()
+            except SinkError as e:       # raised once the run's files are written
+                log_error = e
     trace = tracer.trace
     paper = sc.agent.kind == "paper"
     m = metrics.compute(trace, sc, ep.final_truth, ep.wall_time, pf_aliases=paper)
@@ -63,13 +68,18 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
                        config_sha256=config_hash(sc), log="run.mcap" if writer is not None else None,
                        extra={"environment": environment.describe()}).as_dict()
     if out is not None:
-        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
-        a = trace.arrays()
-        np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
-                            estimate=a["estimate"], mode=a["mode"].astype("U8"))
-        if plot:
-            from wcnav.evaluation import plots
-            plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
-            from wcnav.evaluation import html_report
-            html_report.write_run(out, {**result, "overrides": overrides or {}}, sc, a)
+        try:                             # result.json first: the verdict matters more than the rest
+            (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+            a = trace.arrays()
+            np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
+                                estimate=a["estimate"], mode=a["mode"].astype("U8"))
+            if plot:
+                from wcnav.evaluation import plots
+                plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
+                from wcnav.evaluation import html_report
+                html_report.write_run(out, {**result, "overrides": overrides or {}}, sc, a)
+        except OSError as e:             # a full disk: the log's error said so first; else name the folder
+            raise log_error or OSError(e.errno, e.strerror, e.filename or str(out)) from e
+    if log_error is not None:
+        raise log_error
     return result
