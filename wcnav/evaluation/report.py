@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wcnav import environment
 from wcnav.evaluation.axes import value_axis
 from wcnav.evaluation.suite import ERROR, PASSED, status_of
 
@@ -114,6 +115,7 @@ def summary_md(results, suite) -> str:
             lines += ["Infrastructure errors (no verdict):", ""]
             lines += [f"- `{r['run_id']}`: {_error_text(r)}" for r in errs]
             lines.append("")
+    lines += environment.summary_lines(results)
     lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.",
               "Metric definitions and the evo commands that reproduce them: wcnav's docs/metrics.md.", ""]
     return "\n".join(lines)

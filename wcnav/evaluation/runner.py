@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 import wcnav
+from wcnav import environment
 from wcnav.agent import registry
 from wcnav.config import ConfigError, config_hash, load_scenario
 from wcnav.evaluation import metrics
@@ -64,7 +65,8 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     result = RunResult(scenario=sc.name, seed=seed, engine=engine, agent=info.as_dict(), passed=not fails,
                        failures=fails, metrics=m, unavailable=metrics.unavailable(trace, paper),
                        termination=ep.final_truth.termination or ("stopped" if ep.arrived else "time_limit"),
-                       config_sha256=config_hash(sc), log="run.mcap" if writer is not None else None).as_dict()
+                       config_sha256=config_hash(sc), log="run.mcap" if writer is not None else None,
+                       extra={"environment": environment.describe()}).as_dict()
     if out is not None:
         try:                             # result.json first: the verdict matters more than the rest
             (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
