@@ -92,7 +92,7 @@ def test_logs_and_replays_exactly(kind, engine, tmp_path):
     out = tmp_path / "run"
     r = wcnav.run("paper-fig3", seed=1, engine=engine, out=out, plot=False,
                   overrides={"agent.kind": kind, "time_limit": 1.5})
-    rp = replay.run(out / "run.mcap")
+    rp = replay.run(out / "run.mcap", trust=True)          # our own log (BLIND is a module:factory)
     assert rp.identical and rp.steps == round(r["metrics"]["sim_time_s"] / 0.1) + 1
     assert rp.agent["kind"] == kind
 
@@ -111,7 +111,7 @@ def test_an_agent_without_telemetry_through_run_suite_and_replay(tmp_path, capsy
     # a log without estimate, odometry, particles or zone topics, which replays exactly
     log = wcnav.logs.reader.read(out / "run.mcap")
     assert {"/chair/estimate", "/chair/odometry", "/pf/particles", "/dvz/zone"}.isdisjoint(log.topics)
-    assert cli.main(["replay", str(out / "run.mcap")]) == 0
+    assert cli.main(["replay", str(out / "run.mcap"), "--trust-log"]) == 0
     # what-if: the paper agent on the blind agent's observations, and the other way round
     assert cli.main(["replay", str(out / "run.mcap"), "--set", "agent.kind=paper", "--out", str(tmp_path / "w")]) == 0
     w = json.loads((tmp_path / "w" / "result.json").read_text())
@@ -240,7 +240,7 @@ def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
     assert r["metrics"]["est_rmse_m"] == r["metrics"]["odom_rmse_m"] and "pf_rmse_m" not in r["metrics"]
     assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
     assert r["metrics"]["path_length_m"] > 1.0
-    assert replay.run(out / "run.mcap").identical
+    assert replay.run(out / "run.mcap", trust=True).identical
 
 
 @pytest.mark.parametrize("kind", ["paper", BLIND])

@@ -30,7 +30,8 @@ class _Help(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         h = action.help or ""
-        if ("default" in h or not action.option_strings or action.default in (None, False, [])
+        if ("default" in h or not action.option_strings or action.default is None or action.default is False
+                or action.default == []
                 or action.default is argparse.SUPPRESS):
             return h
         return h + " (default: %(default)s)"
@@ -86,6 +87,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("log", help="a run.mcap")
     q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log)")
     overrides(q)
+    q.add_argument("--trust-log", action="store_true",
+                   help="import and run the 'package.module:factory' agent the log's scenario names "
+                        "(default: refuse, exit 2; shipped and entry-point agents need no trust)")
     q = command("render", "render a physics log to video")
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write")
@@ -204,7 +208,7 @@ def _cmd_plot(args) -> int:
 def _cmd_replay(args) -> int:
     from wcnav import config
     from wcnav.logs import commands
-    return commands.replay(args.log, config.parse_set_args(args.set), args.out)
+    return commands.replay(args.log, config.parse_set_args(args.set), args.out, trust=args.trust_log)
 
 
 def _cmd_render(args) -> int:

@@ -76,6 +76,14 @@ class RunLog:
             raise ConfigError(f"{self.path}: not a wcnav run log (no 'run' metadata record)")
         return self.metadata["run"]
 
+    @property
+    def seed(self) -> int:
+        """The run's seed (``run`` metadata); ConfigError if missing or not an integer."""
+        try:
+            return int(self.run["seed"])
+        except (KeyError, ValueError):
+            raise ConfigError(f"{self.path}: the 'run' metadata has no integer seed") from None
+
     def text_attachment(self, name: str) -> str | None:
         a = self.attachments.get(name)
         return None if a is None else bytes(a.data).decode()

@@ -13,22 +13,36 @@ from wcnav.logs import reader
 
 
 def _load_model(log: reader.RunLog):
-    """The compiled model: the MJB attachment when this MuJoCo wrote it, else the MJCF."""
-    import tempfile
-    from importlib import metadata
+    """The MuJoCo model, rebuilt from the log's validated scenario and seed (a ``Physics``).
+
+    A log is data: its ``model.mjb`` / ``model.xml`` attachments are never fed to MuJoCo's
+    parsers. The MJB attachment is compared with the rebuild's, byte for byte; when they differ
+    (another wcnav or MuJoCo version, or an edited log) a note says so and the rebuild is
+    rendered. States that do not fit the rebuilt model are bad input."""
+    import sys
 
     import mujoco
+
+    from wcnav.config import ConfigError, load_scenario
+    from wcnav.world.physics import Physics
+    seed = log.seed
+    physics = Physics.from_scenario(load_scenario(log.scenario(), seed=seed), seed=seed)
+    model = physics.model.ptr
     mjb = log.attachments.get(L.MJB_ATTACHMENT)
-    if mjb is not None and log.run.get("mujoco_version") == metadata.version("mujoco"):
-        with tempfile.TemporaryDirectory() as d:
-            p = Path(d) / "model.mjb"
-            p.write_bytes(bytes(mjb.data))
-            return mujoco.MjModel.from_binary_path(str(p))
-    xml = log.text_attachment(L.MJCF_ATTACHMENT)
-    if xml is None:
-        from wcnav.config import ConfigError
-        raise ConfigError(f"{log.path}: no compiled model attached ({L.MJCF_ATTACHMENT}): cannot render")
-    return mujoco.MjModel.from_xml_string(xml)
+    rebuilt = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, rebuilt)
+    if mjb is None or bytes(mjb.data) != rebuilt.tobytes():
+        what = "has no" if mjb is None else "differs from the rebuilt"
+        print(f"note: {log.path}: its {L.MJB_ATTACHMENT} {what} model (MuJoCo "
+              f"{log.run.get('mujoco_version', '?')} in the log): rendering the model rebuilt from "
+              f"its {L.SCENARIO_ATTACHMENT}", file=sys.stderr)
+    for _, st in log.series(L.PHYSICS_STATE):
+        if len(st.get("qpos", ())) != model.nq or len(st.get("qvel", ())) != model.nv:
+            raise ConfigError(f"{log.path}: {L.PHYSICS_STATE} does not fit the model rebuilt from its "
+                              f"{L.SCENARIO_ATTACHMENT} (qpos/qvel sizes {model.nq}/{model.nv} expected): cannot render")
+        if not (np.all(np.isfinite(st["qpos"])) and np.all(np.isfinite(st["qvel"]))):
+            raise ConfigError(f"{log.path}: {L.PHYSICS_STATE} has a non-finite qpos or qvel: cannot render")
+    return physics
 
 
 # decor drawn into the scene over the model (not part of it): the target and the DVZ zone
@@ -153,7 +167,8 @@ def render(log_path, out, width: int = 640, height: int = 480) -> int:
                           "nothing to render")
     out = Path(out)
     import mujoco
-    model = _load_model(log)
+    physics = _load_model(log)
+    model = physics.model.ptr
     data = mujoco.MjData(model)
     width = min(width, model.vis.global_.offwidth) // 2 * 2
     height = min(height, model.vis.global_.offheight) // 2 * 2

@@ -149,12 +149,27 @@ class _Compare:
         return self.world.exhausted
 
 
-def run(path, overrides: dict | None = None) -> Replay:
+class UntrustedAgent(registry.AgentError):
+    """A log whose scenario names a ``module:factory`` agent the user did not ask for."""
+
+
+def check_trusted(kind: str, where, trust: bool) -> None:
+    """A log is data: the ``module:factory`` agent its scenario attachment names is not imported
+    unless the user asked for it (``--set agent.kind=...`` or ``trust``); shipped and
+    entry-point names are installed code, fine."""
+    if trust or registry.info(kind).source != "module:factory":
+        return
+    raise UntrustedAgent(f"{where}: the log's scenario names agent {kind!r}, a module:factory that replaying "
+                         f"would import and run; to allow it pass --set agent.kind={kind} or --trust-log")
+
+
+def run(path, overrides: dict | None = None, trust: bool = False) -> Replay:
     """Replay the log at ``path`` with optional scenario ``overrides`` (dotted keys; ``agent.kind``
-    replays another agent)."""
+    replays another agent). A ``module:factory`` agent named only by the log is imported only when
+    ``trust`` (or when ``overrides`` names it): see :func:`check_trusted`."""
     log = reader.read(path, topics=TOPICS)
     meta = log.run
-    seed = int(meta["seed"])
+    seed = log.seed
     sc = log.scenario()
     rp = Replay(log=log, scenario=sc, seed=seed, overrides=dict(overrides or {}))
     if meta.get("config_sha256") and config_hash(sc) != meta["config_sha256"]:
@@ -166,6 +181,7 @@ def run(path, overrides: dict | None = None) -> Replay:
     rules = log.text_attachment(L.RULES_ATTACHMENT)
     with tempfile.TemporaryDirectory() as tmp:
         sc = load_scenario(sc, ov or None, seed=seed)
+        check_trusted(sc.agent.kind, log.path, trust or "agent.kind" in ov)
         if (rules is not None and RULES_KEY not in ov and sc.agent.kind == "paper"
                 and wcnav.make_agent(sc, seed=seed).rules.text != rules):
             p = Path(tmp) / "fuzzy_rules.toml"
