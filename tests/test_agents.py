@@ -225,10 +225,12 @@ def test_what_the_chair_knows_is_in_the_agent_spec(key, value):
     assert _spec({key: value}) != _spec()
 
 
-def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
-    text = (Path(__file__).parents[1] / "docs" / "agents.md").read_text()
-    code = next(b for b in text.split("```python\n")[1:] if b.startswith("# my_pkg/nav.py")).split("```")[0]
-    pkg = tmp_path / "my_pkg"
+def test_the_example_in_docs_agents_md_is_the_example_package_and_runs_and_replays(tmp_path, monkeypatch):
+    root = Path(__file__).parents[1]
+    text = (root / "docs" / "agents.md").read_text()
+    code = text.split("## A complete example")[1].split("```python\n")[1].split("```")[0]
+    assert code == (root / "examples" / "custom_agent" / "wcnav_pursuit" / "agent.py").read_text()
+    pkg = tmp_path / "my_pkg"              # as a module:factory kind, installed or not
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "nav.py").write_text(code)
@@ -236,7 +238,7 @@ def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
     out = tmp_path / "run"
     r = wcnav.run("paper-fig3", engine="kinematic", out=out, plot=False,
                   overrides={"agent.kind": "my_pkg.nav:make_agent", "agent.params.speed": 0.3})
-    assert r["unavailable"] == [] or set(r["unavailable"]) <= {"mode_switches"}
+    assert r["unavailable"] == []
     assert r["metrics"]["est_rmse_m"] == r["metrics"]["odom_rmse_m"] and "pf_rmse_m" not in r["metrics"]
     assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
     assert r["metrics"]["path_length_m"] > 1.0

@@ -46,10 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     def command(name, hlp):
         return sub.add_parser(name, help=hlp, description=hlp, formatter_class=_Help)
 
-    def overrides(q, what="scenario"):
+    def overrides(q, what="a scenario", example="agent.kind=paper"):
         q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help=f"override a {what} field (dotted key, TOML value; repeatable; default: none), "
-                            "e.g. agent.kind=paper")
+                       help=f"override {what} field (dotted key, TOML value; repeatable; default: none), "
+                            f"e.g. {example}")
 
     command("scenarios", "list shipped scenarios, suites and registered agents")
     command("agents", "list the registered agents (shipped and the wcnav.agents entry points)")
@@ -90,13 +90,13 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--trust-log", action="store_true",
                    help="import and run the 'package.module:factory' agent the log's scenario names "
                         "(default: refuse, exit 2; shipped and entry-point agents need no trust)")
-    q = command("render", "render a physics log to video")
+    q = command("render", "render a physics log to video (the model is rebuilt from the log's scenario)")
     q.add_argument("log", help="a run.mcap of a physics run")
-    q.add_argument("--out", required=True, help="the MP4 file to write")
+    q.add_argument("--out", required=True, help="the MP4 file to write (required)")
 
     o = command("odometry", "validate odometry error models against physics")
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
-    overrides(o, "odometry-check")
+    overrides(o, "an odometry-check", "umbmark.side=3.0")
     o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
     return p
 
