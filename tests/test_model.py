@@ -112,3 +112,22 @@ def test_arena_applies_true_errors_nominal_geometry_and_sensor_layout():
         assert len(sonar) == len(sc.sensors.layout) * sc.sensors.rays_per_cone
         assert all(d.site_xpos[j, 2] == pytest.approx(sc.sensors.height, abs=2e-3) for j in sonar)
         assert not d.warning.number.any()
+
+
+def test_the_default_occupant_is_the_models_and_changing_it_scales_the_inertia(scene):
+    """wheelchair.xml defines the occupant; the [physics.disturbances] defaults are its values, so
+    a default scenario leaves the model's occupant alone, and another mass scales its inertia."""
+    from wcnav.config import Disturbances
+    m, _ = scene
+    d = mujoco.MjData(m)                        # the initial pose: base level, axle at 0.17 m
+    mujoco.mj_forward(m, d)
+    occ, base = m.body("occupant").id, m.body("base").id
+    dflt = Disturbances()
+    assert dflt.occupant_mass == m.body_mass[occ]
+    com_above_floor = d.xipos[occ] - d.xpos[base] + [0.0, 0.0, arena.MODEL_AXLE_HEIGHT]
+    assert np.allclose(dflt.occupant_com, com_above_floor, atol=1e-9)
+    sc = load_scenario("paper-fig3", {"physics.disturbances.occupant_mass": 120.0})
+    model = mujoco.MjModel.from_xml_string(arena.build(sc).to_xml_string(), arena.build(sc).get_assets())
+    i = model.body("wheelchair/occupant").id
+    assert model.body_mass[i] == pytest.approx(120.0)
+    assert np.allclose(model.body_inertia[i], m.body_inertia[occ] * 120.0 / 80.0)

@@ -156,19 +156,24 @@ def _disturbances(wb, arena, scenario: Scenario, seed: int) -> None:
 
 
 def _occupant(chair: mjcf.RootElement, scenario: Scenario, seed: int) -> None:
-    """Occupant mass and CoM (physics.disturbances), with their per-seed spread."""
+    """Occupant mass and CoM (physics.disturbances), with their per-seed spread, relative to the
+    model's occupant (wheelchair.xml: its mass, diagonal inertia and CoM are the one definition;
+    the inertia scales with the mass)."""
     d = scenario.physics.disturbances
-    com0 = np.array([0.05, 0.0, 0.70])                     # wheelchair.xml's occupant
+    body = chair.find("body", "occupant")
+    inertial = body.inertial
+    mass0, inertia0 = float(inertial.mass), np.asarray(inertial.diaginertia, float)
+    # the model's CoM above the floor, to the nm: the file's numbers, not their floating-point sum
+    com0 = np.round(np.asarray(chair.find("body", "base").pos, float) + body.pos
+                    + (0.0 if inertial.pos is None else inertial.pos), 9)
     spread = d.occupant_mass_std > 0 or any(d.occupant_com_std)
-    if d.occupant_mass == 80.0 and np.array_equal(d.occupant_com, com0) and not spread:
+    if d.occupant_mass == mass0 and np.array_equal(d.occupant_com, com0) and not spread:
         return
     rng = np.random.default_rng([seed, 0x0CC0])
     mass = max(d.occupant_mass + rng.standard_normal() * d.occupant_mass_std, 1.0)
     com = np.asarray(d.occupant_com) + rng.standard_normal(3) * np.asarray(d.occupant_com_std)
-    body = chair.find("body", "occupant")
-    inertial = body.inertial
     inertial.mass = mass
-    inertial.diaginertia = (np.array([4.8, 5.1, 2.4]) * mass / 80.0).tolist()
+    inertial.diaginertia = (inertia0 * mass / mass0).tolist()
     inertial.pos = (com - com0).tolist()
 
 

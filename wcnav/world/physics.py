@@ -9,8 +9,8 @@ sent to the velocity actuators. Encoders are the wheel joint angles quantized by
 ``mj_multiRay`` against obstacles only (geom group 0: never the chair, never the floor), capped
 at the maximum range, plus noise from the task's random state (:func:`sensors.noisy_ranges`).
 
-Ground truth is updated after every physics step: wheel slip (DESIGN sec. 5: |rim speed -
-ground speed of the contact point| / max(|rim speed|, eps), along the heading) always;
+Ground truth is updated after every physics step: wheel slip (|rim speed - ground speed of the
+contact point| / max(|rim speed|, eps), along the heading; ``max_wheel_slip`` in docs/results.md) always;
 chair-obstacle contact (collisions are its rising edges) and clearance (:mod:`wcnav.geometry`
 on the true pose) every step within ``NEAR`` of an obstacle, and farther away as often as a
 bound on the chair's speed requires to notice any approach. A MuJoCo warning ends the episode
@@ -44,7 +44,7 @@ _GEOMGROUP = np.array(arena.SONAR_GEOMGROUP, dtype=np.uint8)
 
 @numba.njit(cache=True)
 def _slip(qvel, sensordata, xmat, base, index, radius, eps, out):
-    """Slip of both wheels (DESIGN sec. 5); index rows: (wheel dof, hub-velocity sensor address)."""
+    """Slip of both wheels (module docstring); index rows: (wheel dof, hub-velocity sensor address)."""
     hx, hy, hz = xmat[base, 0], xmat[base, 3], xmat[base, 6]
     for w in range(2):
         dof, a = index[w, 0], index[w, 1]
@@ -220,14 +220,6 @@ class Physics(mujoco.Physics):
         """[left, right] drive-wheel angles from the encoder (jointpos) sensors, rad; positive
         rolls forward."""
         return self.data.ptr.sensordata[self._encoder]
-
-    def wheel_slip(self) -> tuple[float, float]:
-        """[left, right] |rim speed - ground speed of the contact point| / max(|rim speed|, eps);
-        the ground speed is the wheel centre's velocity along the chair's heading."""
-        d = self.data.ptr
-        out = np.empty(2)
-        _slip(d.qvel, d.sensordata, d.xmat, self._base, self._slip_index, self._slip_radius, SLIP_EPS, out)
-        return float(out[0]), float(out[1])
 
     def sonar_ranges(self) -> np.ndarray:
         """Noise-free reading of every sensor: nearest echo of its cone, capped at max range."""
