@@ -60,6 +60,12 @@ class Wall(Strict):
             raise ValueError("a wall needs start != end")
         return self
 
+    def rectangle(self) -> tuple[tuple[float, float], tuple[float, float], float]:
+        """The wall as a rectangle: (centre, half extents along and across it, yaw)."""
+        (x0, y0), (x1, y1) = self.start, self.end
+        return ((x0 + x1) / 2, (y0 + y1) / 2), (math.dist(self.start, self.end) / 2, self.thickness / 2), \
+            math.atan2(y1 - y0, x1 - x0)
+
 
 class Box(Strict):
     kind: Literal["box"] = "box"
@@ -68,6 +74,10 @@ class Box(Strict):
     yaw: float = Field(0.0, description="rad")
     height: PosFloat = Field(1.0, description="m (physics world only)")
     known: bool = Field(True, description="in the particle filter's map?")
+
+    def rectangle(self) -> tuple[tuple[float, float], tuple[float, float], float]:
+        """(centre, half extents, yaw), as :meth:`Wall.rectangle`."""
+        return tuple(self.center), (self.size[0] / 2, self.size[1] / 2), self.yaw
 
 
 class Cylinder(Strict):

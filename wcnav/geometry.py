@@ -295,13 +295,7 @@ class Map:
             if ob.kind == "cylinder":
                 circles.append((ob.center[0], ob.center[1], ob.radius))
                 continue
-            if ob.kind == "wall":
-                (x0, y0), (x1, y1) = ob.start, ob.end
-                cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-                hx, hy = math.dist(ob.start, ob.end) / 2, ob.thickness / 2
-                yaw = math.atan2(y1 - y0, x1 - x0)
-            else:
-                (cx, cy), (hx, hy), yaw = ob.center, (ob.size[0] / 2, ob.size[1] / 2), ob.yaw
+            (cx, cy), (hx, hy), yaw = ob.rectangle()
             rects.append((cx, cy, hx, hy, math.cos(yaw), math.sin(yaw), yaw))
         return cls(np.array(rects, dtype=float).reshape(-1, _RECT_COLS),
                    np.array(circles, dtype=float).reshape(-1, 3))

@@ -37,15 +37,10 @@ def map_scene(sc):
             c.bottom_scale = c.top_scale = 1.0
             rgba(c.color, *col)
         else:
-            if ob.kind == "wall":
-                (x0, y0), (x1, y1) = ob.start, ob.end
-                cx, cy, yaw = (x0 + x1) / 2, (y0 + y1) / 2, math.atan2(y1 - y0, x1 - x0)
-                sx, sy = math.dist(ob.start, ob.end), ob.thickness
-            else:
-                (cx, cy), (sx, sy), yaw = ob.center, ob.size, ob.yaw
+            (cx, cy), (hx, hy), yaw = ob.rectangle()
             c = e.cubes.add()
             place(c, cx, cy, h / 2, yaw)
-            c.size.x, c.size.y, c.size.z = sx, sy, h
+            c.size.x, c.size.y, c.size.z = 2 * hx, 2 * hy, h
             rgba(c.color, *col)
     for i, p in enumerate(sc.floor.patches):
         e = entity(f"floor/{i}")

@@ -209,12 +209,7 @@ def build(scenario: Scenario, pose=None, seed: int = 0) -> mjcf.RootElement:
         if ob.kind == "cylinder":
             wb.add("geom", type="cylinder", pos=[ob.center[0], ob.center[1], h], size=[ob.radius, h], **kw)
             continue
-        if ob.kind == "wall":
-            (xa, ya), (xb, yb) = ob.start, ob.end
-            center, half = ((xa + xb) / 2, (ya + yb) / 2), (math.dist(ob.start, ob.end) / 2, ob.thickness / 2)
-            yaw = math.atan2(yb - ya, xb - xa)
-        else:
-            center, half, yaw = ob.center, (ob.size[0] / 2, ob.size[1] / 2), ob.yaw
+        center, half, yaw = ob.rectangle()
         wb.add("geom", type="box", pos=[center[0], center[1], h], size=[half[0], half[1], h],
                quat=yaw_quat(yaw), **kw)
 
