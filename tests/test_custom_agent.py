@@ -45,7 +45,8 @@ def test_the_example_through_run_and_replay(tmp_path, capsys):
     assert res["termination"] == "reached_target" and res["metrics"]["collisions"] == 0
     m = res["metrics"]
     assert m["est_rmse_m"] == m["odom_rmse_m"] < 0.05            # its estimate is its odometry
-    assert "pf_rmse_m" not in m and res["unavailable"] == []
+    assert "pf_rmse_m" not in m                                   # no covariance: no consistency metrics
+    assert set(res["unavailable"]) == {"est_anees", "est_nees_in_95_frac", "est_consistency"}
     # an entry-point agent named by a log is installed code: replayed without --trust-log, exactly
     assert cli.main(["replay", str(out / "run.mcap")]) == 0
     assert "identical" in capsys.readouterr().out
