@@ -31,7 +31,8 @@ class _Help(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         h = action.help or ""
-        if ("default" in h or not action.option_strings or action.default in (None, False, [])
+        if ("default" in h or not action.option_strings or action.default is None or action.default is False
+                or action.default == []
                 or action.default is argparse.SUPPRESS):
             return h
         return h + " (default: %(default)s)"
@@ -46,10 +47,10 @@ def _parser() -> argparse.ArgumentParser:
     def command(name, hlp):
         return sub.add_parser(name, help=hlp, description=hlp, formatter_class=_Help)
 
-    def overrides(q, what="scenario"):
+    def overrides(q, what="a scenario", example="agent.kind=paper"):
         q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help=f"override a {what} field (dotted key, TOML value; repeatable; default: none), "
-                            "e.g. agent.kind=paper")
+                       help=f"override {what} field (dotted key, TOML value; repeatable; default: none), "
+                            f"e.g. {example}")
 
     command("scenarios", "list shipped scenarios, suites and registered agents")
     command("agents", "list the registered agents (shipped and the wcnav.agents entry points)")
@@ -93,9 +94,12 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("log", help="a run.mcap")
     q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log)")
     overrides(q)
-    q = command("render", "render a physics log to video")
+    q.add_argument("--trust-log", action="store_true",
+                   help="import and run the 'package.module:factory' agent the log's scenario names "
+                        "(default: refuse, exit 2; shipped and entry-point agents need no trust)")
+    q = command("render", "render a physics log to video (the model is rebuilt from the log's scenario)")
     q.add_argument("log", help="a run.mcap of a physics run")
-    q.add_argument("--out", required=True, help="the MP4 file to write")
+    q.add_argument("--out", required=True, help="the MP4 file to write (required)")
 
     x = command("export", "write a log's trajectories for other tools (TUM files for evo)")
     x.add_argument("log", help="a run.mcap")
@@ -106,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
 
     o = command("odometry", "validate odometry error models against physics")
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
-    overrides(o, "odometry-check")
+    overrides(o, "an odometry-check", "umbmark.side=3.0")
     o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
     return p
 
@@ -219,7 +223,7 @@ def _cmd_plot(args) -> int:
 def _cmd_replay(args) -> int:
     from wcnav import config
     from wcnav.logs import commands
-    return commands.replay(args.log, config.parse_set_args(args.set), args.out)
+    return commands.replay(args.log, config.parse_set_args(args.set), args.out, trust=args.trust_log)
 
 
 def _cmd_render(args) -> int:
