@@ -153,8 +153,8 @@ def _cmd_logs(args) -> int:
 
 
 def _cmd_odometry(args) -> int:
-    from wcnav.evaluation import odometry_check
-    return odometry_check.main(args)
+    from wcnav.evaluation import odometry
+    return odometry.main(args.config, args.set, args.out)
 
 
 COMMANDS = {"scenarios": _cmd_scenarios, "check": _cmd_check, "run": _cmd_run, "suite": _cmd_suite,

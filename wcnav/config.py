@@ -101,6 +101,9 @@ class ChairErrors(Strict):
         (0.0, 0.0, 0.0), description="m, m, rad: std of the true start around the believed start")
     wheel_slip_std: NonNeg = Field(
         0.0, description="kinematic world: std of the relative rim-vs-ground speed error per wheel per step")
+    track_rate_gain: NonNeg = Field(
+        0.0, description="kinematic world, s/rad: effective track = track * track_scale * (1 + this * |yaw rate|) "
+                         "(a synthetic scrub, to test the rate-dependent odometry model)")
 
 
 class Chair(Strict):
@@ -170,6 +173,31 @@ class MotionModel(Strict):
     left_radius_scale: PosFloat = Field(1.0, description="believed / nominal left wheel radius (Borenstein c_L)")
     right_radius_scale: PosFloat = Field(1.0, description="believed / nominal right wheel radius (Borenstein c_R)")
     track_scale: PosFloat = Field(1.0, description="believed / nominal track (Borenstein E_b)")
+    rotation_noise: tuple[NonNeg, NonNeg] = Field(
+        (0.0, 0.0), description="wheel: (c in m, d): variance c|D| + d D^2 added to the wheels' difference D = ds_R - ds_L")
+    track_std: NonNeg = Field(
+        0.0, description="wheel: relative std of the effective track over a run (each particle draws its own track factor)")
+    track_rates: list[NonNeg] = Field(
+        [], description="rad/s, increasing: yaw-rate knots of the effective-track table (empty: constant track)")
+    track_speeds: list[NonNeg] = Field(
+        [], description="m/s, increasing: speed knots of the effective-track table (empty: rate only)")
+    track_factors: list[list[PosFloat]] = Field(
+        [], description="b_eff / (track * track_scale) at each (rate, speed) knot: one row per rate, one column per speed")
+    integration: Literal["euler", "arc"] = Field(
+        "euler", description="eq. (3) with the heading at the step's start, or the exact arc of each step")
+
+    @model_validator(mode="after")
+    def _table(self):
+        for name in ("track_rates", "track_speeds"):
+            k = getattr(self, name)
+            if any(b <= a for a, b in zip(k, k[1:])):
+                raise ValueError(f"{name} must be strictly increasing")
+        if self.track_factors:
+            cols = max(1, len(self.track_speeds))
+            if len(self.track_factors) != len(self.track_rates) or any(len(r) != cols for r in self.track_factors):
+                raise ValueError(f"track_factors must have {len(self.track_rates)} row(s) (track_rates) of "
+                                 f"{cols} value(s) (track_speeds)")
+        return self
 
 
 class Localization(Strict):

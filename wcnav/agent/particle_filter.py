@@ -88,6 +88,7 @@ class ParticleFilter:
         std = np.asarray(self.cfg.init_std, dtype=float)
         self.particles = np.asarray(pose0, float)[None, :] + self.rng.standard_normal((self.n, 3)) * std
         self.particles[:, 2] = wrap(self.particles[:, 2])
+        self.gains = self.noise.draw_gains(self.n, self.rng)     # each particle's track factor, if any
         self.log_w = np.full(self.n, -np.log(self.n))
         self.best = 0
         self.n_eff = float(self.n)
@@ -100,8 +101,15 @@ class ParticleFilter:
         return w / w.sum()
 
     def predict(self, d_left: float, d_right: float):
-        """Eq. (17) with per-particle noise from the motion model (wcnav.agent.odometry)."""
-        self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng)
+        """Eq. (17) with per-particle noise from the motion model (wcnav.agent.odometry), on the
+        increments the odometry corrected (its rate-dependent track), integrated by eq. (3) or
+        the exact arc (``motion_model.integration``)."""
+        if len(self.gains):
+            self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
+                                             self.cfg.motion_model.integration, self.gains)
+        else:
+            self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
+                                             self.cfg.motion_model.integration)
 
     def update(self, ranges: np.ndarray) -> bool:
         """Eqs. (18)-(21). Returns False (and leaves the weights) when no reading is used."""
@@ -120,6 +128,8 @@ class ParticleFilter:
             idx = residual_resample(w, self.rng)
             first = np.flatnonzero(idx == self.best)
             self.particles = self.particles[idx]
+            if len(self.gains):
+                self.gains = self.gains[idx]
             self.log_w = np.full(self.n, -np.log(self.n))
             self.best = int(first[0]) if len(first) else 0
             self.resampled = True

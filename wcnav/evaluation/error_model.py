@@ -43,8 +43,9 @@ def nll(params, errors, B) -> float:
 
 def fit(errors, B, x0, free=None, lower=1e-14, upper=10.0) -> np.ndarray:
     """Maximum-likelihood parameters (non-negative); ``free`` masks which are fitted."""
-    x0 = np.maximum(np.asarray(x0, float), lower)
     free = np.ones(len(x0), bool) if free is None else np.asarray(free, bool)
+    x0 = np.asarray(x0, float).copy()
+    x0[free] = np.maximum(x0[free], lower)           # fixed parameters keep their value (0: absent)
 
     def f(z):
         p = x0.copy()

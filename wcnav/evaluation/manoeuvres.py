@@ -27,6 +27,7 @@ class Segment:
     length: float = 0.0        # m (line, arc: along the path; negative = backwards)
     angle: float = 0.0         # rad (turn, arc; CCW positive)
     duration: float = 0.0      # s (wait)
+    cruise: float | None = None   # m/s (line, arc) or rad/s (turn); None: the driver's speed / yaw_rate
 
 
 def square(side: float, direction: str) -> list[Segment]:
@@ -45,8 +46,10 @@ def programme(name: str, p) -> list[Segment]:
         return [Segment(LINE, length=p.straight_length)]
     if name == "arc":
         return [Segment(ARC, length=p.arc_radius * p.arc_angle, angle=p.arc_angle)]
-    if name == "spin":
-        return [Segment(TURN, angle=p.spin_angle / 2), Segment(TURN, angle=p.spin_angle / 2)]
+    if name == "spin":          # two halves, one at each of ``spin_rates`` (rad/s)
+        rates = list(p.spin_rates) or [None]
+        return [Segment(TURN, angle=p.spin_angle / 2, cruise=rates[0]),
+                Segment(TURN, angle=p.spin_angle / 2, cruise=rates[-1])]
     if name in ("square_cw", "square_ccw"):
         return square(p.square_side, name.split("_")[1])
     raise ValueError(f"unknown manoeuvre {name!r}")
@@ -138,7 +141,8 @@ class Driver:
             rem = abs(seg.angle) - math.copysign(1.0, seg.angle) * turned
             if rem <= 0.5 * abs(self.r) * dt + 1e-4:           # there, past it, or within half a step
                 return True, 0.0, 0.0
-            self.r = math.copysign(self._profile(self.r, rem, self.yaw_rate, self.yaw_accel, dt, 0.03), seg.angle)
+            cruise = self.yaw_rate if seg.cruise is None else seg.cruise
+            self.r = math.copysign(self._profile(self.r, rem, cruise, self.yaw_accel, dt, 0.03), seg.angle)
             return False, 0.0, self.r
         c, s = math.cos(th0), math.sin(th0)
         if seg.kind == LINE:
@@ -148,7 +152,8 @@ class Driver:
             rem = abs(seg.length) - sign * along
             if rem <= 0.5 * abs(self.u) * dt + 1e-4:
                 return True, 0.0, 0.0
-            self.u = sign * self._profile(self.u, rem, self.speed, self.accel, dt, 0.02)
+            cruise = self.speed if seg.cruise is None else seg.cruise
+            self.u = sign * self._profile(self.u, rem, cruise, self.accel, dt, 0.02)
             e_th = wrap(th - th0)
             r = -1.5 * e_th - 2.0 * cross * sign      # heading and cross-track feedback
             return False, self.u, float(np.clip(r, -0.3, 0.3))
@@ -159,7 +164,7 @@ class Driver:
         rem = rem_angle * abs(R)
         if rem <= 0.5 * abs(self.u) * dt + 1e-4:
             return True, 0.0, 0.0
-        self.u = self._profile(self.u, rem, self.speed, self.accel, dt, 0.02)
+        self.u = self._profile(self.u, rem, self.speed if seg.cruise is None else seg.cruise, self.accel, dt, 0.02)
         radial = math.hypot(x - cx, y - cy) - abs(R)
         heading_ref = math.atan2(y - cy, x - cx) + math.copysign(math.pi / 2, seg.angle)
         r = self.u / R + math.copysign(1.0, seg.angle) * 1.0 * radial - 1.5 * wrap(th - heading_ref)   # outside: turn in

@@ -82,7 +82,9 @@ def borenstein(x_cw: float, x_ccw: float, side: float, track: float) -> tuple[fl
     return alpha, beta, E_d, E_b
 
 
-def _turn_sums(rec: manoeuvres.Recording, segments, radii, ticks_per_rev) -> tuple[float, float]:
+def turn_sums(rec: manoeuvres.Recording, segments, radii, ticks_per_rev) -> tuple[float, float]:
+    """Over the TURN segments of a recording: sum of sign * (r_R dphi_R - r_L dphi_L) (m, true
+    radii) and sum of sign * dpsi (rad, true yaw); their ratio is the effective track."""
     a = rec.arrays()
     if len(a["wheel_angles"]):
         phi = a["wheel_angles"]
@@ -104,10 +106,11 @@ def _turn_sums(rec: manoeuvres.Recording, segments, radii, ticks_per_rev) -> tup
     return num, den
 
 
-def true_radii(env, scenario) -> tuple[float, float]:
-    if hasattr(env, "physics"):
-        return tuple(env.physics.wheel_radius)
-    return tuple(float(r) for r in env.true_radius)
+def true_radii(scenario) -> tuple[float, float]:
+    """The chair's true drive-wheel radii (m): the nominal radius times ``chair.errors``' scales
+    (what both worlds build their wheels from)."""
+    c = scenario.chair
+    return c.wheel_radius * c.errors.left_radius_scale, c.wheel_radius * c.errors.right_radius_scale
 
 
 def square_run(scenario, direction: str, side: float, seed: int, engine: str, scales, drive) -> Run:
@@ -120,7 +123,7 @@ def square_run(scenario, direction: str, side: float, seed: int, engine: str, sc
     d = a["truth"][-1] - a["odom"][-1]
     c, s = math.cos(th0), math.sin(th0)
     err = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], math.remainder(d[2], 2 * math.pi)])
-    num, den = _turn_sums(rec, segs, true_radii(env, scenario), scenario.chair.errors.encoder_ticks_per_rev)
+    num, den = turn_sums(rec, segs, true_radii(scenario), scenario.chair.errors.encoder_ticks_per_rev)
     return Run(direction, seed, err, rec, num, den)
 
 
@@ -143,14 +146,7 @@ def experiment(scenario, side: float, runs: int, seeds, engine: str = "physics",
 
 
 def _square_job(args):
-    run = square_run(*args)
-    run.rec = _slim(run.rec)
-    return run
-
-
-def _slim(rec):
-    """Keep what the report needs of a recording (pickling whole recordings is slow)."""
-    return rec
+    return square_run(*args)
 
 
 def effective_track(runs, scenario) -> tuple[float, float]:
@@ -180,3 +176,90 @@ def compose(estimates) -> tuple[float, float]:
     """E_d and E_b relative to the nominal chair: the scales of the last (check) experiment."""
     cl, cr, eb = estimates[-1].scales
     return cr / cl, eb
+
+
+# --------------------------------------------------------------------------- the extended UMBmark
+
+@dataclass
+class RateRun:
+    """One turn on the spot or arc of the extended UMBmark, driven on the corrected odometry."""
+    kind: str                    # "spin" | "arc"
+    rate: float                  # commanded yaw rate, rad/s
+    speed: float                 # commanded speed, m/s (0 for a spin)
+    direction: int               # +1 CCW, -1 CW
+    seed: int
+    increments: np.ndarray       # (N, 2) wheel displacements, m (radius corrections applied)
+    dt: np.ndarray               # (N,) s
+    dpsi: float                  # true heading change, rad (the external reference)
+
+
+def rate_programme(kind: str, rate: float, speed: float, direction: int) -> list:
+    """A full turn on the spot (two halves) or a half circle of radius speed / rate."""
+    if kind == "spin":
+        return [manoeuvres.Segment(manoeuvres.TURN, angle=direction * math.pi)] * 2
+    R = speed / rate
+    return [manoeuvres.Segment(manoeuvres.ARC, length=R * math.pi, angle=direction * math.pi)]
+
+
+def rate_run(scenario, kind: str, rate: float, speed: float, direction: int, seed: int, engine: str,
+             scales) -> RateRun:
+    env = wcnav.load(scenario, engine=engine, seed=seed)
+    drv = manoeuvres.Driver(scenario, rate_programme(kind, rate, speed, direction), scales=scales,
+                            speed=max(speed, 0.3), yaw_rate=rate, yaw_accel=1.0)
+    a = manoeuvres.record(env, drv).arrays()
+    inc = np.diff(a["ticks"], axis=0) * drv.odometry.metres_per_tick[None, :]
+    yaw = np.unwrap(a["truth"][:, 2])
+    return RateRun(kind, rate, speed, direction, seed, inc, np.diff(a["t"]), float(yaw[-1] - yaw[0]))
+
+
+def _rate_job(args):
+    return rate_run(*args)
+
+
+RATE_SEEDS = {True: 1000, False: 2000}      # CCW, CW: floors apart from the Monte Carlo's seeds 0..N
+
+
+def rate_sweep(scenario, spin_rates, arcs, runs: int, engine: str, scales, pool=None) -> list[RateRun]:
+    """The extended UMBmark's experiments: for each of ``spin_rates`` a full turn on the spot,
+    for each (rate, speed) of ``arcs`` a half circle, both directions, ``runs`` times each (seeds
+    ``RATE_SEEDS`` + run: on a disturbed floor, floors no Monte Carlo run drives on)."""
+    jobs = [("spin", r, 0.0) for r in spin_rates] + [("arc", r, u) for r, u in arcs]
+    args = [(scenario, k, r, u, d, RATE_SEEDS[d > 0] + i, engine, tuple(scales))
+            for k, r, u in jobs for d in (1, -1) for i in range(runs)]
+    return list(pool.map(_rate_job, args)) if pool is not None else [_rate_job(a) for a in args]
+
+
+def fit_track_table(runs, track: float, rates, speeds, smoothing: float = 1e-3):
+    """Least-squares knot values of the effective-track table (agent.odometry.Systematic).
+
+    With g = b'/b_eff bilinear in the knot values g_m, each run's true heading change is linear in
+    them: dpsi_j = sum_k (D_jk / b') g(omega_jk, u_jk) = sum_m A_jm g_m (D = ds_R - ds_L, omega =
+    D / (b' T), u = (ds_R + ds_L) / (2T) per step k). Solve min |A g - dpsi|^2 + smoothing *
+    |A|^2 / M * sum over neighbouring knots (g_m - g_n)^2 (knots no run reaches take their
+    neighbours' values). Returns the factors b_eff / b' = 1/g, one row per rate, and the RMS
+    heading residual of the runs (rad)."""
+    from wcnav.agent.odometry import Systematic
+    grid = Systematic(track_rates=tuple(rates), track_speeds=tuple(speeds))
+    nr, nu = len(rates), max(1, len(speeds))
+    A = np.zeros((len(runs), nr * nu))
+    psi = np.zeros(len(runs))
+    for j, r in enumerate(runs):
+        D = r.increments[:, 1] - r.increments[:, 0]
+        ds = 0.5 * (r.increments[:, 1] + r.increments[:, 0])
+        dt = np.maximum(r.dt, 1e-9)
+        A[j] = (D / track) @ grid.weights(D / (track * dt), ds / dt)
+        psi[j] = r.dpsi
+    rows = []
+    for i in range(nr):
+        for k in range(nu):
+            for i2, k2 in ((i + 1, k), (i, k + 1)):
+                if i2 < nr and k2 < nu:
+                    row = np.zeros(nr * nu)
+                    row[i * nu + k], row[i2 * nu + k2] = 1.0, -1.0
+                    rows.append(row)
+    lam = math.sqrt(smoothing * float(np.sum(A * A)) / (nr * nu))
+    M = np.vstack([A] + ([lam * np.array(rows)] if rows else []))
+    y = np.concatenate([psi, np.zeros(len(rows))])
+    g = np.linalg.lstsq(M, y, rcond=None)[0]
+    resid = float(np.sqrt(np.mean((A @ g - psi) ** 2)))
+    return (1.0 / g).reshape(nr, nu).tolist(), resid

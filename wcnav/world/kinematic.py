@@ -134,7 +134,11 @@ class KinematicWorld(dm_env.Environment):
         slip_std = self.scenario.chair.errors.wheel_slip_std
         slips = self._rng.standard_normal((self.n_sub, 2)) * slip_std if slip_std > 0 else self._no_slip
         pose = np.array(self._pose, dtype=float)
-        n_done = _integrate(pose, omega, self.true_radius, self.true_track, self.dt, slips, self.footprint,
+        track = self.true_track
+        gain = self.scenario.chair.errors.track_rate_gain
+        if gain > 0.0:        # a synthetic scrub: the effective track grows with the yaw rate
+            track = track * (1.0 + gain * abs(omega[1] * self.true_radius[1] - omega[0] * self.true_radius[0]) / track)
+        n_done = _integrate(pose, omega, self.true_radius, track, self.dt, slips, self.footprint,
                             self.map.rect_polygons, self.map.circles, self._truth)
         self._wheel_angle = self._wheel_angle + omega * (self.dt * n_done)
         pose[2] = math.remainder(pose[2], 2 * math.pi)

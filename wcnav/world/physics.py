@@ -190,6 +190,26 @@ class Physics(mujoco.Physics):
             mj.mj_forward(self.model.ptr, d)
 
     # -- accessors
+    @property
+    def root_qpos_address(self) -> int:
+        """Index in qpos of the chair's free joint (x, y, z, then the orientation quaternion)."""
+        return int(self._root_qadr)
+
+    @property
+    def base_body(self) -> int:
+        """Body id of the chair's base (its frame: the drive-axle midpoint)."""
+        return int(self._base)
+
+    @property
+    def slip_index(self) -> np.ndarray:
+        """[left, right] rows of (wheel dof address, hub-velocity sensor address) of the slip kernel."""
+        return self._slip_index
+
+    @property
+    def slip_radius(self) -> np.ndarray:
+        """[left, right] drive-wheel radii (m) of the slip kernel."""
+        return self._slip_radius
+
     def chair_pose(self) -> np.ndarray:
         """(x, y, theta) of the drive-axle midpoint; theta = heading of the chair's x axis."""
         d = self.data.ptr
@@ -281,7 +301,7 @@ class Navigate(base.Task):
             for side, a in zip(arena.WHEELS, self.random.uniform(-d.caster_swivel, d.caster_swivel, 2)):
                 physics.named.data.qpos[f"{PREFIX}{side}_caster_swivel"] = a
         if d.roughness_height > 0.0:        # start above the bumps
-            physics.data.qpos[physics._root_qadr + 2] = d.roughness_height
+            physics.data.qpos[physics.root_qpos_address + 2] = d.roughness_height
         physics.forward()
         physics.after_substep = self._after_substep
         self.termination = None
@@ -292,8 +312,8 @@ class Navigate(base.Task):
         self._truth[[CLEARANCE, MIN_CLEARANCE]] = clearance
         self._truth[STEP_BOUND] = self._speed_bound * physics.timestep()
         d = physics.data.ptr
-        self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics._base, physics._slip_index,
-                              physics._slip_radius, self.footprint, self.map.rect_polygons,
+        self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics.base_body, physics.slip_index,
+                              physics.slip_radius, self.footprint, self.map.rect_polygons,
                               self.map.circles, self._truth)
         # (base.Task.initialize_episode only calls after_step, which here decides termination)
 
