@@ -60,7 +60,8 @@ def test_odometry_corrections_scale_wheels_and_track():
 
 
 @pytest.mark.parametrize("kind,integration", [("wheel", "euler"), ("thrun", "euler"), ("wheel+rot", "euler"),
-                                              ("wheel+rot", "arc"), ("thrun", "arc"), ("wheel+track", "arc")])
+                                              ("wheel+rot", "arc"), ("thrun", "arc"), ("wheel+track", "arc"),
+                                              ("thrun+track", "euler"), ("thrun+track", "arc")])
 def test_sampled_spread_matches_the_predicted_covariance(kind, integration):
     """The particles' covariance after a few steps equals the first-order prediction: in
     particular Thrun's alphas are variances (the sample's std is their square root), and the
@@ -68,12 +69,13 @@ def test_sampled_spread_matches_the_predicted_covariance(kind, integration):
     model = {"wheel": odo.WheelNoise(0.002, 0.001, 0.001),
              "wheel+rot": odo.WheelNoise(0.0005, 0.0005, 0.0005, rotation=(0.002, 0.02)),
              "wheel+track": odo.WheelNoise(0.0005, 0.0005, 0.0005, track_std=0.05),
-             "thrun": odo.ThrunNoise((0.02, 0.01, 0.004, 0.002), (0.002, 0.003))}[kind]
+             "thrun": odo.ThrunNoise((0.02, 0.01, 0.004, 0.002), (0.002, 0.003)),
+             "thrun+track": odo.ThrunNoise((0.02, 0.01, 0.004, 0.002), (0.002, 0.003), track_std=0.05)}[kind]
     inc = [(0.05, 0.06)] * 5 + [(-0.04, 0.04)] * 3 + [(-0.05, -0.05)] * 2       # forward arc, spin, reverse
     rng = np.random.default_rng(1)
     parts = np.zeros((40000, 3))
     gains = model.draw_gains(len(parts), rng)
-    assert len(gains) == (len(parts) if kind == "wheel+track" else 0)
+    assert len(gains) == (len(parts) if kind.endswith("track") else 0)
     for dl, dr in inc:
         parts = model.move(parts, dl, dr, 0.56, rng, integration, gains)
     mean = np.zeros(3)
@@ -326,7 +328,7 @@ def test_motion_model_toml_drops_into_a_scenario(tmp_path):
     rate = odo.Systematic(0.997, 1.003, 1.04, track_rates=(0.25, 1.0), track_speeds=(0.0, 0.5),
                           track_factors=((1.0, 1.02), (1.05, 1.08)), integration="arc")
     for cand, params in ((analysis.Candidate("constant", odo.Systematic(0.997, 1.003, 1.04), "thrun"),
-                          [0.01, 0.001, 0.002, 0.0001, 1e-6, 4e-6]),
+                          [0.01, 0.001, 0.002, 0.0001, 1e-6, 4e-6, 0.0]),
                          (analysis.Candidate("rate", rate, "wheel+rot+track"), [1e-4, 2e-4, 1e-6, 3e-4, 0.04, 9e-4])):
         over = analysis.model_overrides(cand, params)
         report.write_motion_model(tmp_path / "mm.toml", over, "test")

@@ -176,7 +176,7 @@ class MotionModel(Strict):
     rotation_noise: tuple[NonNeg, NonNeg] = Field(
         (0.0, 0.0), description="wheel: (c in m, d): variance c|D| + d D^2 added to the wheels' difference D = ds_R - ds_L")
     track_std: NonNeg = Field(
-        0.0, description="wheel: relative std of the effective track over a run (each particle draws its own track factor)")
+        0.0, description="relative std of the effective track over a run (each particle draws its own track factor)")
     track_rates: list[NonNeg] = Field(
         [], description="rad/s, increasing: yaw-rate knots of the effective-track table (empty: constant track)")
     track_speeds: list[NonNeg] = Field(

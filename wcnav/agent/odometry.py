@@ -368,22 +368,24 @@ class ThrunNoise:
 
     For a reversing step rot1 = pi; like AMCL the rotation noise uses the smaller of |rot| and
     |pi - |rot|| so that driving backwards is not a half turn. ``floor_std`` = (m, rad) adds a
-    constant variance to trans and to each rotation (particle diversity when stopped)."""
+    constant variance to trans and to each rotation (particle diversity when stopped).
+    ``track_std``: a per-particle track factor 1 + e multiplying every turn, as in
+    :class:`WheelNoise`."""
 
-    n_params = 6          # (a1, a2, a3, a4, floor_trans^2, floor_rot^2)
+    n_params = 7          # (a1, a2, a3, a4, floor_trans^2, floor_rot^2, track_std^2)
 
-    def __init__(self, alpha, floor_std=(0.0, 0.0)):
+    def __init__(self, alpha, floor_std=(0.0, 0.0), track_std: float = 0.0):
         self.alpha = np.asarray(alpha, dtype=float)
         self.floor = np.asarray(floor_std, dtype=float)
+        self.track_std = float(track_std)
 
     @property
     def params(self) -> np.ndarray:
-        return np.concatenate([self.alpha, self.floor ** 2])
+        return np.concatenate([self.alpha, self.floor ** 2, [self.track_std ** 2]])
 
-    @staticmethod
-    def draw_gains(n: int, rng) -> np.ndarray:
-        """No per-particle track factor in this model (no draw)."""
-        return _NO_GAIN
+    def draw_gains(self, n: int, rng) -> np.ndarray:
+        """Each particle's own track factor 1 + e (none without ``track_std``: no draw)."""
+        return 1.0 + self.track_std * rng.standard_normal(n) if self.track_std > 0.0 else _NO_GAIN
 
     @staticmethod
     def _rot_size(rot):
@@ -392,11 +394,12 @@ class ThrunNoise:
 
     @classmethod
     def basis(cls, d_left: float, d_right: float, track: float, integration: str = "euler") -> np.ndarray:
-        """Diagonal Q in (rot1, trans, rot2) per unit parameter: shape (6, 3, 3)."""
+        """Diagonal Q in (rot1, trans, rot2) per unit parameter: shape (7, 3, 3) (the track
+        factor is not a per-step noise: zero here, see :func:`covariance_basis`)."""
         rot1, trans, rot2 = decompose(d_left, d_right, track, integration)
         r1, r2 = float(cls._rot_size(rot1)), float(cls._rot_size(rot2))
         t2 = trans * trans
-        B = np.zeros((6, 3, 3))
+        B = np.zeros((7, 3, 3))
         B[0] = np.diag([r1 * r1, 0.0, r2 * r2])          # a1: rotation from rotation
         B[1] = np.diag([t2, 0.0, t2])                    # a2: rotation from translation
         B[2] = np.diag([0.0, t2, 0.0])                   # a3: translation from translation
@@ -413,11 +416,19 @@ class ThrunNoise:
         return self.covariance(d_left, d_right, track, integration).diagonal()
 
     def move(self, particles, d_left, d_right, track, rng, integration: str = "euler", gains=_NO_GAIN) -> np.ndarray:
-        """Table 5.6: x' = x + trans^ cos(th + rot1^), th' = th + rot1^ + rot2^ (no track
-        factors: ``gains`` must be empty)."""
+        """Table 5.6: x' = x + trans^ cos(th + rot1^), th' = th + rot1^ + rot2^; with ``gains``,
+        each particle's step is decomposed with its own turn gain * dth."""
         rot1, trans, rot2 = decompose(d_left, d_right, track, integration)
         std = np.sqrt(self.variances(d_left, d_right, track, integration))    # variances -> std (navigation#20)
         e = rng.standard_normal((len(particles), 3)) * std[None, :]
+        if len(gains):
+            ds, dth = 0.5 * (d_left + d_right), (d_right - d_left) / track * np.asarray(gains)
+            if integration == "arc":
+                rot1, trans = 0.5 * dth, abs(ds) * np.sinc(dth / (2.0 * np.pi))
+            else:
+                rot1 = np.zeros_like(dth)
+            rot1 = rot1 + (math.pi if ds < 0.0 else 0.0)
+            rot2 = dth - rot1
         r1, t, r2 = rot1 - e[:, 0], trans - e[:, 1], rot2 - e[:, 2]
         out = np.empty_like(particles)
         h = particles[:, 2] + r1
@@ -441,7 +452,7 @@ def noise_model(localization):
     """The noise model selected by a ``config.Localization`` (``motion_model.kind``)."""
     mm = localization.motion_model
     if mm.kind == "thrun":
-        return ThrunNoise(mm.alpha, mm.floor_std)
+        return ThrunNoise(mm.alpha, mm.floor_std, mm.track_std)
     return WheelNoise(localization.motion_noise[0], localization.motion_noise[1], localization.motion_floor_std,
                       mm.rotation_noise, mm.track_std)
 
@@ -454,7 +465,7 @@ def covariance_basis(model, increments, pose0, track, checkpoints=None, integrat
     covariance after step k is sum_j params_j B[k, j] (P_0 = 0). The propagation
     P' = F P F^T + G Q G^T is linear in Q, and Q is linear in the parameters.
 
-    The wheel model's track factor e (constant over the run) is a fourth state with
+    The track factor e (constant over the run) is a fourth state with
     var(e) = track_std^2 at the start: (pose, e)' = (motion, e) with d pose'/d e = the step's
     sensitivity to its turn dth times dth; the covariance stays linear in track_std^2."""
     inc = np.asarray(increments, dtype=float)
@@ -463,21 +474,19 @@ def covariance_basis(model, increments, pose0, track, checkpoints=None, integrat
     is_thrun = isinstance(model, ThrunNoise) or model is ThrunNoise
     k = ThrunNoise.n_params if is_thrun else WheelNoise.n_params
     P = np.zeros((k, 4, 4))
-    if not is_thrun:
-        P[5, 3, 3] = 1.0                      # the track factor's unit variance, from the start
+    P[k - 1, 3, 3] = 1.0                      # the track factor's unit variance, from the start
     pose = np.array(pose0, dtype=float)
     out = np.zeros((len(want), k, 3, 3))
     wi = {int(w): i for i, w in enumerate(want)}
     F4, G4 = np.eye(4), np.zeros((4, 3))
     for i, (dl, dr) in enumerate(inc):
+        F, G = motion_jacobians(pose, dl, dr, track, integration)
+        F4[:3, 3] = 0.5 * (dr - dl) * (G[:, 1] - G[:, 0])           # d pose' / d e: the turn times (1 + e)
         if is_thrun:
             F, G = ThrunNoise.jacobians(pose, dl, dr, track, integration)
             Q = ThrunNoise.basis(dl, dr, track, integration)
-            F4[3, :] = 0.0
         else:
-            F, G = motion_jacobians(pose, dl, dr, track, integration)
             Q = WheelNoise.basis(dl, dr)
-            F4[:3, 3] = 0.5 * (dr - dl) * (G[:, 1] - G[:, 0])       # d pose' / d e: the turn times (1 + e)
         F4[:3, :3] = F
         G4[:3, :G.shape[1]] = G
         Gq = G4[:, :G.shape[1]]

@@ -102,14 +102,11 @@ class ParticleFilter:
 
     def predict(self, d_left: float, d_right: float):
         """Eq. (17) with per-particle noise from the motion model (wcnav.agent.odometry), on the
-        increments the odometry corrected (its rate-dependent track), integrated by eq. (3) or
-        the exact arc (``motion_model.integration``)."""
-        if len(self.gains):
-            self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
-                                             self.cfg.motion_model.integration, self.gains)
-        else:
-            self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
-                                             self.cfg.motion_model.integration)
+        increments the odometry corrected (its rate-dependent track), each particle's track
+        factor if the model has one, integrated by eq. (3) or the exact arc
+        (``motion_model.integration``)."""
+        self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
+                                         self.cfg.motion_model.integration, self.gains)
 
     def update(self, ranges: np.ndarray) -> bool:
         """Eqs. (18)-(21). Returns False (and leaves the weights) when no reading is used."""

@@ -50,7 +50,7 @@ def candidates(constant: odo.Systematic, rate: odo.Systematic | None) -> list[an
     out = [analysis.Candidate("constant", constant, n) for n in analysis.NOISE]
     if rate is not None:
         out += [analysis.Candidate("rate", rate, n) for n in analysis.NOISE]
-        out.append(analysis.Candidate("rate", replace(rate, integration="arc"), "wheel+rot+track"))
+        out += [analysis.Candidate("rate", replace(rate, integration="arc"), n) for n in ("wheel+rot+track", "thrun+track")]
     return out
 
 

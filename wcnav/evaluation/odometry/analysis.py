@@ -5,7 +5,7 @@ seeds and tested by NEES on the odd seeds, overall and per manoeuvre class
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -18,7 +18,8 @@ NOISE = {   # kind -> (config kind, fitted-parameter mask, starting point)
     "wheel": ("wheel", [1, 1, 1, 0, 0, 0], [1e-4, 1e-4, 1e-8, 0.0, 0.0, 0.0]),
     "wheel+rot": ("wheel", [1, 1, 1, 1, 1, 0], [1e-4, 1e-4, 1e-8, 1e-4, 1e-4, 0.0]),
     "wheel+rot+track": ("wheel", [1] * 6, [1e-4, 1e-4, 1e-8, 1e-4, 1e-4, 1e-4]),
-    "thrun": ("thrun", [1] * 6, [1e-3, 1e-4, 1e-4, 1e-5, 1e-8, 1e-8]),
+    "thrun": ("thrun", [1] * 6 + [0], [1e-3, 1e-4, 1e-4, 1e-5, 1e-8, 1e-8, 0.0]),
+    "thrun+track": ("thrun", [1] * 7, [1e-3, 1e-4, 1e-4, 1e-5, 1e-8, 1e-8, 1e-4]),
 }
 
 
@@ -145,6 +146,8 @@ def model_overrides(cand: Candidate, params) -> dict:
     else:
         out[mm + "alpha"] = p[:4]
         out[mm + "floor_std"] = [math.sqrt(p[4]), math.sqrt(p[5])]
+        if p[6]:
+            out[mm + "track_std"] = math.sqrt(p[6])
     return out
 
 
@@ -163,7 +166,6 @@ def summary(runs, errors) -> dict:
 def integration_difference(runs, model: odo.Systematic, periods=(1, 10)) -> list[dict]:
     """Per class and control period (multiples of the recorded one): RMS final position error of
     the odometry with eq. (3) and with the exact arc, and the RMS distance between the two."""
-    from dataclasses import replace
     out = []
     for every in periods:
         for name in classes(runs):

@@ -86,7 +86,8 @@ def section_rate(cfg, ctx) -> list[str]:
         return []
     u, s = cfg.umbmark, rate["systematic"]
     lines = ["## 2. The extended UMBmark: effective track against yaw rate and speed", "",
-             f"After the UMBmark corrections, on the clean floor, driven on the corrected odometry: a full turn on "
+             f"After the UMBmark corrections, on the {'disturbed' if u.rate_disturbances else 'clean'} floor (each "
+             f"run its own seeded floor), driven on the corrected odometry: a full turn on "
              f"the spot at each of {u.spin_rates} rad/s and a half circle at each yaw rate {u.arc_rates} rad/s × "
              f"speed {u.arc_speeds} m/s, both directions, {u.rate_runs} run(s) each ({rate['n_runs']} runs). "
              "Each run's true heading change is the external reference (Borenstein's return-position "
@@ -143,9 +144,10 @@ def section_montecarlo(cfg, ctx) -> list[str]:
 
 def describe(r: analysis.Result) -> str:
     p = r.params
-    if r.candidate.noise == "thrun":
+    if r.candidate.noise.startswith("thrun"):
         return (f"α1 = {p[0]:.3g}, α2 = {p[1]:.3g} rad²/m², α3 = {p[2]:.3g}, α4 = {p[3]:.3g} m²/rad², "
-                f"floor {math.sqrt(p[4]):.3g} m, {math.sqrt(p[5]):.3g} rad")
+                f"floor {math.sqrt(p[4]):.3g} m, {math.sqrt(p[5]):.3g} rad"
+                + (f", track std {math.sqrt(p[6]):.3g}" if p[6] else ""))
     s = f"a = {p[0]:.3g} m, b = {p[1]:.3g}, f = {math.sqrt(p[2]):.3g} m"
     if r.candidate.noise != "wheel":
         s += f", c = {p[3]:.3g} m, d = {p[4]:.3g}"
