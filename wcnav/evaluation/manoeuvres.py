@@ -5,8 +5,9 @@ programme of segments — straight lines, turns on the spot, arcs, pauses — in
 (nominal wheel radius and track, with optional Borenstein corrections), the way a calibration
 run on a real chair is driven: it never sees the ground truth. Lines are followed with
 cross-track and heading feedback; every segment ends with a stop and a short pause, as in
-UMBmark. :func:`record` runs a driver (or any agent) in an environment and keeps, per control
-step, the truth, the encoder ticks, the odometry pose and the segment being driven.
+UMBmark. It is an agent of the agent protocol (its telemetry: odometry, segment, ``arrived``
+when done). :func:`record` runs it (or any agent) through the one rollout loop and keeps, per
+control step, the truth, the encoder ticks, the odometry pose and the segment being driven.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from wcnav.agent.kinematics import inverse, wrap
 from wcnav.agent.odometry import Odometry
+from wcnav.agent.protocol import Telemetry
 
 LINE, TURN, ARC, WAIT = "line", "turn", "arc", "wait"
 
@@ -84,6 +86,11 @@ class Driver:
     @property
     def odometry_pose(self) -> np.ndarray:
         return self.odometry.pose.copy()
+
+    def telemetry(self) -> Telemetry:
+        """The odometry pose, the segment being driven, and ``arrived`` once the programme is done."""
+        return Telemetry(odometry=self.odometry_pose, mode="pause" if self._phase == "pause" else "drive",
+                         scalars={"segment": float(self.index)}, arrived=self.done)
 
     def _next(self):
         seg = self.segments[self.index]
@@ -203,24 +210,32 @@ class Recording:
         return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "termination"}
 
 
-def record(env, agent, max_steps: int = 100000) -> Recording:
-    """Run ``agent`` in ``env`` until it is done or the episode ends."""
-    rec = Recording()
-    ts = env.reset()
-    for _ in range(max_steps):
-        action = agent(ts)
-        gt = env.ground_truth()
+class Recorder:
+    """An observer of :func:`wcnav.evaluation.rollout.rollout` that keeps a :class:`Recording`:
+    the world's truth and encoder ticks, the agent's odometry (its telemetry) and segment."""
+
+    def __init__(self):
+        self.recording = Recording()
+
+    def step(self, ts, action, tel, gt):
+        rec = self.recording
         rec.t.append(float(ts.observation["time"]))
-        rec.truth.append((gt["x"], gt["y"], gt["theta"]))
+        rec.truth.append((gt.x, gt.y, gt.theta))
         rec.ticks.append(np.asarray(ts.observation["encoders"]).copy())
-        rec.odom.append(tuple(agent.odometry_pose))
-        rec.segment.append(getattr(agent, "index", 0))
-        if "wheel_angles" in gt:
-            rec.wheel_angles.append(tuple(gt["wheel_angles"]))
-        if ts.last() or getattr(agent, "done", False):
-            rec.termination = gt.get("termination") or ("done" if getattr(agent, "done", False) else None)
-            break
-        ts = env.step(action)
-    if rec.termination == "diverged":
-        raise RuntimeError(f"the simulation diverged: {env.ground_truth().get('divergence')}")
-    return rec
+        rec.odom.append(tuple(tel.odometry))
+        rec.segment.append(int(tel.scalars.get("segment", 0)))
+        rec.wheel_angles.append(tuple(gt.wheel_angles))
+
+    def end(self, gt):
+        self.recording.termination = gt.termination
+
+
+def record(env, agent) -> Recording:
+    """Run ``agent`` (a :class:`Driver`, or any agent whose telemetry gives its odometry) in
+    ``env`` through the rollout loop until it is done (telemetry ``arrived``) or the episode ends."""
+    from wcnav.evaluation.rollout import rollout
+    rec = Recorder()
+    episode = rollout(env, agent, [rec])
+    if rec.recording.termination is None and episode.arrived:
+        rec.recording.termination = "done"
+    return rec.recording

@@ -127,5 +127,5 @@ def run_scenario(job: ScenarioJob) -> dict:
     r = wcnav.run(job.scenario, seed=job.seed, engine="physics", overrides=job.overrides, log=False)
     m = r["metrics"]
     return {"model": job.label, "seed": job.seed, "passed": r["passed"], "reached": m["reached_target"],
-            "pf_rmse": m["pf_rmse_m"], "pf_final": m["pf_final_error_m"], "odom_rmse": m["odom_rmse_m"],
+            "pf_rmse": m["est_rmse_m"], "pf_final": m["est_final_error_m"], "odom_rmse": m["odom_rmse_m"],
             "odom_final": m["odom_final_error_m"], "collisions": m["collisions"]}
