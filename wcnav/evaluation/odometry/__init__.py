@@ -138,7 +138,7 @@ def main(config_path=None, sets: list[str] | None = None, out=None) -> int:
     """``wcnav odometry``: exit 0 when the chosen model is consistent on every manoeuvre class
     (and overall) and the too-confident control is not, 1 otherwise."""
     cfg = load_config(config_path, parse_set_args(sets))
-    out = Path(out) if out else Path("runs") / f"odometry-{cfg.name}"
+    out = Path(out) if out else Path("runs") / ("odometry" if cfg.name == "odometry" else f"odometry-{cfg.name}")
     quiet = not sys.stderr.isatty()
     res = run_check(cfg, out, progress=(lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr)))
     best = res["ctx"]["best"]

@@ -26,7 +26,8 @@ def write_motion_model(path: Path, over: dict, header: str) -> None:
     mm = {k.removeprefix("motion_model."): v for k, v in loc.items() if k.startswith("motion_model.")}
     rest = {k: v for k, v in loc.items() if not k.startswith("motion_model.")}
     lines = [f"# {line}" for line in header.splitlines()]
-    lines += ["", "[agent.localization]"] + [f"{k} = {_value(v)}" for k, v in rest.items()]
+    if rest:
+        lines += ["", "[agent.localization]"] + [f"{k} = {_value(v)}" for k, v in rest.items()]
     lines += ["", "[agent.localization.motion_model]"] + [f"{k} = {_value(v)}" for k, v in mm.items()]
     path.write_text("\n".join(lines) + "\n")
 
