@@ -90,6 +90,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write")
 
+    h = command("report", "(re)build report.html of a suite's results or of one run")
+    h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder (results.jsonl) or a run's folder (result.json)")
+
     o = command("odometry", "validate odometry error models against physics")
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
     overrides(o, "odometry-check")
@@ -183,7 +186,7 @@ def _print_result(result: dict, out: Path):
     for f in result["failures"]:
         print(f"  failed: {f['criterion']} (value {f['value']}, bound {f['bound']})")
     print(f"  wrote {out}/result.json" + (f", {out}/{result['log']}" if result.get("log") else "")
-          + f", {out}/trajectory.png")
+          + f", {out}/trajectory.png, {out}/report.html")
 
 
 def _cmd_suite(args) -> int:
@@ -217,9 +220,14 @@ def _cmd_odometry(args) -> int:
     return odometry.main(args.config, args.set, args.out)
 
 
+def _cmd_report(args) -> int:
+    from wcnav.evaluation import html_report
+    return html_report.main(args)
+
+
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry}
+            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:
