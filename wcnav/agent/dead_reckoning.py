@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wcnav.agent.kinematics import step, wrap
-from wcnav.agent.odometry import noise_model, propagate_covariance
+from wcnav.agent.kinematics import wrap
+from wcnav.agent.odometry import motion, noise_model, propagate_covariance
 
 
 class Prediction:
@@ -21,20 +21,22 @@ class Prediction:
     def __init__(self, localization, track: float):
         self.model = noise_model(localization)
         self.track = float(track) * localization.motion_model.track_scale   # as the particle filter
+        self.integration = localization.motion_model.integration              # eq. (3) or the exact arc
 
     def mean(self, pose, d_left: float, d_right: float) -> np.ndarray:
-        """x' = f(x, d_L, d_R): eq. (3), heading wrapped to (-pi, pi]."""
-        out = step(pose, d_left, d_right, self.track)
+        """x' = f(x, d_L, d_R): eq. (3) (or the exact arc), heading wrapped to (-pi, pi]."""
+        out = motion(pose, d_left, d_right, self.track, self.integration)
         out[..., 2] = wrap(out[..., 2])
         return out
 
     def jacobian(self, pose, d_left: float, d_right: float) -> np.ndarray:
         """F = df/dx at ``pose``."""
-        return self.model.jacobians(np.asarray(pose, float), d_left, d_right, self.track)[0]
+        return self.model.jacobians(np.asarray(pose, float), d_left, d_right, self.track, self.integration)[0]
 
     def noise(self, pose, d_left: float, d_right: float) -> np.ndarray:
         """G Q G^T: the covariance one step adds (P = 0 propagated over the one increment)."""
-        return propagate_covariance(self.model, [[d_left, d_right]], np.asarray(pose, float), self.track)
+        return propagate_covariance(self.model, [[d_left, d_right]], np.asarray(pose, float), self.track,
+                                    self.integration)
 
 
 class DeadReckoning:
