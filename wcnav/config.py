@@ -389,6 +389,14 @@ def _one_line(source: str, err: ValidationError) -> str:
     return f"{source}: {key}: {msg}{more}"
 
 
+def validate(model: type[BaseModel], data: Any, source: str):
+    """``model.model_validate(data)``, or a one-line ConfigError naming ``source`` and the first problem."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_one_line(source, e)) from None
+
+
 def parse_value(text: str) -> Any:
     """A ``--set`` value: TOML syntax (``1.5``, ``true``, ``[1, 2]``, ``"s"``), else a plain string."""
     try:

@@ -10,10 +10,10 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from wcnav import config, paths
-from wcnav.config import ConfigError, PosFloat, Strict
+from wcnav.config import PosFloat, Strict
 
 MANOEUVRES = ("straight", "arc", "spin", "square_cw", "square_ccw", "scenario")
 CHECK_KEYS = ("name", "description", "scenario", "engine", "workers", "umbmark", "montecarlo", "localization", "set")
@@ -96,7 +96,4 @@ def load_config(path=None, sets: dict[str, str] | None = None) -> OdometryConfig
             data = config.apply_overrides(data, {k: v}, str(path))
         else:
             data.setdefault("set", {})[k.removeprefix("set.")] = v
-    try:
-        return OdometryConfig.model_validate(data)
-    except ValidationError as e:
-        raise ConfigError(config._one_line(str(path), e)) from None
+    return config.validate(OdometryConfig, data, str(path))
