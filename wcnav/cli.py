@@ -237,8 +237,8 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_odometry(args) -> int:
-    from wcnav.evaluation import odometry_check
-    return odometry_check.main(args)
+    from wcnav.evaluation import odometry
+    return odometry.main(args.config, args.set, args.out)
 
 
 def _cmd_report(args) -> int:
