@@ -76,6 +76,14 @@ class RunLog:
             raise ConfigError(f"{self.path}: not a wcnav run log (no 'run' metadata record)")
         return self.metadata["run"]
 
+    @property
+    def seed(self) -> int:
+        """The run's seed (``run`` metadata); ConfigError if missing or not an integer."""
+        try:
+            return int(self.run["seed"])
+        except (KeyError, ValueError):
+            raise ConfigError(f"{self.path}: the 'run' metadata has no integer seed") from None
+
     def text_attachment(self, name: str) -> str | None:
         a = self.attachments.get(name)
         return None if a is None else bytes(a.data).decode()
@@ -110,8 +118,9 @@ class RunLog:
         """A :class:`wcnav.evaluation.metrics.Trace` rebuilt from the log (one row per step)."""
         from wcnav.evaluation.metrics import Trace
         tr = Trace()
+        actions = {t_ns: st.get("action") for t_ns, st in self.series(L.AGENT_STATE)}
         for t_ns, o, tel, g in self.steps():
-            tr.add(t_ns / 1e9, g, tel, o["ranges"] if o else ())
+            tr.add(t_ns / 1e9, g, tel, o["ranges"] if o else (), actions.get(t_ns))
         return tr
 
 
