@@ -3,16 +3,13 @@ from __future__ import annotations
 
 import re
 
-# The AVX-512 last-bit failure (issue 20 item 3) would make every mutant look killed.
-_LAST_BIT = "--deselect=tests/test_dvz.py::test_polar_bins_hold_the_nearest_point_of_each_front_sector"
-
 # key -> the files it mutates, the pytest selection that judges it (never tests/test_golden.py), the
 # Numba modules (file stems) whose cached kernels inline or call its kernels, and a per-mutant timeout (s).
 MODULES: dict[str, dict] = {
     "geometry": dict(paths=["wcnav/geometry.py"],
                      tests=["tests/test_geometry.py", "tests/test_kinematic.py", "tests/test_generators.py",
                             "tests/test_oracles.py"],
-                     numba=["geometry", "kinematic", "physics", "dvz"], timeout=600),
+                     numba=["geometry", "kinematic", "physics", "navigation"], timeout=600),
     "sensors": dict(paths=["wcnav/world/sensors.py"],
                     tests=["tests/test_oracles.py", "tests/test_geometry.py", "tests/test_kinematic.py"],
                     numba=["kinematic", "physics"], timeout=600),
@@ -27,7 +24,7 @@ MODULES: dict[str, dict] = {
     "particle_filter": dict(paths=["wcnav/agent/particle_filter.py"],
                             tests=["tests/test_particle_filter.py", "tests/test_oracles.py"],
                             numba=["particle_filter"], timeout=600),
-    "dvz": dict(paths=["wcnav/agent/dvz.py"], tests=["tests/test_dvz.py", "tests/test_navigation.py", _LAST_BIT],
+    "dvz": dict(paths=["wcnav/agent/dvz.py"], tests=["tests/test_dvz.py", "tests/test_navigation.py"],
                 numba=["dvz"], timeout=600),
     "fuzzy": dict(paths=["wcnav/agent/fuzzy.py"], tests=["tests/test_fuzzy.py", "tests/test_oracles.py"],
                   numba=[], timeout=600),
@@ -39,12 +36,14 @@ MODULES: dict[str, dict] = {
     "agent_api": dict(paths=["wcnav/agent/protocol.py", "wcnav/agent/registry.py"],
                       tests=["tests/test_agents.py"], numba=[], timeout=900),
     "metrics": dict(paths=["wcnav/evaluation/metrics.py"],
-                    tests=["tests/test_oracles.py", "tests/test_navigation.py", "tests/test_particle_filter.py"],
+                    tests=["tests/test_oracles.py", "tests/test_metrics.py", "tests/test_particle_filter.py"],
                     numba=[], timeout=600),
     "replay": dict(paths=["wcnav/logs/replay.py"], tests=["tests/test_oracles.py", "tests/test_logs.py", "-k",
                                                            "replay"], numba=[], timeout=600),
-    "odometry_check": dict(paths=["wcnav/evaluation/odometry_check.py"], tests=["tests/test_odometry.py"],
-                           numba=[], timeout=900),
+    "odometry_check": dict(paths=["wcnav/evaluation/odometry/analysis.py", "wcnav/evaluation/odometry/config.py",
+                                  "wcnav/evaluation/odometry/experiments.py", "wcnav/evaluation/umbmark.py",
+                                  "wcnav/evaluation/error_model.py"],
+                           tests=["tests/test_odometry.py"], numba=[], timeout=900),
 }
 
 _ARITH = "Add|Sub|Mul|Div|Pow"
