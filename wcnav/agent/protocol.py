@@ -17,27 +17,35 @@ dropped under the paper's controllers.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:                 # types only: the protocol imports nothing of the worlds
+    import dm_env
+
+    from wcnav import config
+
+Array = NDArray[np.float64]
 
 
 @dataclass
 class Telemetry:
     """What an agent reports after a step. Every field is optional: None = not given."""
-    estimate: np.ndarray | None = None          # (3,) x, y, theta (m, m, rad), world frame
-    estimate_cov: np.ndarray | None = None      # (3, 3) covariance of the estimate
-    odometry: np.ndarray | None = None          # (3,) dead-reckoned pose, world frame
-    particles: np.ndarray | None = None         # (N, 3) x, y, theta
-    weights: np.ndarray | None = None           # (N,) normalized weights of the particles
+    estimate: Array | None = None               # (3,) x, y, theta (m, m, rad), world frame
+    estimate_cov: Array | None = None           # (3, 3) covariance of the estimate
+    odometry: Array | None = None               # (3,) dead-reckoned pose, world frame
+    particles: Array | None = None              # (N, 3) x, y, theta
+    weights: Array | None = None                # (N,) normalized weights of the particles
     mode: str | None = None                     # e.g. "goal" / "avoid" / "stopped"
     events: tuple[str, ...] = ()                # what happened since the last step
-    zone: np.ndarray | None = None              # (M, 2) polygon, chair frame (the DVZ boundary)
+    zone: Array | None = None                   # (M, 2) polygon, chair frame (the DVZ boundary)
     scalars: dict[str, float] = field(default_factory=dict)   # name -> value, for plots and /agent/state
     arrived: bool | None = None                 # the agent believes it has arrived
 
     # the fields and the JSON type of each, from which the log's /agent/state schema is made
-    KINDS = {"estimate": "pose", "estimate_cov": "matrix", "odometry": "pose", "particles": "matrix",
+    KINDS: ClassVar[dict[str, str]] = {"estimate": "pose", "estimate_cov": "matrix", "odometry": "pose", "particles": "matrix",
              "weights": "vector", "mode": "string", "events": "strings", "zone": "matrix",
              "scalars": "numbers", "arrived": "boolean"}
 
@@ -57,13 +65,13 @@ class Agent(Protocol):
 
     def reset(self) -> None: ...
 
-    def __call__(self, timestep) -> np.ndarray: ...
+    def __call__(self, timestep: dm_env.TimeStep) -> Array: ...
 
 
 NO_TELEMETRY = Telemetry()
 
 
-def telemetry(agent) -> Telemetry:
+def telemetry(agent: object) -> Telemetry:
     """The agent's telemetry, or an empty one for an agent that gives none."""
     get = getattr(agent, "telemetry", None)
     if get is None:
@@ -74,7 +82,7 @@ def telemetry(agent) -> Telemetry:
     return t
 
 
-def attachments(agent) -> dict[str, str]:
+def attachments(agent: object) -> dict[str, str]:
     """Text files the agent wants recorded with its run (name -> text); none by default."""
     get = getattr(agent, "attachments", None)
     return dict(get()) if get is not None else {}
@@ -91,30 +99,30 @@ class AgentSpec:
     (``kind``, ``params`` and the paper agent's parameters). Not in it: ``chair.errors`` (true
     wheel radii, track, slip, start spread), ``physics``, the floor, unknown obstacles."""
     scenario: str
-    chair: Any
+    chair: config.Chair                       # its ``errors`` is None
     encoder_ticks_per_rev: int
-    sensors: Any
-    known_map: tuple
-    start: Any
-    target: Any
-    waypoints: tuple
+    sensors: config.Sensors
+    known_map: tuple[config.Wall | config.Box | config.Cylinder, ...]
+    start: config.Pose
+    target: config.Target
+    waypoints: tuple[tuple[float, float], ...]
     control_period: float
-    agent: Any
+    agent: config.Agent
 
     @classmethod
-    def from_scenario(cls, scenario) -> "AgentSpec":
+    def from_scenario(cls, scenario: config.Scenario) -> AgentSpec:
         chair = scenario.chair.model_copy(update={"errors": None})
         return cls(scenario=scenario.name, chair=chair,
                    encoder_ticks_per_rev=scenario.chair.errors.encoder_ticks_per_rev,
                    sensors=scenario.sensors.model_copy(deep=True),
                    known_map=tuple(o.model_copy() for o in scenario.obstacles if o.known),
                    start=scenario.start.model_copy(), target=scenario.target.model_copy(),
-                   waypoints=tuple(tuple(w) for w in scenario.waypoints),
+                   waypoints=tuple((w[0], w[1]) for w in scenario.waypoints),
                    control_period=float(scenario.agent.control_period),
                    agent=scenario.agent.model_copy(deep=True))
 
     @property
-    def params(self) -> dict:
+    def params(self) -> dict[str, Any]:
         """The scenario's ``[agent.params]`` table, for the agent to validate."""
         return dict(self.agent.params)
 
@@ -128,12 +136,12 @@ class Localizer(Protocol):
     its pieces of :class:`Telemetry` as keyword arguments (``particles``, ``weights``,
     ``estimate_cov``, ``scalars``); ``None`` values are not given."""
 
-    def reset(self, pose: np.ndarray) -> None: ...
+    def reset(self, pose: Array) -> None: ...
 
     def predict(self, d_left: float, d_right: float) -> None: ...
 
-    def update(self, ranges: np.ndarray) -> bool: ...
+    def update(self, ranges: Array) -> bool: ...
 
-    def estimate(self) -> np.ndarray: ...
+    def estimate(self) -> Array: ...
 
-    def telemetry(self) -> dict: ...
+    def telemetry(self) -> dict[str, Any]: ...

@@ -3,6 +3,7 @@ suite's ``results.jsonl`` are its :meth:`RunResult.as_dict`; fields in docs/resu
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass
@@ -10,26 +11,26 @@ class RunResult:
     scenario: str
     seed: int
     engine: str
-    agent: dict                    # kind, entry_point, source, version (wcnav.agent.registry.AgentInfo)
+    agent: dict[str, Any]          # kind, entry_point, source, version (wcnav.agent.registry.AgentInfo)
     passed: bool
-    failures: list
-    metrics: dict
-    unavailable: list              # metrics this agent's telemetry cannot give
+    failures: list[dict[str, Any]]  # criterion, value, bound
+    metrics: dict[str, Any]        # name -> a JSON number or null (docs/results.md)
+    unavailable: list[str]             # metrics this agent's telemetry cannot give
     termination: str
     config_sha256: str | None
     log: str | None
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def error(cls, scenario: str, seed: int, engine: str, reason: str, agent: dict | None = None,
-              **extra) -> "RunResult":
+    def error(cls, scenario: str, seed: int, engine: str, reason: str, agent: dict[str, Any] | None = None,
+              **extra: Any) -> RunResult:
         """A run that could not finish (an exception, a lost worker): failed, with its reason."""
         return cls(scenario=scenario, seed=seed, engine=engine, agent=agent or {}, passed=False,
                    failures=[{"criterion": "error", "value": reason, "bound": None}], metrics={},
                    unavailable=[], termination="error", config_sha256=None, log=None, extra=extra)
 
-    def as_dict(self) -> dict:
-        d = {"scenario": self.scenario, "seed": self.seed, "engine": self.engine, "agent": self.agent,
+    def as_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"scenario": self.scenario, "seed": self.seed, "engine": self.engine, "agent": self.agent,
              "passed": self.passed, "failures": self.failures, "metrics": self.metrics,
              "unavailable": self.unavailable, "termination": self.termination,
              "config_sha256": self.config_sha256, "log": self.log}

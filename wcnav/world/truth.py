@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 
 @dataclass(frozen=True)
@@ -26,7 +28,7 @@ class GroundTruth:
     pitch: float = 0.0            # rad (0 in the kinematic world)
     divergence: str | None = None # why the simulation diverged (a MuJoCo warning), if it did
 
-    DESCRIPTIONS = {"x": "m, true pose, world frame", "y": "m", "theta": "rad", "v": "m/s, linear speed",
+    DESCRIPTIONS: ClassVar[dict[str, str]] = {"x": "m, true pose, world frame", "y": "m", "theta": "rad", "v": "m/s, linear speed",
                     "omega": "rad/s, yaw rate", "in_contact": "touched an obstacle during the last control step",
                     "collisions": "rising edges of contact so far", "clearance": "m, footprint to the nearest obstacle",
                     "min_clearance": "m, least clearance so far", "max_wheel_slip": "over the last control step",
@@ -38,16 +40,16 @@ class GroundTruth:
     def finite(self) -> bool:
         return math.isfinite(self.x) and math.isfinite(self.y) and math.isfinite(self.theta)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["wheel_angles"] = list(self.wheel_angles)
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "GroundTruth":
+    def from_dict(cls, d: dict[str, Any]) -> GroundTruth:
         """From a logged message (fields missing from older logs take neutral values)."""
         names = {f.name for f in dataclasses.fields(cls)}
-        base = {"v": 0.0, "omega": 0.0, "in_contact": False, "collisions": 0, "clearance": math.nan,
+        base: dict[str, Any] = {"v": 0.0, "omega": 0.0, "in_contact": False, "collisions": 0, "clearance": math.nan,
                 "min_clearance": math.nan, "max_wheel_slip": 0.0, "termination": None, "time": math.nan,
                 "wheel_angles": (math.nan, math.nan)}
         base.update({k: v for k, v in d.items() if k in names})
@@ -55,22 +57,22 @@ class GroundTruth:
         return cls(**base)
 
     # mapping-style access, for code written against the former dicts
-    def __getitem__(self, key: str):
+    def __getitem__(self, key: str) -> Any:
         return getattr(self, key)
 
-    def get(self, key: str, default=None):
+    def get(self, key: str, default: Any = None) -> Any:
         return getattr(self, key, default)
 
-    def keys(self):
+    def keys(self) -> list[str]:
         return [f.name for f in dataclasses.fields(self)]
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self.keys())
 
     @classmethod
-    def json_schema(cls) -> dict:
+    def json_schema(cls) -> dict[str, Any]:
         """The JSON Schema of :meth:`as_dict`, from the field types."""
-        kinds = {"float": {"type": "number"}, "bool": {"type": "boolean"}, "int": {"type": "integer"},
+        kinds: dict[str, dict[str, Any]] = {"float": {"type": "number"}, "bool": {"type": "boolean"}, "int": {"type": "integer"},
                  "str | None": {"type": ["string", "null"]},
                  "tuple[float, float]": {"type": "array", "items": {"type": "number"}}}
         props = {f.name: {**kinds[str(f.type)], "description": cls.DESCRIPTIONS[f.name]}
