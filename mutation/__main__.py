@@ -67,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget-min", type=float, default=60.0, help="stop scheduling after this many minutes")
     ap.add_argument("--fresh", action="store_true", help="drop the sessions and start again")
     ap.add_argument("--report", action="store_true", help="only summarize the sessions")
+    ap.add_argument("--rerun-survivors", action="store_true",
+                    help="run the surviving mutants again first (after a test was added for them)")
     args = ap.parse_args(argv)
     unknown = [k for k in args.modules + args.full if k not in MODULES]
     if unknown:
@@ -102,22 +104,28 @@ def main(argv: list[str] | None = None) -> int:
                     db.set_multiple_results([w.job_id for w in rest if w.job_id not in chosen],
                                             WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not sampled"))
             command = f"{sys.executable} -m mutation.runtest {key}"
-            if not args.report and any(True for _ in db.pending_work_items):
+            if not args.report and (args.rerun_survivors or any(True for _ in db.pending_work_items)):
                 t0 = time.monotonic()
                 if subprocess.call(command.split()) != 0:
                     print(f"[{key}] the unmutated tree fails its selection: module skipped", flush=True)
                     summary[key] = _summarize(key, db, judged)
                     continue
                 print(f"[{key}] baseline passes ({time.monotonic() - t0:.0f} s)", flush=True)
-            for item in list(db.pending_work_items):
+            todo = list(db.pending_work_items)
+            if args.rerun_survivors:
+                results = dict(db.results)
+                todo = [w for w in db.work_items if results.get(w.job_id) is not None
+                        and results[w.job_id].test_outcome == "survived"] + todo
+            for item in todo:
                 if args.report or (time.monotonic() - start) / 60 > args.budget_min:
                     break
                 m = item.mutations[0]
                 t0 = time.monotonic()
                 result = mutate_and_test(item.mutations, command, spec["timeout"])
                 db.set_result(item.job_id, result)
+                outcome = (result.test_outcome or result.worker_outcome).value
                 print(f"[{key}] {m.module_path}:{m.start_pos[0]} {m.operator_name}#{m.occurrence}: "
-                      f"{(result.test_outcome or result.worker_outcome).value} ({time.monotonic() - t0:.0f} s)", flush=True)
+                      f"{outcome} ({time.monotonic() - t0:.0f} s)", flush=True)
             summary[key] = _summarize(key, db, judged)
     out = WORK / "summary.json"
     out.write_text(json.dumps(summary, indent=1))
@@ -126,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _summarize(key: str, db, judged: list[dict]) -> dict:
-    counts = {"killed": 0, "survived": 0, "equivalent": 0, "pending": 0, "sampled_out": 0, "not_audited": 0,
-              "no_test": 0}
+    names = ("killed", "survived", "equivalent", "pending", "sampled_out", "not_audited", "no_test")
+    counts = dict.fromkeys(names, 0)
     survivors = []
     results = dict(db.results)
     for item in db.work_items:
@@ -156,8 +164,7 @@ def _summarize(key: str, db, judged: list[dict]) -> dict:
                           "verdict": j.get("verdict") if j else "unjudged",
                           "reason": j.get("reason") if j else "", "diff": r.diff})
     run = counts["killed"] + counts["survived"]
-    counts["score"] = round(counts["killed"] / run, 3) if run else None
-    return {"counts": counts, "survivors": survivors}
+    return {"counts": counts, "score": round(counts["killed"] / run, 3) if run else None, "survivors": survivors}
 
 
 def _print(summary: dict) -> None:
@@ -167,7 +174,7 @@ def _print(summary: dict) -> None:
     for key, s in summary.items():
         c = s["counts"]
         print(f"{key:16s} killed {c['killed']:4d}  survived {c['survived']:3d}  equivalent {c['equivalent']:3d}  "
-              f"pending {c['pending']:4d}  sampled-out {c['sampled_out']:4d}  score {c['score']}")
+              f"pending {c['pending']:4d}  sampled-out {c['sampled_out']:4d}  score {s['score']}")
         for v in s["survivors"]:
             print(f"    SURVIVED {v['where']} {v['operator']}#{v['occurrence']} [{v['verdict']}]: {v['line']}")
     if k + s_:

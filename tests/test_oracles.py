@@ -122,6 +122,22 @@ def test_sonar_noise_has_the_configured_std():
     assert std == pytest.approx(0.02, rel=0.03)
 
 
+def test_a_sonar_without_echo_reads_max_range_and_readings_stay_in_range():
+    """The sensor model's stated contract (docs: no echo reads ``max_range``; echoes are clipped to
+    [0, max_range]): a cone that sees nothing (the cast gives exactly ``max_range``) reads exactly
+    ``max_range`` every time, never a noisy value; an echo near 0 or near ``max_range`` is clipped
+    there, not beyond. (Found by the mutation audit: ``<`` → ``<=``, the clip's 0 moved.)"""
+    from wcnav.world import sensors
+    rng = np.random.default_rng(7)
+    max_range, std = 3.0, 0.05
+    true = np.array([max_range, 0.01, max_range - 0.01, 1.5])
+    r = np.array([sensors.noisy_ranges(true, rng, std, max_range) for _ in range(2000)])
+    assert (r[:, 0] == max_range).all()
+    assert r.min() == 0.0 and (r[:, 1] == 0.0).mean() > 0.2          # P(N < -0.2 std) ≈ 0.42
+    assert r.max() == max_range and (r[:, 2] == max_range).mean() > 0.2
+    assert r[:, 3].std() == pytest.approx(std, rel=0.1)
+
+
 # ------------------------------------------------------------------ metrics
 
 def test_localization_errors_of_a_constant_offset_are_the_offset():
