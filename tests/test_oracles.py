@@ -68,6 +68,41 @@ def test_the_mean_estimate_is_the_weighted_mean_circular_in_theta():
     assert abs(est[2]) > 2.9
 
 
+def test_the_particle_covariance_is_numpys_weighted_covariance():
+    """The documented covariance sum_i w^i e^i e^i^T, e^i the deviation from the weighted mean
+    (the heading's from the circular mean, wrapped): its x, y block is numpy's
+    ``np.cov(..., aweights=w, bias=True)``; the heading terms are the formula written out."""
+    pf, *_ = _filter(500)
+    rng = np.random.default_rng(4)
+    pf.particles = rng.normal([1.0, -2.0, 3.0], [0.3, 0.2, 0.4], size=(500, 3))   # across the seam
+    pf.particles[:, 2] = np.angle(np.exp(1j * pf.particles[:, 2]))
+    w = rng.uniform(0.1, 1.0, 500)
+    pf.log_w = np.log(w / w.sum())
+    w = pf.weights
+    got = pf.covariance()
+    np.testing.assert_allclose(got[:2, :2], np.cov(pf.particles[:, :2].T, aweights=w, bias=True), rtol=1e-9)
+    mean = w @ pf.particles
+    th = np.angle(w @ np.exp(1j * pf.particles[:, 2]))
+    e = pf.particles - [mean[0], mean[1], th]
+    e[:, 2] = np.angle(np.exp(1j * e[:, 2]))
+    np.testing.assert_allclose(got, (w[:, None] * e).T @ e, rtol=1e-9)
+    assert got[2, 2] < 0.4 ** 2 * 1.3                 # the seam did not blow the heading's variance up
+
+
+def test_after_resampling_the_max_weight_estimate_is_still_the_best_particle():
+    """Resampling copies particles: the max-weight estimate (paper, sec. 5) must stay the pose of
+    the particle that had the largest weight before it, not whichever copy comes first."""
+    pf, sonar, known, start = _filter(200, resample_threshold=0.5, estimate="max_weight")
+    ranges = sonar.read(known, start[None, :], np.empty((1, len(sonar.ray_x))), np.empty((1, sonar.n)))[0]
+    rng = np.random.default_rng(1)
+    pf.particles = start + rng.normal(0.0, [0.8, 0.8, 0.6], size=(200, 3))
+    pf.particles[57] = start                            # the one particle that explains the scan
+    pf.log_w[:] = -math.log(200)
+    pf.update(ranges)
+    assert pf.resampled
+    np.testing.assert_array_equal(pf.estimate(), start)
+
+
 # ------------------------------------------------------------------ fuzzy go-to-goal (sec. 2)
 
 def _wheels(fuzzy, d, phi):
