@@ -93,7 +93,7 @@ def test_obstacles_at_the_edge_of_the_range_are_seen_or_not_as_shapely_says(kind
 
 
 def test_sonar_reads_the_nearest_ray_of_each_cone():
-    sc = config.load_scenario("paper-fig5")
+    sc = config.load_scenario("paper-fig5", {"sensors.cone": "rays"})
     sonar = geometry.Sonar.from_config(sc.sensors)
     world = geometry.Map.from_obstacles(sc.obstacles)
     poses = np.array([[2.0, 1.5, 0.8], [-3.0, -2.0, 1.9], [7.0, 9.5, 0.3]])

@@ -45,6 +45,11 @@ class Target(Strict):
     tolerance: PosFloat = Field(0.3, description="m; reached when the chair's reference point is this close")
 
 
+Surface = Literal["smooth", "rough", "diffuse"]
+SURFACE_DOC = ("ultrasonic echo of the surface (sensors.ultrasonic.critical_angle): smooth (painted wall, "
+               "specular), rough (brick, fabric) or diffuse (always echoes)")
+
+
 class Wall(Strict):
     kind: Literal["wall"] = "wall"
     start: Vec2 = Field(description="m, one end of the wall's centre line")
@@ -52,6 +57,7 @@ class Wall(Strict):
     thickness: PosFloat = Field(0.1, description="m")
     height: PosFloat = Field(1.0, description="m (physics world only)")
     known: bool = Field(True, description="in the particle filter's map?")
+    surface: Surface = Field("smooth", description=SURFACE_DOC)
 
     @model_validator(mode="after")
     def _length(self):
@@ -67,6 +73,7 @@ class Box(Strict):
     yaw: float = Field(0.0, description="rad")
     height: PosFloat = Field(1.0, description="m (physics world only)")
     known: bool = Field(True, description="in the particle filter's map?")
+    surface: Surface = Field("smooth", description=SURFACE_DOC)
 
 
 class Cylinder(Strict):
@@ -75,6 +82,7 @@ class Cylinder(Strict):
     radius: PosFloat = Field(description="m")
     height: PosFloat = Field(1.0, description="m (physics world only)")
     known: bool = Field(True, description="in the particle filter's map?")
+    surface: Surface = Field("smooth", description=SURFACE_DOC)
 
 
 Obstacle = Annotated[Union[Wall, Box, Cylinder], Field(discriminator="kind")]
@@ -119,6 +127,8 @@ class Sensor(Strict):
     x: float = Field(description="m, chair frame")
     y: float = Field(description="m, chair frame")
     bearing: float = Field(description="rad, chair frame, CCW from the heading")
+    rate: PosFloat | None = Field(None, description="Hz, this sensor's firing rate (ultrasonic model); "
+                                                    "default sensors.ultrasonic.rate")
 
 
 def _paper_layout() -> list[Sensor]:
@@ -131,13 +141,44 @@ def _paper_layout() -> list[Sensor]:
     return out
 
 
+class Ultrasonic(Strict):
+    """Parameters of the ``ultrasonic`` sonar model (docs/sensors.md: each value's source). Defaults:
+    a MaxBotix LV-MaxSonar-EZ1 (MB1010) indoor sonar, datasheet values where it gives them."""
+    blind_zone: NonNeg = Field(0.1524, description="m; a nearer echo reads this (MB1010: objects 0-6 in read 6 in)")
+    resolution: NonNeg = Field(0.0254, description="m, reading quantum (MB1010: 1 in); 0 = continuous")
+    beam_edge_range: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.5, description="detection range at the cone's edge / max_range; r_max(theta) = max_range * this^((theta/alpha)^2)")
+    critical_angle: dict[Surface, Annotated[float, Field(ge=0, le=math.pi / 2)]] = Field(
+        default_factory=lambda: {"smooth": 0.2618, "rough": 0.7854, "diffuse": math.pi / 2},
+        description="rad per obstacle surface: no echo from a point hit at a larger incidence (15, 45, 90 deg)")
+    outlier_rate: Annotated[float, Field(ge=0, le=1)] = Field(0.02, description="probability of a reading uniform in [blind_zone, max_range]")
+    dropout_rate: Annotated[float, Field(ge=0, le=1)] = Field(0.05, description="probability of a missed pulse (reads max_range)")
+    multipath_rate: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.0, description="probability that an echo lost at oblique incidence returns after a second reflection (late)")
+    crosstalk_rate: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.5, description="probability that a sensor hears the echo of another fired at the same instant, when earlier than its own")
+    rate: PosFloat = Field(10.0, description="Hz, readings per second of each sensor (Sensor.rate overrides)")
+    firing: Literal["sequential", "simultaneous", "groups"] = Field(
+        "sequential", description="sensors fire one after the other (evenly spread over 1/rate), all at once, or by groups")
+    groups: list[list[str]] = Field(default_factory=list, description="firing = groups: sensor names fired together, "
+                                                                      "groups in sequence; default: every other sensor")
+
+
 class Sensors(Strict):
     layout: list[Sensor] = Field(default_factory=_paper_layout, description="the ultrasonic sensors")
     max_range: PosFloat = Field(4.0, description="m; reading when there is no echo")
-    cone_half_angle: NonNeg = Field(0.3927, description="rad, half the beam width (22.5 deg: four cones tile the front)")
-    rays_per_cone: Annotated[int, Field(ge=1, le=31)] = Field(7, description="rays per sensor cone; nearest echo wins")
+    cone_half_angle: Annotated[float, Field(ge=0, lt=math.pi / 2)] = Field(
+        0.3927, description="rad, half the beam width (22.5 deg: four cones tile the front)")
+    cone: Literal["exact", "rays"] = Field(
+        "exact", description="exact planar cone (nearest point in the sector) or the nearest of rays_per_cone rays")
+    rays_per_cone: Annotated[int, Field(ge=1, le=31)] = Field(
+        7, description="rays per sensor cone (cone = rays; also the arc samples of the navigator's blocked test)")
     range_noise_std: NonNeg = Field(0.01, description="m, Gaussian noise on each echo")
     height: PosFloat = Field(0.35, description="m above the floor (physics world)")
+    model: Literal["ideal", "ultrasonic"] | None = Field(
+        None, description="ideal (the paper: every sensor every control period, Gaussian noise) or ultrasonic "
+                          "(sensors.ultrasonic); default: the world's (kinematic: ideal, physics: ideal)")
+    ultrasonic: Ultrasonic = Field(default_factory=Ultrasonic, description="the ultrasonic model's parameters")
 
     @model_validator(mode="after")
     def _names(self):
@@ -146,6 +187,10 @@ class Sensors(Strict):
             raise ValueError("sensor names must be unique")
         if not names:
             raise ValueError("at least one sensor is needed")
+        for group in self.ultrasonic.groups:
+            for n in group:
+                if n not in names:
+                    raise ValueError(f"ultrasonic.groups: no sensor named {n!r}")
         return self
 
 
@@ -172,14 +217,35 @@ class MotionModel(Strict):
     track_scale: PosFloat = Field(1.0, description="believed / nominal track (Borenstein E_b)")
 
 
+class BeamModel(Strict):
+    """Thrun's beam model of a range finder (Probabilistic Robotics, Table 6.1): a mixture of a
+    Gaussian hit around the expected range, an exponential short reading, the maximum-range reading
+    and a uniform random one. ``wcnav sensors`` fits it to the physics world (Table 6.2)."""
+    z_hit: NonNeg = Field(0.80, description="weight of the hit component")
+    z_short: NonNeg = Field(0.05, description="weight of the short (unexpected obstacle) component")
+    z_max: NonNeg = Field(0.10, description="weight of the max-range (no echo) component")
+    z_rand: NonNeg = Field(0.05, description="weight of the uniform component")
+    sigma_hit: PosFloat = Field(0.15, description="m, std of the hit component")
+    lambda_short: PosFloat = Field(1.0, description="1/m, rate of the short component")
+
+    @model_validator(mode="after")
+    def _weights(self):
+        total = self.z_hit + self.z_short + self.z_max + self.z_rand
+        if abs(total - 1.0) > 1e-6:
+            raise ValueError(f"z_hit + z_short + z_max + z_rand must be 1 (got {total:.6g})")
+        return self
+
+
 class Localization(Strict):
     """Particle filter (paper sec. 4)."""
     particles: Annotated[int, Field(ge=1, le=200000)] = Field(1000, description="N, eq. 16")
     init_std: tuple[NonNeg, NonNeg, NonNeg] = Field(
         (0.1, 0.1, 0.05), description="m, m, rad: spread of the initial particles (eq. 16)")
     sigma: PosFloat = Field(0.15, description="m, sigma_y of the range likelihood (eq. 19)")
-    likelihood: Literal["sum", "product"] = Field(
-        "product", description="combine sensors by sum (paper eq. 20) or product (Bayes)")
+    likelihood: Literal["sum", "product", "beam"] = Field(
+        "product", description="the paper's Gaussian (eq. 19) combined by sum (eq. 20) or product (Bayes), "
+                               "or Thrun's beam mixture (agent.localization.beam), product")
+    beam: BeamModel = Field(default_factory=lambda: BeamModel(), description="likelihood = beam: its parameters")
     estimate: Literal["max_weight", "mean"] = Field(
         "mean", description="largest-weight particle (paper) or weighted mean")
     update_on: Literal["detections", "all"] = Field(

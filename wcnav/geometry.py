@@ -1,9 +1,15 @@
-"""The 2-D map, the ray-cast kernel and clearance.
+"""The 2-D map, the ray-cast and exact-cone kernels and clearance.
 
 The map is two arrays: oriented rectangles (walls and boxes) and circles (cylinders). The
-kernel casts many poses x many rays in one compiled call — 1000 particles x the sonar rays is
-the workload of the particle filter's update (paper eq. 18, y_m^j(x^i)) — and caps every range at
-the sensor's maximum. A ray that starts inside an obstacle reads 0.
+kernels read many poses x many sensors in one compiled call — 1000 particles x the sonars is
+the workload of the particle filter's update (paper eq. 18, y_m^j(x^i)) — and cap every range at
+the sensor's maximum. A ray or cone that starts inside an obstacle reads 0.
+
+The exact cone (docs/sensors.md): a sensor reads the distance to the nearest obstacle point
+inside its planar sector (apex at the sensor, half-angle alpha < 90 deg). For one convex shape,
+the nearest point of shape n sector is the shape's nearest point when that lies in the sector;
+otherwise it lies on the sector's boundary, i.e. it is the nearer of the two edge rays' first
+hits (the arc is at the maximum range). No rays inside the cone are needed.
 """
 from __future__ import annotations
 
@@ -152,6 +158,192 @@ def _reduce_min(rays, group, n_groups, out):
                 out[i, g] = rays[i, j]
 
 
+@numba.njit(cache=True, inline="always")
+def _in_sector(vx, vy, ca, sa, tan_half):
+    """Does the vector (vx, vy) from the apex lie in the sector of unit axis (ca, sa) and
+    half-angle atan(tan_half) (boundary included)?"""
+    along = vx * ca + vy * sa
+    lat = -vx * sa + vy * ca
+    return along > 0.0 and abs(lat) <= along * tan_half
+
+
+@numba.njit(cache=True, inline="always")
+def _cone_one(x0, y0, ca, sa, ch, sh, tan_half, rects, circles, max_range):
+    """Exact cone reading from (x0, y0) along the unit axis (ca, sa), half-angle with cosine ch
+    and sine sh: per shape, its nearest point if inside the sector, else its first hits along the
+    two edge rays (module docstring); the minimum over shapes, capped at ``max_range``."""
+    cl, sl = ca * ch - sa * sh, sa * ch + ca * sh          # edge at +alpha
+    cr, sr = ca * ch + sa * sh, sa * ch - ca * sh          # edge at -alpha
+    best = max_range
+    for k in range(rects.shape[0]):
+        rc, rs = rects[k, 4], rects[k, 5]
+        hx, hy = rects[k, 2], rects[k, 3]
+        rx = x0 - rects[k, 0]
+        ry = y0 - rects[k, 1]
+        lx = rc * rx + rs * ry
+        ly = -rs * rx + rc * ry
+        ex = min(max(lx, -hx), hx) - lx                    # origin -> nearest point, rectangle frame
+        ey = min(max(ly, -hy), hy) - ly
+        d2 = ex * ex + ey * ey
+        if d2 == 0.0:
+            return 0.0                                     # origin inside (or on) the rectangle
+        if d2 >= best * best:
+            continue
+        if _in_sector(rc * ex - rs * ey, rs * ex + rc * ey, ca, sa, tan_half):
+            best = math.sqrt(d2)
+        else:
+            best = _ray_rect_local(lx, ly, rc * cl + rs * sl, -rs * cl + rc * sl, hx, hy, best)
+            best = _ray_rect_local(lx, ly, rc * cr + rs * sr, -rs * cr + rc * sr, hx, hy, best)
+    for k in range(circles.shape[0]):
+        fx = x0 - circles[k, 0]
+        fy = y0 - circles[k, 1]
+        r = circles[k, 2]
+        dc = math.sqrt(fx * fx + fy * fy)
+        if dc <= r:
+            return 0.0
+        if dc - r >= best:
+            continue
+        if _in_sector(-fx, -fy, ca, sa, tan_half):
+            best = dc - r
+        else:
+            best = _ray_circle(fx, fy, cl, sl, r, best)
+            best = _ray_circle(fx, fy, cr, sr, r, best)
+    return best
+
+
+@numba.njit(cache=True, inline="always")
+def _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out):
+    c = math.cos(pth[i])
+    s = math.sin(pth[i])
+    for j in range(sx.shape[0]):
+        x0 = px[i] + c * sx[j] - s * sy[j]
+        y0 = py[i] + s * sx[j] + c * sy[j]
+        ca = c * cb[j] - s * sb[j]                         # cos(theta + bearing)
+        sa = s * cb[j] + c * sb[j]
+        out[i, j] = _cone_one(x0, y0, ca, sa, ch, sh, tan_half, rects, circles, max_range)
+
+
+@numba.njit(cache=True)
+def _cone(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
+    cb, sb = _trig(bearing)
+    ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
+    for i in range(px.shape[0]):
+        _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out)
+
+
+@numba.njit(cache=True, parallel=True)
+def _cone_parallel(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
+    """:func:`_cone` with the poses split over threads (the same arithmetic per reading)."""
+    cb, sb = _trig(bearing)
+    ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
+    for i in numba.prange(px.shape[0]):
+        _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out)
+
+
+@numba.njit(cache=True)
+def _ray_hit(x0, y0, dx, dy, rects, circles, max_range, skip):
+    """First hit of the unit ray (dx, dy) from (x0, y0) within ``max_range``, shape ``skip``
+    excluded (rectangles first, then circles): (t, shape, nx, ny), the outward unit normal at the
+    hit; (inf, -1, 0, 0) when nothing is hit. An origin inside a shape hits it at t = 0."""
+    best, shape, bnx, bny = np.inf, -1, 0.0, 0.0
+    for k in range(rects.shape[0]):
+        if k == skip:
+            continue
+        rc, rs = rects[k, 4], rects[k, 5]
+        hx, hy = rects[k, 2], rects[k, 3]
+        rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
+        lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+        ldx, ldy = rc * dx + rs * dy, -rs * dx + rc * dy
+        t_in, t_out, nlx, nly = -np.inf, np.inf, 0.0, 0.0
+        ok = True
+        for axis in range(2):
+            lo, ld, h = (lx, ldx, hx) if axis == 0 else (ly, ldy, hy)
+            if ld == 0.0:
+                if lo < -h or lo > h:
+                    ok = False
+                continue
+            t1, t2 = (-h - lo) / ld, (h - lo) / ld
+            if t1 > t2:
+                t1, t2 = t2, t1
+            if t1 > t_in:
+                t_in = t1
+                nlx, nly = (-math.copysign(1.0, ld), 0.0) if axis == 0 else (0.0, -math.copysign(1.0, ld))
+            t_out = min(t_out, t2)
+        if not ok or t_in > t_out or t_out < 0.0:
+            continue
+        t = max(t_in, 0.0)
+        if t < best and t <= max_range:
+            best, shape = t, k
+            bnx, bny = rc * nlx - rs * nly, rs * nlx + rc * nly
+    n_r = rects.shape[0]
+    for k in range(circles.shape[0]):
+        if n_r + k == skip:
+            continue
+        fx, fy, r = x0 - circles[k, 0], y0 - circles[k, 1], circles[k, 2]
+        t = _ray_circle(fx, fy, dx, dy, r, np.inf)
+        if t < best and t <= max_range:
+            best, shape = t, n_r + k
+            bnx, bny = (fx + t * dx) / r, (fy + t * dy) / r
+    return best, shape, bnx, bny
+
+
+# columns of the per-edge-ray record of cone_view
+EDGE_T, EDGE_SHAPE, EDGE_INCIDENCE, EDGE_X, EDGE_Y, EDGE_T2, EDGE_COLS = 0, 1, 2, 3, 4, 5, 6
+
+
+@numba.njit(cache=True)
+def _cone_view(x, y, th, sx, sy, bearing, half, rects, circles, max_range, near, near_off, near_pt, edge):
+    """The parts of every sensor's exact cone at one pose (see :func:`cone_view`)."""
+    c, s = math.cos(th), math.sin(th)
+    tan_half = math.tan(half)
+    n_r = rects.shape[0]
+    for j in range(sx.shape[0]):
+        x0 = x + c * sx[j] - s * sy[j]
+        y0 = y + s * sx[j] + c * sy[j]
+        a = th + bearing[j]
+        ca, sa = math.cos(a), math.sin(a)
+        for k in range(n_r + circles.shape[0]):
+            if k < n_r:
+                rc, rs = rects[k, 4], rects[k, 5]
+                rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
+                lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+                ex = min(max(lx, -rects[k, 2]), rects[k, 2]) - lx
+                ey = min(max(ly, -rects[k, 3]), rects[k, 3]) - ly
+                vx, vy = rc * ex - rs * ey, rs * ex + rc * ey
+                d = math.sqrt(vx * vx + vy * vy)
+            else:
+                q = k - n_r
+                fx, fy, r = circles[q, 0] - x0, circles[q, 1] - y0, circles[q, 2]
+                dc = math.sqrt(fx * fx + fy * fy)
+                d = max(dc - r, 0.0)
+                vx, vy = (fx * d / dc, fy * d / dc) if dc > 0.0 else (0.0, 0.0)
+            near_pt[j, k, 0], near_pt[j, k, 1] = x0 + vx, y0 + vy
+            if d == 0.0:
+                near[j, k], near_off[j, k] = 0.0, 0.0
+            elif d <= max_range and _in_sector(vx, vy, ca, sa, tan_half):
+                near[j, k] = d
+                near_off[j, k] = math.atan2(-vx * sa + vy * ca, vx * ca + vy * sa)
+            else:
+                near[j, k], near_off[j, k] = np.inf, np.nan
+        for e in range(2):
+            ae = a + (half if e == 0 else -half)
+            dx, dy = math.cos(ae), math.sin(ae)
+            t, shape, nx, ny = _ray_hit(x0, y0, dx, dy, rects, circles, max_range, -1)
+            edge[j, e, EDGE_T], edge[j, e, EDGE_SHAPE] = t, shape
+            edge[j, e, EDGE_T2] = np.inf
+            if shape < 0:
+                edge[j, e, EDGE_INCIDENCE], edge[j, e, EDGE_X], edge[j, e, EDGE_Y] = np.nan, np.nan, np.nan
+                continue
+            cos_inc = min(1.0, max(0.0, -(dx * nx + dy * ny)))
+            edge[j, e, EDGE_INCIDENCE] = math.acos(cos_inc) if t > 0.0 else 0.0
+            hx, hy = x0 + t * dx, y0 + t * dy
+            edge[j, e, EDGE_X], edge[j, e, EDGE_Y] = hx, hy
+            if t > 0.0:                                     # second leg of a specular bounce
+                k2 = 2.0 * (dx * nx + dy * ny)
+                t2, _, _, _ = _ray_hit(hx, hy, dx - k2 * nx, dy - k2 * ny, rects, circles, max_range, shape)
+                edge[j, e, EDGE_T2] = t2
+
+
 @numba.njit(cache=True)
 def _seg_point_dist(ax, ay, bx, by, px, py):
     ex = bx - ax
@@ -280,6 +472,12 @@ def transform(poly: np.ndarray, pose: Sequence[float]) -> np.ndarray:
     return poly @ np.array([[c, s], [-s, c]]) + np.array([x, y])
 
 
+def shape_obstacles(obstacles: Iterable, known_only: bool = False) -> list:
+    """The obstacles in the order of a :class:`Map`'s shapes: its rectangles, then its circles."""
+    kept = [ob for ob in obstacles if not (known_only and not ob.known)]
+    return [ob for ob in kept if ob.kind != "cylinder"] + [ob for ob in kept if ob.kind == "cylinder"]
+
+
 @dataclass(frozen=True)
 class Map:
     """Oriented rectangles ``rects`` (N, 8) and circles ``circles`` (K, 3) in the world frame."""
@@ -361,12 +559,43 @@ class Map:
                 float(allp[:, 1].min()), float(allp[:, 1].max()))
 
 
-class Sonar:
-    """An array of ultrasonic sensors, each a cone of rays whose nearest echo is the reading."""
+class ConeView:
+    """The parts of every sensor's exact cone at one pose, from which a sonar model builds its
+    reading (``wcnav.world.sensors``). Shapes are the map's rectangles, then its circles.
 
-    def __init__(self, layout, max_range: float, cone_half_angle: float, rays_per_cone: int):
+    near (S, K)      distance to shape k's nearest point when that point lies in the sector (and
+                     within the maximum range), else inf; 0 when the sensor is inside the shape
+    near_off (S, K)  signed off-axis angle of that point, rad (NaN when not in the sector)
+    near_pt (S, K, 2) that nearest point, world frame (whether in the sector or not)
+    edge (S, 2, EDGE_COLS) per edge ray (+alpha, -alpha): first-hit distance (inf: none), shape,
+                     incidence (rad, between the ray and the hit surface's normal), hit point,
+                     length of the specularly reflected second leg to the next shape (inf: none)
+    origin (S, 2), axis (S,)  each sensor's position and axis angle, world frame
+    """
+    __slots__ = ("near", "near_off", "near_pt", "edge", "origin", "axis")
+
+    def __init__(self, near, near_off, near_pt, edge, origin, axis):
+        self.near, self.near_off, self.near_pt, self.edge = near, near_off, near_pt, edge
+        self.origin, self.axis = origin, axis
+
+    def ideal(self, max_range: float) -> np.ndarray:
+        """The exact cone reading of every sensor (the nearest of all parts), capped."""
+        r = np.minimum(self.near.min(axis=1, initial=np.inf), self.edge[:, :, EDGE_T].min(axis=1))
+        return np.minimum(r, max_range)
+
+
+class Sonar:
+    """An array of ultrasonic sensors, each a planar cone whose nearest echo is the reading:
+    the exact cone (``cone = "exact"``, module docstring) or the nearest of ``rays_per_cone`` rays
+    spread over it (``cone = "rays"``). The rays (``ray_x``, ``ray_y``, ``ray_angle``, ``group``)
+    are kept in both cases: they sample each cone's arc for the navigator."""
+
+    def __init__(self, layout, max_range: float, cone_half_angle: float, rays_per_cone: int,
+                 cone: str = "exact"):
         self.names = [s.name for s in layout]
         self.max_range = float(max_range)
+        self.half_angle = float(cone_half_angle)
+        self.cone = cone
         self.x = np.array([s.x for s in layout], float)
         self.y = np.array([s.y for s in layout], float)
         self.bearing = np.array([s.bearing for s in layout], float)
@@ -382,13 +611,23 @@ class Sonar:
 
     @classmethod
     def from_config(cls, sensors) -> "Sonar":
-        return cls(sensors.layout, sensors.max_range, sensors.cone_half_angle, sensors.rays_per_cone)
+        return cls(sensors.layout, sensors.max_range, sensors.cone_half_angle, sensors.rays_per_cone,
+                   getattr(sensors, "cone", "exact"))
 
     def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
              out: np.ndarray | None = None, sensors: np.ndarray | None = None) -> np.ndarray:
         """Noise-free readings (P, S) of every sensor at every pose; with a boolean ``sensors``
-        mask, (P, S_used) of those sensors only (their rays alone are cast)."""
+        mask, (P, S_used) of those sensors only."""
         poses = np.asarray(poses, float).reshape(-1, 3)
+        if self.cone == "exact":
+            use = np.ones(self.n, bool) if sensors is None else np.asarray(sensors, bool)
+            n = int(use.sum())
+            out = np.empty((poses.shape[0], n)) if out is None else out[:, :n]
+            kernel = _cone_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else _cone
+            kernel(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
+                   np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
+                   self.half_angle, world.rects, world.circles, self.max_range, out)
+            return out
         ray_x, ray_y, ray_angle, group, first, n = self._subset(sensors)
         if rays_out is not None:
             rays_out = rays_out[:, :len(ray_x)]
@@ -396,6 +635,18 @@ class Sonar:
         out = np.empty((poses.shape[0], n)) if out is None else out[:, :n]
         _reduce_min(rays, group, n, out)
         return out
+
+    def view(self, world: Map, pose) -> ConeView:
+        """The parts of every sensor's exact cone at ``pose`` (:class:`ConeView`)."""
+        k = world.rects.shape[0] + world.circles.shape[0]
+        near, off = np.empty((self.n, k)), np.empty((self.n, k))
+        pt, edge = np.empty((self.n, k, 2)), np.empty((self.n, 2, EDGE_COLS))
+        x, y, th = (float(v) for v in pose)
+        _cone_view(x, y, th, self.x, self.y, self.bearing, self.half_angle, world.rects, world.circles,
+                   self.max_range, near, off, pt, edge)
+        c, s = math.cos(th), math.sin(th)
+        origin = np.column_stack([x + c * self.x - s * self.y, y + s * self.x + c * self.y])
+        return ConeView(near, off, pt, edge, origin, th + self.bearing)
 
     def _subset(self, sensors):
         if sensors is None or np.all(sensors):

@@ -101,7 +101,8 @@ class Navigator:
         if not timestep.first():
             self.pf.predict(dl, dr)
         self._ranges = obs["ranges"]
-        self.pf.update(obs["ranges"])
+        age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
+        self.pf.update(obs["ranges"], None if age is None else np.asarray(age) < self.cfg.control_period - 1e-9)
         self.estimate = self.pf.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 

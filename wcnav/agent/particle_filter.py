@@ -3,7 +3,10 @@
 Particles x^i = (x, y, theta) start around the believed pose (eq. 16), move by the encoder
 displacements plus sampled wheel noise through eq. (17), and are weighted by the sonar readings
 against ranges cast in the known map (eqs. 18-19): p(y^j | x^i) = exp(-e^2 / 2 sigma^2). The
-sensors are combined by the paper's sum (eq. 20) or by the product of standard Bayes; weights are
+sensors are combined by the paper's sum (eq. 20) or by the product of standard Bayes; or, for real
+sonars, each reading's likelihood is Thrun's beam mixture (Probabilistic Robotics, Table 6.1:
+hit, short, max, rand), combined by product. Only readings taken since the last update are used
+(``range_age``: a sensor that did not fire leaves the weights alone). Weights are
 normalized (eq. 21) and resampled by residual resampling (eqs. 22-23) when N_eff = 1/sum w^2 falls
 below N_th. Weights are kept as logarithms so that products do not underflow.
 """
@@ -58,6 +61,49 @@ def _weigh(ranges, pred, sigma, product, log_w, w):
         w[i] = math.exp(log_w[i])
 
 
+@numba.njit(cache=True, inline="always")
+def _beam_p(z, zs, z_hit, z_short, z_max, z_rand, sigma, lam, max_range):
+    """Table 6.1: p(z | z*) = z_hit p_hit + z_short p_short + z_max p_max + z_rand p_rand."""
+    at_max = z >= max_range
+    p = z_max if at_max else z_rand / max_range
+    if not at_max:
+        e = (z - zs) / sigma
+        mass = 0.5 * (math.erf((max_range - zs) / (sigma * math.sqrt(2.0))) -
+                      math.erf(-zs / (sigma * math.sqrt(2.0))))                # eta of p_hit on [0, z_max]
+        if mass > 0.0:
+            p += z_hit * math.exp(-0.5 * e * e) / (sigma * math.sqrt(2.0 * math.pi) * mass)
+        if z <= zs and zs > 0.0:
+            p += z_short * lam * math.exp(-lam * z) / (1.0 - math.exp(-lam * zs))
+    return p
+
+
+@numba.njit(cache=True)
+def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, log_w, w):
+    """Table 6.1 per reading, product over the sensors, added to the log-weights (shifted to a
+    maximum of 0); ``w = exp(log_w)``."""
+    mx = -np.inf
+    for i in range(pred.shape[0]):
+        acc = 0.0
+        for j in range(pred.shape[1]):
+            acc += math.log(_beam_p(ranges[j], pred[i, j], z_hit, z_short, z_max, z_rand, sigma, lam,
+                                    max_range) + 1e-300)
+        log_w[i] += acc
+        mx = max(mx, log_w[i])
+    for i in range(pred.shape[0]):
+        log_w[i] -= mx
+        w[i] = math.exp(log_w[i])
+
+
+def beam_density(z: np.ndarray, z_star: np.ndarray, beam, max_range: float) -> np.ndarray:
+    """Table 6.1 for arrays of readings ``z`` and expected ranges ``z_star`` (the filter's kernel)."""
+    z, z_star = np.broadcast_arrays(np.asarray(z, float), np.asarray(z_star, float))
+    out = np.empty(z.shape)
+    for idx in np.ndindex(z.shape):
+        out[idx] = _beam_p(z[idx], z_star[idx], beam.z_hit, beam.z_short, beam.z_max, beam.z_rand,
+                           beam.sigma_hit, beam.lambda_short, max_range)
+    return out
+
+
 @numba.njit(cache=True)
 def _normalize(log_w, log_sum, w) -> int:
     """Eq. (21) in logs: log_w -= log(sum w); w = exp(log_w). Returns the (first) largest weight."""
@@ -103,17 +149,25 @@ class ParticleFilter:
         """Eq. (17) with per-particle noise from the motion model (wcnav.agent.odometry)."""
         self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng)
 
-    def update(self, ranges: np.ndarray) -> bool:
-        """Eqs. (18)-(21). Returns False (and leaves the weights) when no reading is used."""
+    def update(self, ranges: np.ndarray, fresh: np.ndarray | None = None) -> bool:
+        """Eqs. (18)-(21) with the readings of ``fresh`` sensors (default: all). Returns False (and
+        leaves the weights) when no reading is used."""
         ranges = np.asarray(ranges, float)
         use = ranges < self.sonar.max_range if self.cfg.update_on == "detections" else np.ones(len(ranges), bool)
+        if fresh is not None:
+            use &= np.asarray(fresh, bool)
         self.updated = bool(use.any())
         self.resampled = False
         if not self.updated:
             return False
         pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
         w = self._w
-        _weigh(ranges[use], pred, self.cfg.sigma, self.cfg.likelihood == "product", self.log_w, w)
+        if self.cfg.likelihood == "beam":
+            b = self.cfg.beam
+            _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit, b.lambda_short,
+                        self.sonar.max_range, self.log_w, w)
+        else:
+            _weigh(ranges[use], pred, self.cfg.sigma, self.cfg.likelihood == "product", self.log_w, w)
         self.best = _normalize(self.log_w, np.log(w.sum()), w)                # eq. (21)
         self.n_eff = float(1.0 / np.sum(w * w))
         if self.n_eff < self.cfg.resample_threshold * self.n:

@@ -14,6 +14,8 @@ group  geoms
 1      floor and friction patches
 2      chair visuals (no contact)
 3      chair collision geoms
+4      sonar probes (a tiny sphere at each sensor, no mass, no contact: the exact cone's
+       nearest points by ``mj_geomDistance``)
 =====  ==========================================
 
 Contact friction is decided by the floor (priority 1) and the patches (priority 2), never by a
@@ -33,6 +35,8 @@ from wcnav.config import Scenario
 CHAIR_XML = "wheelchair/wheelchair.xml"
 OBSTACLE_GROUP, FLOOR_GROUP, CHAIR_VISUAL_GROUP, CHAIR_GROUP = 0, 1, 2, 3
 SONAR_GEOMGROUP = (1, 0, 0, 0, 0, 0)      # what the ultrasonic rays can see
+SONAR_PROBE_GROUP = 4                      # massless, contactless spheres at the sensors (mj_geomDistance)
+PROBE_RADIUS = 1e-4                        # m
 MODEL_AXLE_HEIGHT = 0.17                   # base height in wheelchair.xml (nominal wheel radius)
 PATCH_THICKNESS = 0.001                    # m
 TORSIONAL_FRICTION, ROLLING_FRICTION = 0.005, 0.002  # m, of every floor contact (README)
@@ -45,6 +49,10 @@ def chair_path():
 
 def sonar_site_name(sensor: int, ray: int) -> str:
     return f"sonar{sensor}_{ray}"
+
+
+def sonar_probe_name(sensor: int) -> str:
+    return f"sonar{sensor}_probe"
 
 
 def ray_offsets(cone_half_angle: float, rays_per_cone: int) -> np.ndarray:
@@ -99,6 +107,8 @@ def _sonar_sites(chair: mjcf.RootElement, base, scenario: Scenario) -> None:
             a = sensor.bearing + off
             base.add("site", name=sonar_site_name(i, k), dclass="sonar",
                      pos=[sensor.x, sensor.y, z], zaxis=[math.cos(a), math.sin(a), 0.0])
+        base.add("geom", name=sonar_probe_name(i), type="sphere", size=[PROBE_RADIUS], pos=[sensor.x, sensor.y, z],
+                 contype=0, conaffinity=0, group=SONAR_PROBE_GROUP, mass=0.0, rgba=[0, 0, 0, 0])
 
 
 def _floor_friction(mu: float) -> list[float]:

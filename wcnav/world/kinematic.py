@@ -10,8 +10,13 @@ each sensor's cone against the whole map (known and unknown obstacles) plus Gaus
 ========  ===========================================  ============================
 encoders  cumulative ticks of [left, right] wheels       int64 (2,)
 ranges    one reading per sonar, m (max range: no echo)  float64 (S,) in [0, max]
+range_age s since each reading was taken (0: this step)   float64 (S,) >= 0
 time      simulated time, s                              float64 ()
 ========  ===========================================  ============================
+
+Sonar (``[sensors] model``, :mod:`wcnav.world.sensors`): ``ideal`` by default here — every
+sensor reads its cone at every observation, ages 0; ``ultrasonic`` — each sensor fires on its
+schedule, at the substep of its firing time, with the model's echo rules and errors.
 
 Action: ``[left, right]`` drive-wheel angular speeds, rad/s, in +-``chair.max_wheel_speed``.
 The episode ends at the target (true position within tolerance), at a collision, or at the
@@ -36,11 +41,12 @@ CLEARANCE, MIN_CLEARANCE, CONTACT, COLLISIONS, MAX_SLIP = range(5)     # the tru
 
 
 @numba.njit(cache=True)
-def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, circles, truth):
+def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, circles, truth, path):
     """Eq. (3) with true radii and track over one control period, one substep per row of
     ``slips`` (relative ground-speed errors of each wheel); after each substep the footprint
-    clearance, and the episode stops at the first contact. Updates ``pose`` and ``truth`` in place
-    and returns the number of substeps done."""
+    clearance, and the episode stops at the first contact. Updates ``pose`` and ``truth`` in place,
+    writes the pose after substep k into ``path[k]`` (the sonar's firing poses) and returns the
+    number of substeps done."""
     x, y, th = pose[0], pose[1], pose[2]
     w_l, w_r = omega[0], omega[1]
     max_slip = 0.0
@@ -51,6 +57,7 @@ def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, cir
         v_l, v_r = w_l * radius[0] * (1.0 + s_l), w_r * radius[1] * (1.0 + s_r)   # ground speeds
         v = 0.5 * (v_l + v_r)
         x, y, th = x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * (v_r - v_l) / track
+        path[k, 0], path[k, 1], path[k, 2] = x, y, th
         if w_l != 0.0 or w_r != 0.0:
             max_slip = max(max_slip, abs(s_l) if w_l != 0.0 else 0.0, abs(s_r) if w_r != 0.0 else 0.0)
         clearance = geometry._clearance_at(footprint, x, y, th, rect_polys, circles)
@@ -84,6 +91,7 @@ def observation_spec(scenario: Scenario) -> collections.OrderedDict:
     return collections.OrderedDict(
         encoders=specs.Array((2,), np.int64, name="encoders"),
         ranges=specs.BoundedArray((n,), np.float64, 0.0, scenario.sensors.max_range, name="ranges"),
+        range_age=specs.BoundedArray((n,), np.float64, 0.0, np.inf, name="range_age"),
         time=specs.Array((), np.float64, name="time"),
     )
 
@@ -111,6 +119,14 @@ class KinematicWorld(dm_env.Environment):
         self._rng = np.random.default_rng(seed)
         self._target = np.array([scenario.target.x, scenario.target.y])
         self._no_slip = np.zeros((self.n_sub, 2))
+        self._path = np.zeros((self.n_sub, 3))
+        self.sonar_model = sensors.model_of(scenario.sensors, "kinematic")
+        self._ultrasonic = None
+        if self.sonar_model == "ultrasonic":
+            crit = scenario.sensors.ultrasonic.critical_angle
+            self._ultrasonic = sensors.UltrasonicSonar(
+                scenario.sensors, [crit[ob.surface] for ob in geometry.shape_obstacles(scenario.obstacles)],
+                scenario.sensors.cone_half_angle)
         self._reset_next = True
 
     # -- dm_env API
@@ -124,6 +140,9 @@ class KinematicWorld(dm_env.Environment):
         self._truth[[CLEARANCE, MIN_CLEARANCE]] = self.map.clearance(self.footprint, self._pose)
         self._reason = None
         self._reset_next = False
+        if self._ultrasonic is not None:            # every sensor has a first reading at the start
+            self._ultrasonic.reset()
+            self._ultrasonic.fire(self.sonar.view(self.map, self._pose), np.ones(self.sonar.n, bool), 0.0, self._rng)
         return dm_env.restart(self._observe())
 
     def step(self, action) -> dm_env.TimeStep:
@@ -135,7 +154,9 @@ class KinematicWorld(dm_env.Environment):
         slips = self._rng.standard_normal((self.n_sub, 2)) * slip_std if slip_std > 0 else self._no_slip
         pose = np.array(self._pose, dtype=float)
         n_done = _integrate(pose, omega, self.true_radius, self.true_track, self.dt, slips, self.footprint,
-                            self.map.rect_polygons, self.map.circles, self._truth)
+                            self.map.rect_polygons, self.map.circles, self._truth, self._path)
+        if self._ultrasonic is not None:
+            self._fire(n_done)
         self._wheel_angle = self._wheel_angle + omega * (self.dt * n_done)
         pose[2] = math.remainder(pose[2], 2 * math.pi)
         self._pose = pose
@@ -163,13 +184,27 @@ class KinematicWorld(dm_env.Environment):
     def reward_spec(self):
         return specs.Array((), np.float64, name="reward")
 
+    def _fire(self, n_done: int) -> None:
+        """Ultrasonic sonar: the sensors whose firing time falls in a substep read at its pose."""
+        t0 = self._steps * self.period
+        for k in range(n_done):
+            fired = self._ultrasonic.schedule.fired(t0 + k * self.dt, t0 + (k + 1) * self.dt)
+            if fired.any():
+                self._ultrasonic.fire(self.sonar.view(self.map, self._path[k]), fired,
+                                      t0 + (k + 1) * self.dt, self._rng)
+
     # -- what the agent sees
     def _observe(self) -> collections.OrderedDict:
-        true = self.sonar.read(self.map, self._pose)[0]
         s = self.scenario.sensors
+        if self._ultrasonic is not None:
+            ranges, age = self._ultrasonic.observe(self._t)
+        else:
+            true = self.sonar.read(self.map, self._pose)[0]
+            ranges, age = sensors.noisy_ranges(true, self._rng, s.range_noise_std, s.max_range), np.zeros(self.sonar.n)
         return collections.OrderedDict(
             encoders=sensors.encoder_ticks(self._wheel_angle, self.scenario.chair.errors.encoder_ticks_per_rev),
-            ranges=sensors.noisy_ranges(true, self._rng, s.range_noise_std, s.max_range),
+            ranges=ranges,
+            range_age=age,
             time=np.float64(self._t),
         )
 

@@ -5,9 +5,14 @@ The environment has the kinematic world's observation and action specs (the tabl
 
 Action: ``[left, right]`` drive-wheel speed commands, rad/s, in +-``chair.max_wheel_speed``,
 sent to the velocity actuators. Encoders are the wheel joint angles quantized by
-:func:`sensors.encoder_ticks`; ranges are the nearest echo of each cone of rays cast with
-``mj_multiRay`` against obstacles only (geom group 0: never the chair, never the floor), capped
-at the maximum range, plus noise from the task's random state (:func:`sensors.noisy_ranges`).
+:func:`sensors.encoder_ticks`. Sonar, on MuJoCo's own geometry and against obstacles only (geom
+group 0: never the chair, never the floor): the exact cone (``[sensors] cone = "exact"``) from
+each obstacle's nearest point to a probe sphere at the sensor (``mj_geomDistance``) and the two
+edge rays (``mj_multiRay``, with the hit surfaces' normals), or the nearest of a cone of rays
+(``cone = "rays"``). The ``ideal`` model adds noise from the task's random state
+(:func:`sensors.noisy_ranges`) at every observation; the ``ultrasonic`` one
+(:class:`sensors.UltrasonicSonar`) fires each sensor on its schedule, at the physics step of its
+firing time, and draws from the same random state.
 
 Ground truth is updated after every physics step: wheel slip (DESIGN sec. 5: |rim speed -
 ground speed of the contact point| / max(|rim speed|, eps), along the heading) always;
@@ -30,6 +35,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from wcnav import geometry
+from wcnav.geometry import EDGE_COLS, EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y
 from wcnav.config import ConfigError, Scenario, load_scenario
 from wcnav.world import arena, kinematic, sensors
 
@@ -129,6 +135,21 @@ class Physics(mujoco.Physics):
         self._obstacle_geom = np.array([geom_name(g).startswith("obstacle_") for g in range(m.ngeom)])
         s = scenario.sensors
         self.max_range = float(s.max_range)
+        self.cone = s.cone
+        self.half_angle = float(s.cone_half_angle)
+        self._bearing = np.array([sensor.bearing for sensor in s.layout], float)
+        self._probe = np.array([name(mj.mjtObj.mjOBJ_GEOM, arena.sonar_probe_name(i)) for i in range(len(s.layout))])
+        self._obstacles = np.array([mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, f"obstacle_{i}")
+                                    for i in range(len(scenario.obstacles))], dtype=np.int64)
+        self._shape_of_geom = np.full(m.ngeom, -1, np.int64)
+        self._shape_of_geom[self._obstacles] = np.arange(len(self._obstacles))
+        self._fromto = np.empty(6)
+        self._edge_vec = np.empty(6)
+        self._edge_dist = np.empty(2)
+        self._edge_geom = np.empty(2, dtype=np.int32)
+        self._edge_normal = np.empty(6)
+        self._one_geom = np.empty(1, dtype=np.int32)
+        self.multipath = scenario.sensors.ultrasonic.multipath_rate > 0.0
         self._sonar_sites = np.array([[name(mj.mjtObj.mjOBJ_SITE, arena.sonar_site_name(i, k))
                                        for k in range(s.rays_per_cone)] for i in range(len(s.layout))])
         # per sensor: the flat site_xmat indices of its rays' directions (each site's z axis)
@@ -230,6 +251,8 @@ class Physics(mujoco.Physics):
 
     def sonar_ranges(self) -> np.ndarray:
         """Noise-free reading of every sensor: nearest echo of its cone, capped at max range."""
+        if self.cone == "exact":
+            return self.cone_view().ideal(self.max_range)
         m, d = self.model.ptr, self.data.ptr
         out = np.empty(len(self._sonar_sites))
         xmat, vec, dist = d.site_xmat.reshape(-1), self._ray_vec, self._ray_dist
@@ -239,6 +262,61 @@ class Physics(mujoco.Physics):
                            self._ray_geom, dist, None, len(sites), self.max_range)
             out[i] = _nearest(dist, self.max_range)
         return out
+
+    def cone_view(self) -> geometry.ConeView:
+        """The parts of every sensor's exact cone (:class:`wcnav.geometry.ConeView`) from MuJoCo's
+        geometry: nearest points by ``mj_geomDistance`` from the sensor's probe sphere (3-D; the
+        sector test in the sensor's plane), edge rays by ``mj_multiRay`` with their normals, the
+        second leg of a specular bounce by ``mj_ray``. Shapes are the scenario's obstacles, in order."""
+        m, d = self.model.ptr, self.data.ptr
+        n, k = len(self._probe), len(self._obstacles)
+        near, off = np.full((n, k), np.inf), np.full((n, k), np.nan)
+        pt, edge = np.zeros((n, k, 2)), np.empty((n, 2, EDGE_COLS))
+        R = d.xmat[self._base].reshape(3, 3)
+        heading = math.atan2(R[1, 0], R[0, 0])
+        origin = np.empty((n, 2))
+        fromto, vec, dist, gid, nrm = self._fromto, self._edge_vec, self._edge_dist, self._edge_geom, self._edge_normal
+        tan_half = math.tan(self.half_angle)
+        for j in range(n):
+            o = d.geom_xpos[self._probe[j]]
+            origin[j] = o[:2]
+            b = self._bearing[j]
+            axis = R @ np.array([math.cos(b), math.sin(b), 0.0])
+            lateral = R @ np.array([-math.sin(b), math.cos(b), 0.0])
+            for q, g in enumerate(self._obstacles):
+                gap = mj.mj_geomDistance(m, d, int(self._probe[j]), int(g), self.max_range + 1.0, fromto)
+                v = fromto[3:6] - o
+                pt[j, q] = fromto[3:5]
+                if gap + arena.PROBE_RADIUS <= 0.0:           # the sensor inside the obstacle
+                    near[j, q], off[j, q] = 0.0, 0.0
+                    continue
+                r = gap + arena.PROBE_RADIUS
+                along, lat = float(v @ axis), float(v @ lateral)
+                if r <= self.max_range and along > 0.0 and abs(lat) <= along * tan_half:
+                    near[j, q], off[j, q] = r, math.atan2(lat, along)
+            for e, sign in enumerate((1.0, -1.0)):
+                a = b + sign * self.half_angle
+                vec[3 * e:3 * e + 3] = R @ np.array([math.cos(a), math.sin(a), 0.0])
+            mj.mj_multiRay(m, d, o, vec, _GEOMGROUP, 1, -1, gid, dist, nrm, 2, self.max_range)
+            for e in range(2):
+                rec = edge[j, e]
+                t = dist[e]
+                rec[EDGE_T2] = np.inf
+                if t < 0.0 or t > self.max_range or self._shape_of_geom[gid[e]] < 0:
+                    rec[EDGE_T], rec[EDGE_SHAPE] = np.inf, -1
+                    rec[EDGE_INCIDENCE] = rec[EDGE_X] = rec[EDGE_Y] = np.nan
+                    continue
+                u, nv = vec[3 * e:3 * e + 3], nrm[3 * e:3 * e + 3]
+                cos_inc = min(1.0, max(0.0, -float(u @ nv)))
+                hit = o + t * u
+                rec[EDGE_T], rec[EDGE_SHAPE] = t, self._shape_of_geom[gid[e]]
+                rec[EDGE_INCIDENCE] = math.acos(cos_inc)
+                rec[EDGE_X], rec[EDGE_Y] = hit[0], hit[1]
+                if self.multipath:
+                    bounce = u - 2.0 * float(u @ nv) * nv
+                    t2 = mj.mj_ray(m, d, hit + 1e-6 * nv, bounce, _GEOMGROUP, 1, -1, self._one_geom)
+                    rec[EDGE_T2] = t2 + 1e-6 if 0.0 <= t2 <= self.max_range else np.inf
+        return geometry.ConeView(near, off, pt, edge, origin, heading + self._bearing)
 
     def chair_obstacle_contacts(self) -> int:
         """Number of active contacts between a chair geom and an obstacle."""
@@ -265,6 +343,12 @@ class Navigate(base.Task):
         v = c.max_wheel_speed * c.wheel_radius * max(c.errors.left_radius_scale, c.errors.right_radius_scale)
         reach = float(np.hypot(self.footprint[:, 0], self.footprint[:, 1]).max())
         self._speed_bound = SPEED_SAFETY * (v + 2 * v / (c.track * c.errors.track_scale) * reach)
+        self.sonar_model = sensors.model_of(scenario.sensors, "physics")
+        self._ultrasonic = None
+        if self.sonar_model == "ultrasonic":
+            crit = scenario.sensors.ultrasonic.critical_angle
+            self._ultrasonic = sensors.UltrasonicSonar(scenario.sensors, [crit[ob.surface] for ob in scenario.obstacles],
+                                                       scenario.sensors.cone_half_angle)
 
     def observation_spec(self, physics):
         return kinematic.observation_spec(self.scenario)
@@ -295,6 +379,10 @@ class Navigate(base.Task):
         self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics._base, physics._slip_index,
                               physics._slip_radius, self.footprint, self.map.rect_polygons,
                               self.map.circles, self._truth)
+        self._n_phys = 0
+        if self._ultrasonic is not None:            # every sensor has a first reading at the start
+            self._ultrasonic.reset()
+            self._ultrasonic.fire(physics.cone_view(), np.ones(physics._probe.shape[0], bool), 0.0, self.random)
         # (base.Task.initialize_episode only calls after_step, which here decides termination)
 
     def before_step(self, action, physics: Physics):
@@ -308,6 +396,13 @@ class Navigate(base.Task):
         # the collision geometry is the footprint box: MuJoCo can only report a chair-obstacle
         # contact when the footprint is (nearly) touching, so the contact list is read only then
         contact = _truth_substep(*self._substep_args) and physics.chair_obstacle_contacts() > 0
+        self._n_phys += 1
+        if self._ultrasonic is not None:
+            dt = physics.timestep()
+            t0, t1 = (self._n_phys - 1) * dt, self._n_phys * dt
+            fired = self._ultrasonic.schedule.fired(t0, t1)
+            if fired.any():
+                self._ultrasonic.fire(physics.cone_view(), fired, t1, self.random)
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact
@@ -330,9 +425,15 @@ class Navigate(base.Task):
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
         s = self.scenario.sensors
         ticks = self.scenario.chair.errors.encoder_ticks_per_rev
+        if self._ultrasonic is not None:
+            ranges, age = self._ultrasonic.observe(self._n_phys * physics.timestep())
+        else:
+            ranges = sensors.noisy_ranges(physics.sonar_ranges(), self.random, s.range_noise_std, s.max_range)
+            age = np.zeros(len(s.layout))
         return collections.OrderedDict(
             encoders=sensors.encoder_ticks(physics.wheel_angles(), ticks),
-            ranges=sensors.noisy_ranges(physics.sonar_ranges(), self.random, s.range_noise_std, s.max_range),
+            ranges=ranges,
+            range_age=age,
             time=np.float64(physics.data.time),
         )
 

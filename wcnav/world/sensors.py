@@ -1,9 +1,34 @@
-"""Sensor models shared by both worlds: encoder quantization and ultrasonic range noise."""
+"""Sensor models shared by both worlds: encoder quantization and the sonar (docs/sensors.md).
+
+The sonar is ``ideal`` (the paper: every sensor reads its exact cone every control period, plus
+Gaussian noise) or ``ultrasonic``: each world gives the parts of every sensor's exact cone
+(:class:`wcnav.geometry.ConeView`, from its own geometry) and :class:`UltrasonicSonar` turns them
+into readings with the same deterministic rules and the same random draws in both worlds:
+
+1. echoes: a shape's nearest point inside the cone returns along the surface normal (incidence 0);
+   an edge ray's first hit returns only if its incidence is at most the surface's critical angle;
+2. beam pattern: a part at off-axis angle theta is detected up to
+   r_max(theta) = max_range * beam_edge_range^((theta / alpha)^2);
+3. the reading is the nearest echo; nothing: max_range; nearer than the blind zone: the blind zone;
+4. multipath: an edge echo lost at oblique incidence returns, with probability multipath_rate,
+   after its specular bounce off the next shape (range = first leg + second leg);
+5. crosstalk: a sensor fired at the same instant as another hears, with probability
+   crosstalk_rate, that one's echo when it is earlier than its own (path sensor_i -> echo point ->
+   sensor_j, halved; the echo point in the hearing sensor's cone);
+6. Gaussian noise, quantization to the resolution; outliers (uniform in [blind zone, max range])
+   and dropouts (max range) with their rates.
+
+A firing schedule (:class:`FiringSchedule`) says when each sensor fires; a reading is taken at the
+world's inner step (kinematic substep, physics step) of its firing, and the observation carries
+each reading's age.
+"""
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from wcnav.geometry import EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y, ConeView
 
 
 def encoder_ticks(wheel_angle: np.ndarray, ticks_per_rev: int) -> np.ndarray:
@@ -19,3 +44,141 @@ def noisy_ranges(true: np.ndarray, rng: np.random.Generator, std: float, max_ran
     noise = rng.standard_normal(true.shape) * std
     echo = true < max_range
     return np.where(echo, np.clip(true + noise, 0.0, max_range), max_range)
+
+
+def model_of(sensors, world: str) -> str:
+    """The sonar model of ``[sensors] model`` in ``world`` ("kinematic" or "physics")."""
+    if sensors.model is not None:
+        return sensors.model
+    return WORLD_DEFAULT[world]
+
+
+WORLD_DEFAULT = {"kinematic": "ideal", "physics": "ideal"}
+
+
+class FiringSchedule:
+    """When each sensor fires: sensor i every 1/rate_i s from its phase — 0 for all
+    (simultaneous), i / (n rate_i) (sequential) or g / (G rate_i) for its group g (groups)."""
+
+    def __init__(self, sensors):
+        u = sensors.ultrasonic
+        names = [s.name for s in sensors.layout]
+        n = len(names)
+        self.period = np.array([1.0 / (s.rate if s.rate is not None else u.rate) for s in sensors.layout])
+        if u.firing == "simultaneous":
+            slot, slots = np.zeros(n), 1
+        elif u.firing == "sequential":
+            slot, slots = np.arange(n, dtype=float), n
+        else:
+            groups = u.groups or [names[0::2], names[1::2]]
+            slot = np.zeros(n)
+            for g, members in enumerate(groups):
+                for name in members:
+                    slot[names.index(name)] = g
+            slots = len(groups)
+        self.phase = self.period * slot / slots
+
+    def fired(self, t0: float, t1: float) -> np.ndarray:
+        """Which sensors fire in (t0, t1] (a boolean per sensor); with a 1 ns tolerance."""
+        k0 = np.floor((t0 - self.phase) / self.period + 1e-9)
+        k1 = np.floor((t1 - self.phase) / self.period + 1e-9)
+        return (k1 > k0) & (t1 - self.phase >= -1e-9)
+
+
+class UltrasonicSonar:
+    """The ultrasonic model's state in one world: the last reading of each sensor and when it was
+    taken. ``critical`` is the critical angle (rad) of each shape of that world's cone views."""
+
+    DRAWS = 7            # uniforms per fired sensor: 2 multipath, crosstalk, outlier, its value, dropout, spare
+
+    def __init__(self, sensors, critical: np.ndarray, cone_half_angle: float):
+        self.cfg = sensors.ultrasonic
+        self.max_range = float(sensors.max_range)
+        self.noise_std = float(sensors.range_noise_std)
+        self.half = float(cone_half_angle)
+        self.critical = np.asarray(critical, float)
+        self.schedule = FiringSchedule(sensors)
+        self.n = len(sensors.layout)
+        self.reset()
+
+    def reset(self):
+        self.ranges = np.full(self.n, self.max_range)
+        self.taken = np.zeros(self.n)
+
+    def beam_range(self, off_axis: np.ndarray) -> np.ndarray:
+        """r_max(theta) = max_range * beam_edge_range^((theta / alpha)^2) (module docstring, 2)."""
+        if self.half <= 0.0:
+            return np.full(np.shape(off_axis), self.max_range)
+        return self.max_range * self.cfg.beam_edge_range ** ((np.asarray(off_axis) / self.half) ** 2)
+
+    def echoes(self, view: ConeView, multipath: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Deterministic part (rules 1-4): the nearest echo of every sensor (inf: none) and its point.
+        ``multipath`` (S, 2) booleans: which lost edge echoes return after their bounce."""
+        near = np.where(view.near <= self.beam_range(np.nan_to_num(view.near_off)), view.near, np.inf)
+        edge = view.edge
+        t = edge[:, :, EDGE_T]
+        shape = edge[:, :, EDGE_SHAPE].astype(np.int64)
+        crit = np.where(shape >= 0, self.critical[np.maximum(shape, 0)], -1.0)
+        edge_beam = self.beam_range(self.half)
+        echo = (t <= edge_beam) & (edge[:, :, EDGE_INCIDENCE] <= crit)
+        edge_r = np.where(echo, t, np.inf)
+        if multipath is not None:
+            late = t + edge[:, :, EDGE_T2]
+            bounce = multipath & ~echo & np.isfinite(late) & (late <= self.max_range) & (t <= edge_beam)
+            edge_r = np.where(bounce, np.minimum(edge_r, late), edge_r)
+        k_near = np.argmin(near, axis=1) if near.shape[1] else np.zeros(self.n, np.int64)
+        r_near = near[np.arange(self.n), k_near] if near.shape[1] else np.full(self.n, np.inf)
+        e_best = np.argmin(edge_r, axis=1)
+        r_edge = edge_r[np.arange(self.n), e_best]
+        use_near = r_near <= r_edge
+        r = np.where(use_near, r_near, r_edge)
+        pt_near = view.near_pt[np.arange(self.n), k_near] if near.shape[1] else np.zeros((self.n, 2))
+        pt_edge = edge[np.arange(self.n), e_best][:, [EDGE_X, EDGE_Y]]
+        point = np.where(use_near[:, None], pt_near, pt_edge)
+        return r, point
+
+    def fire(self, view: ConeView, fired: np.ndarray, t: float, rng: np.random.Generator) -> None:
+        """The sensors of ``fired`` take a reading at time ``t`` from ``view`` (all at once: they
+        can hear each other). Draws ``DRAWS`` uniforms and one normal per fired sensor, always."""
+        ids = np.flatnonzero(fired)
+        if len(ids) == 0:
+            return
+        c = self.cfg
+        u = rng.random((len(ids), self.DRAWS))
+        z = rng.standard_normal(len(ids))
+        multipath = np.zeros((self.n, 2), bool)
+        multipath[ids] = u[:, 0:2] < c.multipath_rate
+        r, point = self.echoes(view, multipath)
+        out = r.copy()
+        if len(ids) > 1 and c.crosstalk_rate > 0.0:              # rule 5
+            for a, j in enumerate(ids):
+                if u[a, 2] >= c.crosstalk_rate:
+                    continue
+                for i in ids:
+                    if i == j or not np.isfinite(r[i]):
+                        continue
+                    q = point[i]
+                    v = q - view.origin[j]
+                    axis = view.axis[j]
+                    along = v[0] * math.cos(axis) + v[1] * math.sin(axis)
+                    lat = -v[0] * math.sin(axis) + v[1] * math.cos(axis)
+                    if along <= 0.0 or abs(lat) > along * math.tan(self.half):
+                        continue
+                    path = 0.5 * (r[i] + math.hypot(v[0], v[1]))
+                    if path < out[j]:
+                        out[j] = path
+        reading = out[ids]
+        echo = np.isfinite(reading) & (reading < self.max_range)
+        reading = np.where(echo, np.maximum(reading, c.blind_zone) + z * self.noise_std, self.max_range)
+        if c.resolution > 0.0:
+            reading = np.where(echo, np.round(reading / c.resolution) * c.resolution, reading)
+        reading = np.clip(reading, c.blind_zone, self.max_range)
+        outlier = u[:, 3] < c.outlier_rate
+        reading = np.where(outlier, c.blind_zone + u[:, 4] * (self.max_range - c.blind_zone), reading)
+        reading = np.where(u[:, 5] < c.dropout_rate, self.max_range, reading)
+        self.ranges[ids] = reading
+        self.taken[ids] = t
+
+    def observe(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(ranges, ages) at time ``t``: each sensor's last reading and how long ago it was taken."""
+        return self.ranges.copy(), np.maximum(t - self.taken, 0.0)
