@@ -4,7 +4,7 @@ import pytest
 from filterpy.monte_carlo import residual_resample as filterpy_residual
 
 import wcnav
-from wcnav import geometry
+from wcnav import config, geometry
 from wcnav.agent.particle_filter import ParticleFilter, residual_resample
 from wcnav.config import load_scenario
 
@@ -76,3 +76,49 @@ def test_filter_converges_where_odometry_drifts():
     m = r["metrics"]
     assert m["odom_final_error_m"] > 1.0
     assert m["pf_final_error_m"] < 0.4 and m["pf_rmse_m"] < m["odom_rmse_m"] / 3
+
+
+def test_beam_em_recovers_known_mixture_weights():
+    """Readings drawn from a known beam mixture (Probabilistic Robotics, Table 6.1); EM (Table
+    6.2) from the default start recovers its weights, sigma_hit and lambda_short."""
+    from wcnav.evaluation import sensor_fit
+    rng = np.random.default_rng(7)
+    truth = config.BeamModel(z_hit=0.70, z_short=0.10, z_max=0.12, z_rand=0.08, sigma_hit=0.05, lambda_short=1.5)
+    z_star = rng.uniform(0.5, 3.5, 20000)
+    z = sensor_fit.sample_beam(z_star, truth, 4.0, rng)
+    fit = sensor_fit.fit_beam(z, z_star, 4.0)
+    np.testing.assert_allclose(fit.weights(), [0.70, 0.10, 0.12, 0.08], atol=0.015)
+    assert fit.sigma_hit == pytest.approx(0.05, rel=0.05)
+    assert fit.lambda_short == pytest.approx(1.5, rel=0.25)
+
+
+def test_beam_density_integrates_to_one_and_matches_the_filter_kernel():
+    from scipy.integrate import quad
+    from wcnav.agent.particle_filter import beam_density
+    from wcnav.evaluation import sensor_fit
+    b = config.BeamModel()
+    for zs in (0.3, 1.7, 3.9):
+        cont, _ = quad(lambda z: float(beam_density(z, zs, b, 4.0)), 0.0, 4.0, points=[zs], limit=200)
+        assert cont + b.z_max == pytest.approx(1.0, abs=1e-6)
+        z = np.linspace(0, 4.0, 50)
+        p = sensor_fit.component_densities(z, np.full(50, zs), b.sigma_hit, b.lambda_short, 4.0)
+        np.testing.assert_allclose(beam_density(z, zs, b, 4.0), np.array([b.z_hit, b.z_short, b.z_max, b.z_rand]) @ p,
+                                   rtol=1e-9)
+
+
+def test_beam_likelihood_survives_a_random_reading_that_the_gaussian_does_not():
+    """One outlier among four readings: the paper's Gaussian product collapses onto the particles
+    that explain the outlier; the beam mixture keeps the mass near the true pose."""
+    sc = config.load_scenario("paper-fig5")
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+    pose = np.array([2.2, 2.6, 0.785])
+    z = sonar.read(world, pose)[0].copy()
+    z[1] = 0.4                                   # an outlier
+    errs = {}
+    for lik in ("product", "beam"):
+        cfg = sc.agent.localization.model_copy(update={"likelihood": lik, "resample_threshold": 1e-9})
+        pf = ParticleFilter(cfg, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
+        pf.update(z)
+        errs[lik] = float(np.hypot(*(pf.estimate()[:2] - pose[:2])))
+    assert errs["beam"] < 0.05 < errs["product"]

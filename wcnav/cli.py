@@ -65,6 +65,14 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--config", default=None)
     o.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     o.add_argument("--out", default=None)
+
+    n = sub.add_parser("sensors", help="fit the filter's beam sonar model to physics (EM)")
+    n.add_argument("scenarios", nargs="*", default=["paper-fig3", "paper-fig4", "paper-fig5", "hallway"])
+    n.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    n.add_argument("--engine", choices=("physics", "kinematic"), default="physics")
+    n.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    n.add_argument("--jobs", type=int, default=1)
+    n.add_argument("--out", default=None, help="output folder (default ./sensors)")
     return p
 
 
@@ -157,9 +165,14 @@ def _cmd_odometry(args) -> int:
     return odometry_check.main(args)
 
 
+def _cmd_sensors(args) -> int:
+    from wcnav.evaluation import sensor_fit
+    return sensor_fit.main(args)
+
+
 COMMANDS = {"scenarios": _cmd_scenarios, "check": _cmd_check, "run": _cmd_run, "suite": _cmd_suite,
             "info": _cmd_logs, "plot": _cmd_logs, "replay": _cmd_logs, "render": _cmd_logs,
-            "odometry": _cmd_odometry}
+            "odometry": _cmd_odometry, "sensors": _cmd_sensors}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -140,9 +140,9 @@ class KinematicWorld(dm_env.Environment):
         self._truth[[CLEARANCE, MIN_CLEARANCE]] = self.map.clearance(self.footprint, self._pose)
         self._reason = None
         self._reset_next = False
-        if self._ultrasonic is not None:            # every sensor has a first reading at the start
+        if self._ultrasonic is not None:            # every sensor has a first reading at the start, one by one
             self._ultrasonic.reset()
-            self._ultrasonic.fire(self.sonar.view(self.map, self._pose), np.ones(self.sonar.n, bool), 0.0, self._rng)
+            self._ultrasonic.fire_each(self.sonar.view(self.map, self._pose), 0.0, self._rng)
         return dm_env.restart(self._observe())
 
     def step(self, action) -> dm_env.TimeStep:

@@ -380,9 +380,9 @@ class Navigate(base.Task):
                               physics._slip_radius, self.footprint, self.map.rect_polygons,
                               self.map.circles, self._truth)
         self._n_phys = 0
-        if self._ultrasonic is not None:            # every sensor has a first reading at the start
+        if self._ultrasonic is not None:            # every sensor has a first reading at the start, one by one
             self._ultrasonic.reset()
-            self._ultrasonic.fire(physics.cone_view(), np.ones(physics._probe.shape[0], bool), 0.0, self.random)
+            self._ultrasonic.fire_each(physics.cone_view(), 0.0, self.random)
         # (base.Task.initialize_episode only calls after_step, which here decides termination)
 
     def before_step(self, action, physics: Physics):

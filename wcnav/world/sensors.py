@@ -179,6 +179,13 @@ class UltrasonicSonar:
         self.ranges[ids] = reading
         self.taken[ids] = t
 
+    def fire_each(self, view: ConeView, t: float, rng: np.random.Generator) -> None:
+        """Every sensor fires alone (the first readings of an episode: no crosstalk)."""
+        for i in range(self.n):
+            one = np.zeros(self.n, bool)
+            one[i] = True
+            self.fire(view, one, t, rng)
+
     def observe(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(ranges, ages) at time ``t``: each sensor's last reading and how long ago it was taken."""
         return self.ranges.copy(), np.maximum(t - self.taken, 0.0)
