@@ -1,7 +1,8 @@
 """``python -m bench [--quick]``: performance figures of wcnav as JSON (issue: Performance).
 
-pf_update_ms            one measurement update (ray casting, likelihood, normalization) of 1000
-                        particles, default sonar, the paper-fig5 map; against the same rays cast
+pf_update_ms            one measurement update (exact cones, likelihood, normalization) of 1000
+                        particles, default sonar, the paper-fig5 map; pf_update_rays_ms the same
+                        with the 7-ray cones (sensors.cone = "rays"), against the same rays cast
                         with mujoco.mj_multiRay (one call per particle and sensor: the sensors
                         have different origins) on the same map compiled in MuJoCo
 physics_overhead        closed-loop paper-fig5 physics run (1000 particles) over a bare mj_step
@@ -54,6 +55,11 @@ def bench_pf(repeat: int) -> dict:
     pf.update(ranges)                                        # compile
     n = 50
     t_pf = best_of(lambda: [pf.update(ranges) for _ in range(n)], repeat) / n
+    sonar = geometry.Sonar(sc.sensors.layout, sc.sensors.max_range, sc.sensors.cone_half_angle,
+                           sc.sensors.rays_per_cone, "rays")
+    pf = ParticleFilter(sc.agent.localization, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
+    pf.update(ranges)                                        # compile
+    t_pf_rays = best_of(lambda: [pf.update(ranges) for _ in range(n)], repeat) / n
 
     env = wcnav.load(sc, engine="physics", seed=0)
     env.reset()
@@ -88,8 +94,8 @@ def bench_pf(repeat: int) -> dict:
     oy = parts[:, 1:2] + s_ * sonar.x + c * sonar.y
     outside = world.points_distance(np.column_stack([ox.ravel(), oy.ravel()])).reshape(ox.shape) > 0
     agree = float(np.max(np.abs(mujoco_rays() - ours)[outside]))
-    return {"pf_update_ms": t_pf * 1e3, "mujoco_multiray_ms": t_mj * 1e3,
-            "pf_vs_mujoco_rays": t_mj / t_pf, "pf_vs_mujoco_max_range_diff_m": agree,
+    return {"pf_update_ms": t_pf * 1e3, "pf_update_rays_ms": t_pf_rays * 1e3, "mujoco_multiray_ms": t_mj * 1e3,
+            "pf_vs_mujoco_rays": t_mj / t_pf_rays, "pf_vs_mujoco_max_range_diff_m": agree,
             "rays_per_update": int(len(parts) * len(sonar.ray_x))}
 
 

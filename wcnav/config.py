@@ -221,8 +221,8 @@ class BeamModel(Strict):
     """Thrun's beam model of a range finder (Probabilistic Robotics, Table 6.1): a mixture of a
     Gaussian hit around the expected range, an exponential short reading, the maximum-range reading
     and a uniform random one. ``wcnav sensors`` fits it to the physics world (Table 6.2)."""
-    z_hit: NonNeg = Field(0.80, description="weight of the hit component")
-    z_short: NonNeg = Field(0.05, description="weight of the short (unexpected obstacle) component")
+    z_hit: NonNeg = Field(0.85, description="weight of the hit component")
+    z_short: NonNeg = Field(0.0, description="weight of the short (unexpected obstacle) component")
     z_max: NonNeg = Field(0.10, description="weight of the max-range (no echo) component")
     z_rand: NonNeg = Field(0.05, description="weight of the uniform component")
     sigma_hit: PosFloat = Field(0.15, description="m, std of the hit component")

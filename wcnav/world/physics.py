@@ -143,6 +143,9 @@ class Physics(mujoco.Physics):
                                     for i in range(len(scenario.obstacles))], dtype=np.int64)
         self._shape_of_geom = np.full(m.ngeom, -1, np.int64)
         self._shape_of_geom[self._obstacles] = np.arange(len(self._obstacles))
+        b, h = self._bearing[:, None], self.half_angle
+        self._sensor_frames = np.stack([np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])
+                                        for a in (b[:, 0], b[:, 0] + math.pi / 2, b[:, 0] + h, b[:, 0] - h)], axis=1)
         self._fromto = np.empty(6)
         self._edge_vec = np.empty(6)
         self._edge_dist = np.empty(2)
@@ -277,12 +280,11 @@ class Physics(mujoco.Physics):
         origin = np.empty((n, 2))
         fromto, vec, dist, gid, nrm = self._fromto, self._edge_vec, self._edge_dist, self._edge_geom, self._edge_normal
         tan_half = math.tan(self.half_angle)
+        frames = self._sensor_frames @ R.T                 # per sensor: axis, lateral, +alpha, -alpha edges
         for j in range(n):
             o = d.geom_xpos[self._probe[j]]
             origin[j] = o[:2]
-            b = self._bearing[j]
-            axis = R @ np.array([math.cos(b), math.sin(b), 0.0])
-            lateral = R @ np.array([-math.sin(b), math.cos(b), 0.0])
+            axis, lateral = frames[j, 0], frames[j, 1]
             for q, g in enumerate(self._obstacles):
                 gap = mj.mj_geomDistance(m, d, int(self._probe[j]), int(g), self.max_range + 1.0, fromto)
                 v = fromto[3:6] - o
@@ -294,9 +296,7 @@ class Physics(mujoco.Physics):
                 along, lat = float(v @ axis), float(v @ lateral)
                 if r <= self.max_range and along > 0.0 and abs(lat) <= along * tan_half:
                     near[j, q], off[j, q] = r, math.atan2(lat, along)
-            for e, sign in enumerate((1.0, -1.0)):
-                a = b + sign * self.half_angle
-                vec[3 * e:3 * e + 3] = R @ np.array([math.cos(a), math.sin(a), 0.0])
+            vec[:] = frames[j, 2:4].ravel()
             mj.mj_multiRay(m, d, o, vec, _GEOMGROUP, 1, -1, gid, dist, nrm, 2, self.max_range)
             for e in range(2):
                 rec = edge[j, e]
