@@ -82,7 +82,7 @@ class Cylinder(Strict):
     radius: PosFloat = Field(description="m")
     height: PosFloat = Field(1.0, description="m (physics world only)")
     known: bool = Field(True, description="in the particle filter's map?")
-    surface: Surface = Field("smooth", description=SURFACE_DOC)
+    surface: Surface = Field("rough", description=SURFACE_DOC + "; a cylinder is curved: rough by default")
 
 
 Obstacle = Annotated[Union[Wall, Box, Cylinder], Field(discriminator="kind")]
@@ -282,6 +282,10 @@ class DVZ(Strict):
     goal_fade: PosFloat = Field(0.3, description="in avoidance the go-to-goal yaw rate is added, scaled by max(0, 1 - I/goal_fade)")
     path_margin: NonNeg = Field(0.05, description="m added to the chair's half-width for the blocked-ahead test")
     min_turn_rate: NonNeg = Field(0.3, description="rad/s, turn rate when blocked ahead and J_theta ~ 0")
+    perception: Literal["paper", "median"] = Field(
+        "median", description="readings the DVZ and the blocked test act on: as they come (paper) or each sensor's "
+                              "median of its last perception_window fresh readings (one outlier or dropout is ignored)")
+    perception_window: Annotated[int, Field(ge=1, le=9)] = Field(3, description="fresh readings per sensor in the median")
 
 
 class Agent(Strict):

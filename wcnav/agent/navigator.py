@@ -18,6 +18,7 @@ from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
+from wcnav.agent.perception import RangePerception
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
 
@@ -43,6 +44,7 @@ class Navigator:
         self.seed = seed
         self.odometry = Odometry(self.start, self.radius, self.track, chair.errors.encoder_ticks_per_rev,
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
+        self.perception = RangePerception(self.sonar.n, self.cfg.dvz.perception, self.cfg.dvz.perception_window)
         self.reset()
 
     def reset(self):
@@ -51,6 +53,7 @@ class Navigator:
         self.odometry.reset(self.start)
         self.pf = ParticleFilter(self.cfg.localization, self.start, self.track, self.sonar,
                                  self.known_map, self.rng)
+        self.perception.reset()
         self.mode = GOAL
         self.goal_index = 0
         self.done = False
@@ -100,15 +103,16 @@ class Navigator:
         dl, dr, dt = self.odometry.observe(timestep, self.start)
         if not timestep.first():
             self.pf.predict(dl, dr)
-        self._ranges = obs["ranges"]
         age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
-        self.pf.update(obs["ranges"], None if age is None else np.asarray(age) < self.cfg.control_period - 1e-9)
+        fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
+        self.pf.update(obs["ranges"], fresh)
+        self._ranges = self.perception(obs["ranges"], fresh)      # what the DVZ and the blocked test act on
         self.estimate = self.pf.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 
         # perception of the zone at the current speed
         p = self.cfg.dvz
-        px, py = self._obstacle_points(obs["ranges"], t)
+        px, py = self._obstacle_points(self._ranges, t, fresh)
         rho, beta = dvz.polar_bins(px, py, p.sectors)
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
@@ -144,11 +148,14 @@ class Navigator:
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
         return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed)
 
-    def _obstacle_points(self, ranges, t):
-        """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory)."""
+    def _obstacle_points(self, ranges, t, fresh=None):
+        """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory); only
+        readings taken since the last step enter the memory."""
         p = self.cfg.dvz
         ranges = np.asarray(ranges, float)
         echo = ranges < self.sonar.max_range
+        if fresh is not None and p.memory_time > 0:
+            echo &= fresh
         cx = self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo])
         cy = self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])
         x, y, th = self.odometry.pose
