@@ -266,11 +266,12 @@ class Physics(mujoco.Physics):
             out[i] = _nearest(dist, self.max_range)
         return out
 
-    def cone_view(self) -> geometry.ConeView:
+    def cone_view(self, sensors: np.ndarray | None = None) -> geometry.ConeView:
         """The parts of every sensor's exact cone (:class:`wcnav.geometry.ConeView`) from MuJoCo's
         geometry: nearest points by ``mj_geomDistance`` from the sensor's probe sphere (3-D; the
         sector test in the sensor's plane), edge rays by ``mj_multiRay`` with their normals, the
-        second leg of a specular bounce by ``mj_ray``. Shapes are the scenario's obstacles, in order."""
+        second leg of a specular bounce by ``mj_ray``. Shapes are the scenario's obstacles, in order.
+        With a boolean ``sensors`` mask only those sensors' rows are computed (the others see nothing)."""
         m, d = self.model.ptr, self.data.ptr
         n, k = len(self._probe), len(self._obstacles)
         near, off = np.full((n, k), np.inf), np.full((n, k), np.nan)
@@ -281,9 +282,11 @@ class Physics(mujoco.Physics):
         fromto, vec, dist, gid, nrm = self._fromto, self._edge_vec, self._edge_dist, self._edge_geom, self._edge_normal
         tan_half = math.tan(self.half_angle)
         frames = self._sensor_frames @ R.T                 # per sensor: axis, lateral, +alpha, -alpha edges
-        for j in range(n):
+        edge[:, :, EDGE_T], edge[:, :, EDGE_SHAPE], edge[:, :, EDGE_T2] = np.inf, -1, np.inf
+        edge[:, :, EDGE_INCIDENCE] = edge[:, :, EDGE_X] = edge[:, :, EDGE_Y] = np.nan
+        origin[:] = d.geom_xpos[self._probe, :2]
+        for j in (range(n) if sensors is None else np.flatnonzero(sensors)):
             o = d.geom_xpos[self._probe[j]]
-            origin[j] = o[:2]
             axis, lateral = frames[j, 0], frames[j, 1]
             for q, g in enumerate(self._obstacles):
                 gap = mj.mj_geomDistance(m, d, int(self._probe[j]), int(g), self.max_range + 1.0, fromto)
@@ -402,7 +405,7 @@ class Navigate(base.Task):
             t0, t1 = (self._n_phys - 1) * dt, self._n_phys * dt
             fired = self._ultrasonic.schedule.fired(t0, t1)
             if fired.any():
-                self._ultrasonic.fire(physics.cone_view(), fired, t1, self.random)
+                self._ultrasonic.fire(physics.cone_view(fired), fired, t1, self.random)
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact
