@@ -3,6 +3,7 @@ the blocked test (agent.dvz.perception = "median"); the paper's behaviour ("pape
 import numpy as np
 import pytest
 
+from wcnav import AgentSpec
 from wcnav.agent.navigator import AVOID, GOAL, Navigator
 from wcnav.agent.perception import RangePerception
 from wcnav.config import load_scenario
@@ -13,7 +14,7 @@ def drive(perception, scenario_over, inject, steps=30, at=15):
     """Run the kinematic world; at step ``at`` replace the observation's ranges by ``inject``
     (a function of the true ones). Returns the navigator's (mode, u) per step."""
     sc = load_scenario("paper-fig3", {"agent.dvz.perception": perception, **scenario_over})
-    env, nav = KinematicWorld(sc, seed=0), Navigator(sc, seed=0)
+    env, nav = KinematicWorld(sc, seed=0), Navigator(AgentSpec.from_scenario(sc), seed=0)
     ts = env.reset()
     out = []
     for k in range(steps):

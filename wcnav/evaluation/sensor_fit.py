@@ -135,29 +135,32 @@ def sample_beam(z_star, fit: BeamFit | config.BeamModel, max_range: float, rng: 
 
 # --------------------------------------------------------------------------- data from physics
 
+class _Readings:
+    """Rollout observer: every fresh reading z and the exact-cone range z* at the true pose."""
+
+    def __init__(self, sc):
+        s = sc.sensors
+        self.sonar = geometry.Sonar(s.layout, s.max_range, s.cone_half_angle, s.rays_per_cone, "exact")
+        self.known = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+        self.period = sc.agent.control_period
+        self.rows: list = []
+
+    def step(self, ts, action, tel, gt):
+        obs = ts.observation
+        fresh = np.asarray(obs.get("range_age", np.zeros(self.sonar.n))) < self.period - 1e-9
+        z_star = self.sonar.read(self.known, [gt.x, gt.y, gt.theta])[0]
+        self.rows += list(zip(np.asarray(obs["ranges"])[fresh], z_star[fresh]))
+
+
 def collect(scenario: str, seed: int, engine: str = "physics", overrides: dict | None = None) -> np.ndarray:
-    """(N, 2) of (z, z*) from one closed-loop run of the paper's navigator: the fresh readings and
+    """(N, 2) of (z, z*) from one closed-loop run of the scenario's agent: the fresh readings and
     the exact-cone range at the true pose on the known map."""
     import wcnav
-    from wcnav.agent.navigator import Navigator
+    from wcnav.evaluation.rollout import rollout
     sc = config.load_scenario(scenario, overrides, seed=seed)
-    env = wcnav.load(sc, engine=engine, seed=seed)
-    agent = Navigator(sc, seed=seed)
-    sonar = geometry.Sonar(sc.sensors.layout, sc.sensors.max_range, sc.sensors.cone_half_angle,
-                           sc.sensors.rays_per_cone, "exact")
-    known = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
-    rows = []
-    ts = env.reset()
-    while True:
-        gt = env.ground_truth()
-        obs = ts.observation
-        fresh = np.asarray(obs.get("range_age", np.zeros(sonar.n))) < sc.agent.control_period - 1e-9
-        z_star = sonar.read(known, [gt["x"], gt["y"], gt["theta"]])[0]
-        rows += [(z, zs) for z, zs in zip(np.asarray(obs["ranges"])[fresh], z_star[fresh])]
-        if ts.last():
-            break
-        ts = env.step(agent(ts))
-    return np.array(rows, float).reshape(-1, 2)
+    readings = _Readings(sc)
+    rollout(wcnav.load(sc, engine=engine, seed=seed), wcnav.make_agent(sc, seed=seed), [readings], sc.name)
+    return np.array(readings.rows, float).reshape(-1, 2)
 
 
 def _job(args):
@@ -226,7 +229,7 @@ def main(args) -> int:
     except config.ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    out = Path(args.out or "sensors")
+    out = Path(args.out or "runs/sensors")
     run(args.scenarios, args.seeds, out, engine=args.engine, overrides=over, jobs=args.jobs)
     print(f"wrote {out}/sensors.json, {out}/sensor_model.toml")
     return 0
