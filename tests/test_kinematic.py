@@ -49,7 +49,7 @@ def test_same_seed_same_observations_bit_for_bit():
 def test_ground_truth_is_not_in_the_observation():
     env = wcnav.load("paper-fig5", engine="kinematic", seed=0)
     ts = env.reset()
-    assert list(ts.observation) == ["encoders", "ranges", "time"]
+    assert list(ts.observation) == ["encoders", "ranges", "range_age", "time"]
     assert {"x", "y", "theta", "v", "omega"} <= set(env.ground_truth())
 
 

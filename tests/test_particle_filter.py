@@ -107,18 +107,20 @@ def test_beam_density_integrates_to_one_and_matches_the_filter_kernel():
 
 
 def test_beam_likelihood_survives_a_random_reading_that_the_gaussian_does_not():
-    """One outlier among four readings: the paper's Gaussian product collapses onto the particles
-    that explain the outlier; the beam mixture keeps the mass near the true pose."""
+    """One gross outlier among four readings (0.1 m or 3 m where 0.93 m is expected): the paper's
+    Gaussian product moves the estimate onto particles that half-explain it; the beam mixture
+    keeps it at the true pose."""
     sc = config.load_scenario("paper-fig5")
     sonar = geometry.Sonar.from_config(sc.sensors)
     world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
     pose = np.array([2.2, 2.6, 0.785])
-    z = sonar.read(world, pose)[0].copy()
-    z[1] = 0.4                                   # an outlier
-    errs = {}
-    for lik in ("product", "beam"):
-        cfg = sc.agent.localization.model_copy(update={"likelihood": lik, "resample_threshold": 1e-9})
-        pf = ParticleFilter(cfg, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
-        pf.update(z)
-        errs[lik] = float(np.hypot(*(pf.estimate()[:2] - pose[:2])))
-    assert errs["beam"] < 0.05 < errs["product"]
+    for outlier in (0.1, 3.0):
+        z = sonar.read(world, pose)[0].copy()
+        z[1] = outlier
+        errs = {}
+        for lik in ("product", "beam"):
+            cfg = sc.agent.localization.model_copy(update={"likelihood": lik, "resample_threshold": 1e-9})
+            pf = ParticleFilter(cfg, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
+            pf.update(z)
+            errs[lik] = float(np.hypot(*(pf.estimate()[:2] - pose[:2])))
+        assert errs["beam"] < 0.03 and errs["product"] > 0.1, errs

@@ -156,9 +156,15 @@ def test_outliers_and_dropouts_come_at_their_rates():
     assert abs(other - 0.08) < 4 * math.sqrt(0.08 * 0.92 / n)
 
 
-def test_ideal_model_is_the_default_of_both_worlds_for_now():
+def test_the_kinematic_world_is_ideal_and_the_physics_world_ultrasonic_by_default():
     sc = config.load_scenario("paper-fig5")
     env = kinematic.KinematicWorld(sc, seed=0)
     obs = env.reset().observation
     np.testing.assert_array_equal(obs["range_age"], np.zeros(4))
     assert env.sonar_model == "ideal"
+    env = physics.load(sc, seed=0)
+    ts = env.reset()
+    assert env.task.sonar_model == "ultrasonic"
+    for _ in range(3):
+        ts = env.step([1.0, 1.0])
+    assert ts.observation["range_age"].max() > 0.0          # sequential firing: some readings are older

@@ -178,7 +178,7 @@ class Sensors(Strict):
     height: PosFloat = Field(0.35, description="m above the floor (physics world)")
     model: Literal["ideal", "ultrasonic"] | None = Field(
         None, description="ideal (the paper: every sensor every control period, Gaussian noise) or ultrasonic "
-                          "(sensors.ultrasonic); default: the world's (kinematic: ideal, physics: ideal)")
+                          "(sensors.ultrasonic); default: the world's (kinematic: ideal, physics: ultrasonic)")
     ultrasonic: Ultrasonic = Field(default_factory=Ultrasonic, description="the ultrasonic model's parameters")
 
     @model_validator(mode="after")
@@ -244,7 +244,7 @@ class Localization(Strict):
         (0.1, 0.1, 0.05), description="m, m, rad: spread of the initial particles (eq. 16)")
     sigma: PosFloat = Field(0.15, description="m, sigma_y of the range likelihood (eq. 19)")
     likelihood: Literal["sum", "product", "beam"] = Field(
-        "product", description="the paper's Gaussian (eq. 19) combined by sum (eq. 20) or product (Bayes), "
+        "beam", description="the paper's Gaussian (eq. 19) combined by sum (eq. 20) or product (Bayes), "
                                "or Thrun's beam mixture (agent.localization.beam), product")
     beam: BeamModel = Field(default_factory=lambda: BeamModel(), description="likelihood = beam: its parameters")
     estimate: Literal["max_weight", "mean"] = Field(

@@ -45,7 +45,7 @@ class BeamFit:
 
 def component_densities(z, z_star, sigma, lam, max_range) -> np.ndarray:
     """(4, N): p_hit, p_short, p_max, p_rand of Table 6.1 (p_max a unit mass at the maximum range,
-    the others densities on [0, max_range))."""
+    p_rand a density on [0, max_range), p_hit and p_short densities on [0, max_range], as the filter's)."""
     z, z_star = np.asarray(z, float), np.asarray(z_star, float)
     at_max = z >= max_range
     s2 = sigma * math.sqrt(2.0)
@@ -55,7 +55,7 @@ def component_densities(z, z_star, sigma, lam, max_range) -> np.ndarray:
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         short = np.where((z <= z_star) & (z_star > 0), lam * np.exp(-lam * z) / (1.0 - np.exp(-lam * z_star)), 0.0)
     p = np.stack([hit, np.nan_to_num(short), np.ones_like(z), np.full_like(z, 1.0 / max_range)])
-    p[[0, 1, 3]] *= ~at_max
+    p[3] *= ~at_max
     p[2] *= at_max
     return p
 
@@ -82,7 +82,8 @@ def fit_beam(z, z_star, max_range: float, init: config.BeamModel | None = None, 
              tol: float = 1e-9) -> BeamFit:
     """EM for the beam mixture (Table 6.2) on readings ``z`` with expected ranges ``z_star``."""
     z, z_star = np.asarray(z, float), np.asarray(z_star, float)
-    b = init or config.BeamModel()
+    # every weight must start above 0: EM never moves a zero weight
+    b = init or config.BeamModel(z_hit=0.7, z_short=0.1, z_max=0.1, z_rand=0.1, sigma_hit=0.15, lambda_short=1.0)
     w = np.array([b.z_hit, b.z_short, b.z_max, b.z_rand], float)
     sigma, lam = b.sigma_hit, b.lambda_short
     last = -np.inf

@@ -53,7 +53,7 @@ def model_of(sensors, world: str) -> str:
     return WORLD_DEFAULT[world]
 
 
-WORLD_DEFAULT = {"kinematic": "ideal", "physics": "ideal"}
+WORLD_DEFAULT = {"kinematic": "ideal", "physics": "ultrasonic"}   # the paper's reference; a real sonar
 
 
 class FiringSchedule:
