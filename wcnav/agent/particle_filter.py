@@ -63,18 +63,20 @@ def _weigh(ranges, pred, sigma, product, log_w, w):
 
 @numba.njit(cache=True, inline="always")
 def _beam_p(z, zs, z_hit, z_short, z_max, z_rand, sigma, lam, max_range):
-    """Table 6.1: p(z | z*) = z_hit p_hit + z_short p_short + z_max p_max + z_rand p_rand; p_hit and
-    p_short are densities on [0, z_max] (also at z = z_max, as in ROS AMCL's beam model, so that a
-    max-range reading favours the poses that expect nothing in range), p_max a unit mass at z_max."""
+    """Table 6.1: p(z | z*) = z_hit p_hit + z_short p_short + z_max p_max + z_rand p_rand, with p_max a
+    unit mass at z_max and the others densities on [0, z_max): a max-range reading has the same
+    likelihood z_max at every pose (it carries no information; cf. ROS AMCL, which also adds p_hit
+    there)."""
     at_max = z >= max_range
     p = z_max if at_max else z_rand / max_range
-    e = (z - zs) / sigma
-    mass = 0.5 * (math.erf((max_range - zs) / (sigma * math.sqrt(2.0))) -
-                  math.erf(-zs / (sigma * math.sqrt(2.0))))                    # eta of p_hit on [0, z_max]
-    if mass > 0.0:
-        p += z_hit * math.exp(-0.5 * e * e) / (sigma * math.sqrt(2.0 * math.pi) * mass)
-    if z <= zs and zs > 0.0:
-        p += z_short * lam * math.exp(-lam * z) / (1.0 - math.exp(-lam * zs))
+    if not at_max:
+        e = (z - zs) / sigma
+        mass = 0.5 * (math.erf((max_range - zs) / (sigma * math.sqrt(2.0))) -
+                      math.erf(-zs / (sigma * math.sqrt(2.0))))                # eta of p_hit on [0, z_max]
+        if mass > 0.0:
+            p += z_hit * math.exp(-0.5 * e * e) / (sigma * math.sqrt(2.0 * math.pi) * mass)
+        if z <= zs and zs > 0.0:
+            p += z_short * lam * math.exp(-lam * z) / (1.0 - math.exp(-lam * zs))
     return p
 
 

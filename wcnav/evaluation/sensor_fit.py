@@ -45,7 +45,7 @@ class BeamFit:
 
 def component_densities(z, z_star, sigma, lam, max_range) -> np.ndarray:
     """(4, N): p_hit, p_short, p_max, p_rand of Table 6.1 (p_max a unit mass at the maximum range,
-    p_rand a density on [0, max_range), p_hit and p_short densities on [0, max_range], as the filter's)."""
+    the others densities on [0, max_range), as the filter's)."""
     z, z_star = np.asarray(z, float), np.asarray(z_star, float)
     at_max = z >= max_range
     s2 = sigma * math.sqrt(2.0)
@@ -55,7 +55,7 @@ def component_densities(z, z_star, sigma, lam, max_range) -> np.ndarray:
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         short = np.where((z <= z_star) & (z_star > 0), lam * np.exp(-lam * z) / (1.0 - np.exp(-lam * z_star)), 0.0)
     p = np.stack([hit, np.nan_to_num(short), np.ones_like(z), np.full_like(z, 1.0 / max_range)])
-    p[3] *= ~at_max
+    p[[0, 1, 3]] *= ~at_max
     p[2] *= at_max
     return p
 
