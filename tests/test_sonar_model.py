@@ -168,3 +168,19 @@ def test_the_kinematic_world_is_ideal_and_the_physics_world_ultrasonic_by_defaul
     for _ in range(3):
         ts = env.step([1.0, 1.0])
     assert ts.observation["range_age"].max() > 0.0          # sequential firing: some readings are older
+
+
+def test_next_firing_time_is_the_first_that_fired_reports():
+    for firing in ("sequential", "simultaneous", "groups"):
+        s = config.Sensors(layout=[{"name": f"s{i}", "x": 0.7, "y": 0.0, "bearing": 0.0, "rate": r}
+                                   for i, r in enumerate((10.0, 7.0, 3.0, 20.0))],
+                           ultrasonic={"firing": firing})
+        fs = sensors.FiringSchedule(s)
+        t = 0.0
+        for _ in range(200):
+            nxt = fs.next_after(t)
+            assert nxt > t
+            steps = np.arange(t, nxt + 0.0105, 0.001)
+            first = next(b for a, b in zip(steps[:-1], steps[1:]) if fs.fired(a, b).any())
+            assert first == pytest.approx(nxt, abs=1e-3)
+            t = nxt

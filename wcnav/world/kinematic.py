@@ -188,11 +188,16 @@ class KinematicWorld(dm_env.Environment):
     def _fire(self, n_done: int) -> None:
         """Ultrasonic sonar: the sensors whose firing time falls in a substep read at its pose."""
         t0 = self._steps * self.period
+        schedule = self._ultrasonic.schedule
+        next_fire = schedule.next_after(t0)
         for k in range(n_done):
-            fired = self._ultrasonic.schedule.fired(t0 + k * self.dt, t0 + (k + 1) * self.dt)
+            t1 = t0 + (k + 1) * self.dt
+            if t1 < next_fire - 1e-6:
+                continue
+            fired = schedule.fired(t0 + k * self.dt, t1)
             if fired.any():
-                self._ultrasonic.fire(self.sonar.view(self.map, self._path[k]), fired,
-                                      t0 + (k + 1) * self.dt, self._rng)
+                self._ultrasonic.fire(self.sonar.view(self.map, self._path[k]), fired, t1, self._rng)
+            next_fire = schedule.next_after(t1)
 
     # -- what the agent sees
     def _observe(self) -> collections.OrderedDict:

@@ -9,10 +9,10 @@ sent to the velocity actuators. Encoders are the wheel joint angles quantized by
 group 0: never the chair, never the floor): the exact cone (``[sensors] cone = "exact"``) from
 each obstacle's nearest point to a probe sphere at the sensor (``mj_geomDistance``) and the two
 edge rays (``mj_multiRay``, with the hit surfaces' normals), or the nearest of a cone of rays
-(``cone = "rays"``). The ``ideal`` model adds noise from the task's random state
-(:func:`sensors.noisy_ranges`) at every observation; the ``ultrasonic`` one
-(:class:`sensors.UltrasonicSonar`) fires each sensor on its schedule, at the physics step of its
-firing time, and draws from the same random state.
+(``cone = "rays"``). The ``ultrasonic`` model (the default here, docs/sensors.md;
+:class:`sensors.UltrasonicSonar`) fires each sensor on its schedule, at the physics step of its
+firing time, and draws from the task's random state; the ``ideal`` one adds noise from that
+state (:func:`sensors.noisy_ranges`) at every observation.
 
 Ground truth is updated after every physics step: wheel slip (DESIGN sec. 5: |rim speed -
 ground speed of the contact point| / max(|rim speed|, eps), along the heading) always;
@@ -384,9 +384,11 @@ class Navigate(base.Task):
                               physics._slip_radius, self.footprint, self.map.rect_polygons,
                               self.map.circles, self._truth)
         self._n_phys = 0
+        self._dt = physics.timestep()
         if self._ultrasonic is not None:            # every sensor has a first reading at the start, one by one
             self._ultrasonic.reset()
             self._ultrasonic.fire_each(physics.cone_view(), 0.0, self.random)
+            self._next_fire = self._ultrasonic.schedule.next_after(0.0)
         # (base.Task.initialize_episode only calls after_step, which here decides termination)
 
     def before_step(self, action, physics: Physics):
@@ -401,12 +403,12 @@ class Navigate(base.Task):
         # contact when the footprint is (nearly) touching, so the contact list is read only then
         contact = _truth_substep(*self._substep_args) and physics.chair_obstacle_contacts() > 0
         self._n_phys += 1
-        if self._ultrasonic is not None:
-            dt = physics.timestep()
-            t0, t1 = (self._n_phys - 1) * dt, self._n_phys * dt
+        if self._ultrasonic is not None and self._n_phys * self._dt >= self._next_fire - 1e-6:
+            t0, t1 = (self._n_phys - 1) * self._dt, self._n_phys * self._dt
             fired = self._ultrasonic.schedule.fired(t0, t1)
             if fired.any():
                 self._ultrasonic.fire(physics.cone_view(fired), fired, t1, self.random)
+            self._next_fire = self._ultrasonic.schedule.next_after(t1)
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact

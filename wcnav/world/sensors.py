@@ -78,6 +78,11 @@ class FiringSchedule:
             slots = len(groups)
         self.phase = self.period * slot / slots
 
+    def next_after(self, t: float) -> float:
+        """The first firing time of any sensor after ``t`` (a cheap test before :meth:`fired`)."""
+        k = np.floor((t - self.phase) / self.period + 1e-9) + 1.0
+        return float(np.min(self.phase + np.maximum(k, 0.0) * self.period))
+
     def fired(self, t0: float, t1: float) -> np.ndarray:
         """Which sensors fire in (t0, t1] (a boolean per sensor); with a 1 ns tolerance."""
         k0 = np.floor((t0 - self.phase) / self.period + 1e-9)
