@@ -13,6 +13,7 @@ hits (the arc is at the maximum range). No rays inside the cone are needed.
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
@@ -613,6 +614,13 @@ class Sonar:
     def from_config(cls, sensors) -> "Sonar":
         return cls(sensors.layout, sensors.max_range, sensors.cone_half_angle, sensors.rays_per_cone,
                    getattr(sensors, "cone", "exact"))
+
+    def with_cone(self, cone: str) -> "Sonar":
+        """The same sensors read with another cone (``"exact"`` or ``"rays"``)."""
+        other = copy.copy(self)
+        other.cone = cone
+        other._subsets = {}
+        return other
 
     def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
              out: np.ndarray | None = None, sensors: np.ndarray | None = None) -> np.ndarray:

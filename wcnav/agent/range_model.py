@@ -28,7 +28,8 @@ class RangeModel:
     def __init__(self, sonar, known_map, jacobian: str = "analytic"):
         if jacobian not in ("analytic", "central"):
             raise ValueError(f"jacobian: expected 'analytic' or 'central' (got {jacobian!r})")
-        self.sonar = sonar
+        # the analytic Jacobian is that of the winning ray: the model reads the cone with rays
+        self.sonar = sonar.with_cone("rays") if getattr(sonar, "cone", "rays") != "rays" else sonar
         self.map = known_map
         self.method = jacobian
         self._rays = np.empty((1, len(sonar.ray_x)))

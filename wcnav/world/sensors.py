@@ -123,7 +123,8 @@ class UltrasonicSonar:
         edge = view.edge
         t = edge[:, :, EDGE_T]
         shape = edge[:, :, EDGE_SHAPE].astype(np.int64)
-        crit = np.where(shape >= 0, self.critical[np.maximum(shape, 0)], -1.0)
+        crit = (np.where(shape >= 0, self.critical[np.maximum(shape, 0)], -1.0) if len(self.critical)
+                else np.full(shape.shape, -1.0))
         edge_beam = self.beam_range(self.half)
         echo = (t <= edge_beam) & (edge[:, :, EDGE_INCIDENCE] <= crit)
         edge_r = np.where(echo, t, np.inf)
