@@ -59,7 +59,7 @@ def test_kill_and_resume_runs_only_the_missing(tmp_path):
     while time.time() < deadline:
         if results.exists() and len(results.read_text().splitlines()) >= 2:
             break
-        time.sleep(0.2)
+        time.sleep(0.01)        # killed within ~10 ms of the 2nd result, 6 runs before the end
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = suite_mod.read_results(results)
@@ -84,13 +84,14 @@ def test_a_raising_run_and_an_over_budget_run_fail_with_reasons(tmp_path):
     assert all(not r["passed"] and "rules.toml" in r["failures"][0]["value"] for r in bad)
     assert all(r["passed"] and r["status"] == "passed" for r in good)
 
-    # a run cut off by the wall clock was not judged: an infrastructure error, not a verdict
-    slow = SUITE.replace('scenarios = ["paper-fig3"]', 'scenarios = ["paper-fig3", "paper-fig5"]\ntime_budget = 0.4')
+    # a run cut off by the wall clock was not judged: an infrastructure error, not a verdict.
+    # Over budget by construction on any machine: no CPU runs a control step (1000 particles x
+    # 28 sonar rays cast) in a microsecond, so every run exceeds it after its first step
+    slow = SUITE.replace('scenarios = ["paper-fig3"]', 'scenarios = ["paper-fig3"]\ntime_budget = 1e-6')
     rs = suite_mod.run_suite(write(tmp_path, slow, "slow.toml"), tmp_path / "b", jobs=2, log=False)
-    over = [r for r in rs if r["status"] == "error"]
-    assert over and all(r["error"]["kind"] == "wall-budget" and "budget" in r["error"]["reason"] for r in over)
-    assert all(not r["passed"] and r["failures"] == [] for r in over)
-    assert len(rs) == 8
+    assert len(rs) == 4 and all(r["status"] == "error" for r in rs)
+    assert all(r["error"]["kind"] == "wall-budget" and "budget of 1e-06 s" in r["error"]["reason"] for r in rs)
+    assert all(not r["passed"] and r["failures"] == [] for r in rs)
 
 
 def test_junit_file_parses_with_the_right_counts(tmp_path):

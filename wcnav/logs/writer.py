@@ -35,6 +35,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
 
 import wcnav
+from wcnav import environment
 from wcnav import logs as L
 from wcnav.agent.protocol import attachments
 from wcnav.config import config_hash, to_toml
@@ -130,7 +131,7 @@ class RunLogWriter:
             "agent_kind": str(agent_info.get("kind", sc.agent.kind)),
             "agent_entry_point": str(agent_info.get("entry_point", "")),
             "agent_version": str(agent_info.get("version", "")),
-            "telemetry": json.dumps(sorted(tel.given())),
+            "telemetry": json.dumps(sorted(tel.given())), "environment": environment.as_json(),
         })
         w.add_attachment(0, 0, L.SCENARIO_ATTACHMENT, "application/toml", to_toml(sc).encode())
         for name, text in agent_files.items():
