@@ -112,6 +112,15 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
     overrides(o, "an odometry-check", "umbmark.side=3.0")
     o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
+
+    n = command("sensors", "fit the filter's beam sonar model to physics (EM)")
+    n.add_argument("scenarios", nargs="*", default=["paper-fig3", "paper-fig4", "paper-fig5", "hallway"],
+                   help="shipped names or paths (default: paper-fig3 paper-fig4 paper-fig5 hallway)")
+    n.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of each scenario")
+    n.add_argument("--engine", choices=ENGINES, default="physics", help="the world the readings come from")
+    overrides(n)
+    n.add_argument("--jobs", type=int, default=1, help="runs at once")
+    n.add_argument("--out", default=None, help="output folder (default runs/sensors)")
     return p
 
 
@@ -241,6 +250,11 @@ def _cmd_odometry(args) -> int:
     return odometry.main(args.config, args.set, args.out)
 
 
+def _cmd_sensors(args) -> int:
+    from wcnav.evaluation import sensor_fit
+    return sensor_fit.main(args)
+
+
 def _cmd_report(args) -> int:
     from wcnav.evaluation import html_report
     return html_report.main(args)
@@ -248,8 +262,8 @@ def _cmd_report(args) -> int:
 
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report,
-            "export": _cmd_export}
+            "render": _cmd_render, "odometry": _cmd_odometry, "sensors": _cmd_sensors,
+            "report": _cmd_report, "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:
