@@ -82,10 +82,21 @@ def _parser() -> argparse.ArgumentParser:
     q = command("plot", "plot a log: trajectory, errors, ranges")
     q.add_argument("log", help="a run.mcap")
     q.add_argument("--out", default=None, help="output folder (default: the log's folder)")
-    q = command("replay", "re-run the agent (or another: --set agent.kind=...) on a log's observations")
-    q.add_argument("log", help="a run.mcap")
-    q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log)")
+    q = command("replay", "re-run the agent (or another: --set agent.kind=...) on a log's observations, "
+                          "or run an agent on a ROS 2 bag (--topics, --scenario)")
+    q.add_argument("log", help="a run.mcap, or a rosbag2 folder with --topics")
+    q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log; "
+                                               "for a bag: BAG-replay/ beside it)")
+    q.add_argument("--topics", default=None, metavar="MAP.toml",
+                   help="replay a ROS 2 bag: the file naming its topics (docs/ros2.md; default: a wcnav log)")
+    q.add_argument("--scenario", default=None, help="with --topics: the scenario (known map, nominal chair, "
+                                                    "start, target) the agent is built from (default: none)")
     overrides(q)
+    x = command("export", "write a log for other tools (ros2: a rosbag2 folder, docs/ros2.md)")
+    x.add_argument("log", help="a run.mcap")
+    x.add_argument("--format", choices=("tum", "ros2"), default="tum", help="file format")
+    x.add_argument("--out", required=True, help="output folder")
+
     q = command("render", "render a physics log to video")
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write")
@@ -207,7 +218,17 @@ def _cmd_plot(args) -> int:
 def _cmd_replay(args) -> int:
     from wcnav import config
     from wcnav.logs import commands
+    if args.topics is not None or args.scenario is not None:
+        if args.topics is None or args.scenario is None:
+            raise UsageError("wcnav replay: --topics and --scenario go together (a ROS 2 bag replay)")
+        from wcnav.logs import bag
+        return bag.main(args.log, args.topics, args.scenario, config.parse_set_args(args.set), args.out)
     return commands.replay(args.log, config.parse_set_args(args.set), args.out)
+
+
+def _cmd_export(args) -> int:
+    from wcnav.logs import export
+    return export.main(args)
 
 
 def _cmd_render(args) -> int:
@@ -227,7 +248,8 @@ def _cmd_report(args) -> int:
 
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report}
+            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report,
+            "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:
