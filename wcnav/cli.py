@@ -91,6 +91,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="replay a ROS 2 bag: the file naming its topics (docs/ros2.md; default: a wcnav log)")
     q.add_argument("--scenario", default=None, help="with --topics: the scenario (known map, nominal chair, "
                                                     "start, target) the agent is built from (default: none)")
+    q.add_argument("--seed", type=int, default=None, help="with --topics: the agent's seed (default: 0)")
     overrides(q)
     x = command("export", "write a log for other tools (ros2: a rosbag2 folder, docs/ros2.md)")
     x.add_argument("log", help="a run.mcap")
@@ -222,7 +223,10 @@ def _cmd_replay(args) -> int:
         if args.topics is None or args.scenario is None:
             raise UsageError("wcnav replay: --topics and --scenario go together (a ROS 2 bag replay)")
         from wcnav.logs import bag
-        return bag.main(args.log, args.topics, args.scenario, config.parse_set_args(args.set), args.out)
+        return bag.main(args.log, args.topics, args.scenario, config.parse_set_args(args.set), args.out,
+                        seed=args.seed or 0)
+    if args.seed is not None:
+        raise UsageError("wcnav replay: --seed is for a ROS 2 bag replay (a log replays with its own seed)")
     return commands.replay(args.log, config.parse_set_args(args.set), args.out)
 
 

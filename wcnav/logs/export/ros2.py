@@ -152,7 +152,8 @@ def write(log, out: Path) -> list[Path]:
         raise
     (out / "scenario.toml").write_text(to_toml(sc))
     (out / "topics.toml").write_text(
-        "# MAP.toml for this bag (docs/ros2.md): wcnav replay DIR --topics DIR/topics.toml --scenario DIR/scenario.toml\n"
+        f"# MAP.toml for this bag (docs/ros2.md); the run's seed was {log.run.get('seed', 0)}:\n"
+        f"# wcnav replay DIR --topics DIR/topics.toml --scenario DIR/scenario.toml --seed {log.run.get('seed', 0)}\n"
         + tomli_w.dumps(mapping(sc)))
     return sorted(p for p in out.iterdir() if p.is_file())
 

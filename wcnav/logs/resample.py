@@ -1,0 +1,81 @@
+"""Readings of a sensor at its own rate, resampled onto the control ticks (docs/ros2.md).
+
+The rule, per sensor stream and control tick ``t``: the reading used is the latest one stamped at
+or before ``t``, if it is not older than ``max_age`` (``t - stamp <= max_age``); otherwise the tick
+has no reading — *late* if the stream had a reading before, *missing* if it had none yet. Before
+that, a stream is cleaned: a reading whose stamp equals an earlier one's is a *duplicate* and
+dropped (the first kept); a reading recorded after one with a later stamp is *out of order* and
+kept, put in its place by stamp (the whole recording is known, so nothing is lost to ordering).
+
+The counts of a stream (:class:`Counts`) say what happened to its readings and ticks: ``used``
+readings were the latest at some tick; ``unused`` ones never were (superseded by a newer one
+before the next tick — a sensor faster than the control rate — or outside the replayed span);
+``fresh`` ticks had a reading, ``reused`` of them the same one as the tick before (a sensor slower
+than the control rate), ``late`` and ``missing`` ticks had none.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass
+class Counts:
+    messages: int = 0        # readings in the recording
+    invalid: int = 0         # not usable (non-finite, a wheel missing from the message): dropped
+    duplicated: int = 0      # same stamp as an earlier reading: dropped
+    out_of_order: int = 0    # recorded after a later-stamped reading: kept, reordered
+    used: int = 0            # the latest reading at one or more ticks
+    unused: int = 0          # never the latest reading at a tick
+    fresh: int = 0           # ticks with a reading
+    reused: int = 0          # fresh ticks whose reading was also the previous tick's
+    late: int = 0            # ticks whose latest reading was older than max_age
+    missing: int = 0         # ticks before the stream's first reading
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def clean(stamps) -> tuple[np.ndarray, Counts]:
+    """The indexes of the readings kept, in stamp order, and the duplicate / out-of-order counts."""
+    stamps = np.asarray(stamps, np.int64)
+    c = Counts(messages=len(stamps))
+    seen: set[int] = set()
+    keep = []
+    latest = None
+    for i, s in enumerate(stamps.tolist()):
+        if s in seen:
+            c.duplicated += 1
+            continue
+        seen.add(s)
+        if latest is not None and s < latest:
+            c.out_of_order += 1
+        latest = s if latest is None else max(latest, s)
+        keep.append(i)
+    keep = np.asarray(keep, np.int64)
+    return keep[np.argsort(stamps[keep], kind="stable")], c
+
+
+def resample(stamps, ticks, max_age_ns: int, counts: Counts | None = None) -> tuple[np.ndarray, Counts]:
+    """For each tick (int ns), the index into ``stamps`` (int ns, recording order) of the reading
+    used, or -1 for none; and the stream's :class:`Counts` (``counts`` carries those found
+    before, e.g. ``invalid``)."""
+    stamps = np.asarray(stamps, np.int64)
+    ticks = np.asarray(ticks, np.int64)
+    order, c = clean(stamps)
+    if counts is not None:
+        c.messages, c.invalid = counts.messages, counts.invalid
+    s = stamps[order]
+    j = np.searchsorted(s, ticks, side="right") - 1           # latest at or before each tick
+    have = j >= 0
+    age = np.where(have, ticks - s[np.maximum(j, 0)], 0)
+    fresh = have & (age <= max_age_ns)
+    c.missing = int((~have).sum())
+    c.late = int((have & ~fresh).sum())
+    c.fresh = int(fresh.sum())
+    jf = np.where(fresh, j, -1)
+    c.reused = int(np.sum(fresh[1:] & (jf[1:] == jf[:-1])))
+    c.used = int(len(np.unique(jf[fresh])))
+    c.unused = len(order) - c.used
+    return np.where(fresh, order[np.maximum(j, 0)], -1), c
