@@ -67,6 +67,9 @@ def resample(stamps, ticks, max_age_ns: int, counts: Counts | None = None) -> tu
     if counts is not None:
         c.messages, c.invalid = counts.messages, counts.invalid
     s = stamps[order]
+    if not len(s):                                            # a topic with no usable reading
+        c.missing = len(ticks)
+        return np.full(len(ticks), -1, np.int64), c
     j = np.searchsorted(s, ticks, side="right") - 1           # latest at or before each tick
     have = j >= 0
     age = np.where(have, ticks - s[np.maximum(j, 0)], 0)
