@@ -303,5 +303,18 @@ def test_resample_is_the_latest_reading_not_older_than_max_age(stamps, max_age):
         else:
             assert stamps[got] == want[0] and stamps.index(want[0]) == got     # the first of duplicates
     assert c.duplicated == len(stamps) - len(set(stamps))
+    firsts = [s for i, s in enumerate(stamps) if s not in stamps[:i]]
+    assert c.out_of_order == sum(1 for i, s in enumerate(firsts) if any(p > s for p in firsts[:i]))
     assert c.fresh + c.late + c.missing == len(ticks)
     assert c.used + c.unused == len(set(stamps))
+
+
+def test_run_log_format_ros2_writes_the_bag_beside_the_log(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["run", "paper-fig3", "--engine", "kinematic", "--set", "time_limit=1", "--out", str(out), "--log-format", "ros2"]
+    assert cli.main(args) in (0, 1)
+    assert cli.main(args) in (0, 1)                        # a second run replaces its bag
+    with Reader(out / "rosbag2") as r:
+        assert {c.topic: c.msgtype for c in r.connections} == EXPECTED_TYPES
+        assert {c.topic: c.msgcount for c in r.connections}["/clock"] == 11       # t = 0 .. 1 s
+    assert cli.main(["run", "paper-fig3", "--no-log", "--log-format", "ros2"]) == 2

@@ -65,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--log-particles", default="every", metavar="every|N|none",
                    help="log all particles, an evenly spaced subsample of N, or none")
     r.add_argument("--no-log", action="store_true", help="write no run.mcap (default: write it)")
+    r.add_argument("--log-format", choices=("mcap", "ros2"), default="mcap",
+                   help="ros2: also write OUT/rosbag2/, the log as a ROS 2 bag (docs/ros2.md)")
 
     s = command("suite", "run a batch suite")
     s.add_argument("suite", help="shipped name or path of a suite TOML file")
@@ -162,6 +164,8 @@ def _cmd_run(args) -> int:
     overrides = config.parse_set_args(args.set)
     lp = check_log_particles(args.log_particles, "--log-particles")
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-{args.engine}-s{args.seed}"
+    if args.log_format == "ros2" and args.no_log:
+        raise UsageError("wcnav run: --log-format ros2 needs the log (drop --no-log)")
     interactive = sys.stderr.isatty() and not os.environ.get("CI")
     progress = None
     bar = None
@@ -178,6 +182,9 @@ def _cmd_run(args) -> int:
         if bar is not None:
             bar.stop()
     _print_result(result, out)
+    if args.log_format == "ros2" and result.get("log"):
+        from wcnav.logs.export import ros2
+        print(f"  wrote {ros2.export_run(out / result['log'], out / 'rosbag2')}/ (ROS 2 bag)")
     return EXIT_PASS if result["passed"] else EXIT_FAIL
 
 

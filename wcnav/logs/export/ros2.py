@@ -216,3 +216,15 @@ def _write_bag(out, m, sc, obs, states, truth, particles, given):
                 put(c_part, t_ns, PoseArray(header=m.header(t_ns, WORLD), poses=[
                     m.Pose(position=m.Point(x=q.position.x, y=q.position.y, z=0.0),
                            orientation=m.Quat(x=0.0, y=0.0, z=q.orientation.z, w=q.orientation.w)) for q in p.poses]))
+
+
+def export_run(log_path, out: Path) -> Path:
+    """``wcnav run --log-format ros2``: the run's log as the bag ``out`` (a bag left there by an
+    earlier run is replaced; anything else is refused)."""
+    from wcnav.logs import reader
+    out = Path(out)
+    if (out / "metadata.yaml").exists():
+        shutil.rmtree(out)
+    write(reader.read(log_path, topics=TOPICS), out)
+    return out
+
