@@ -318,3 +318,62 @@ def test_run_log_format_ros2_writes_the_bag_beside_the_log(tmp_path, capsys):
         assert {c.topic: c.msgtype for c in r.connections} == EXPECTED_TYPES
         assert {c.topic: c.msgcount for c in r.connections}["/clock"] == 11       # t = 0 .. 1 s
     assert cli.main(["run", "paper-fig3", "--no-log", "--log-format", "ros2"]) == 2
+
+
+def test_encoder_ticks_receive_stamps_and_odometry_truth(tmp_path):
+    """kind = "ticks" (a MultiArray, one wheel mirrored), stamps = "receive", truth as nav_msgs/Odometry."""
+    sc = load_scenario("paper-fig3")
+    r, tpr = sc.chair.wheel_radius, sc.chair.errors.encoder_ticks_per_rev
+    with Writer(tmp_path / "rec", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c_enc = w.add_connection("/ticks", "std_msgs/msg/Int64MultiArray", typestore=TS)
+        c_s = w.add_connection("/us", "sensor_msgs/msg/Range", typestore=TS)
+        c_gt = w.add_connection("/gt", "nav_msgs/msg/Odometry", typestore=TS)
+        layout = T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
+        for k in range(31):
+            t = 5 * NS + k * DT + 3_000_000            # received 3 ms after each tick of a clock starting at 5 s
+            n = math.floor(0.2 * k * 0.1 / r * tpr / (2 * math.pi))
+            w.write(c_enc, t, TS.serialize_cdr(T["std_msgs/msg/Int64MultiArray"](
+                layout=layout, data=np.array([7, -n, n], np.int64)), c_enc.msgtype))   # [other, left (mirrored), right]
+            # header stamps lie (0): only the record time is right
+            w.write(c_s, t, TS.serialize_cdr(_range(0, math.nan if k == 12 else 3.0, "us"), c_s.msgtype))
+            odo = T["nav_msgs/msg/Odometry"](
+                header=_header(t, "world"), child_frame_id="chair",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](x=sc.start.x + 0.02 * k, y=sc.start.y, z=0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)), covariance=np.zeros(36)),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](
+                    linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                    angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)))
+            w.write(c_gt, t, TS.serialize_cdr(odo, c_gt.msgtype))
+    m = tmp_path / "map.toml"
+    m.write_text(tomli_w.dumps({
+        "stamps": "receive", "max_age": 0.05, "encoders": {"topic": "/ticks", "kind": "ticks", "left": 1, "right": 2, "left_sign": -1},
+        "sonar": [{"name": "front", "topic": "/us", "x": 0.7, "y": 0.0, "bearing": 0.0}],
+        "ground_truth": {"topic": "/gt"}}))
+    b = bag.run(tmp_path / "rec", m, load_scenario("paper-fig3", {"start.theta": 0.0}))
+    assert b.steps == 31 and b.world.ticks[0] == 5 * NS + 3_000_000
+    assert b.world.encoders[-1].tolist() == [math.floor(0.2 * 3.0 / r * tpr / (2 * math.pi))] * 2
+    c = b.streams["sonar front"].counts
+    assert (c.messages, c.invalid, c.late, c.fresh) == (31, 1, 1, 30)      # the NaN reading: its tick has none
+    assert b.world.ranges[12, 0] == sc.sensors.max_range and b.world.ranges[11, 0] == pytest.approx(3.0)
+    assert [s.name for s in b.scenario.sensors.layout] == ["front"]
+    m_ = b.metrics()
+    assert m_["truth_ticks"] == 31 and m_["odom_rmse_m"] < 0.01      # 0.2 m/s straight along x, as the truth
+
+
+def test_evo_reads_the_exported_bag(exported):
+    """evo (its own rosbags-based bag reader, its own APE) on the bag: the logged estimate's RMSE."""
+    pytest.importorskip("evo")
+    from evo.core import metrics as evo_metrics
+    from evo.core import sync
+    from evo.tools import file_interface
+    log_path, bag_dir = exported
+    with Reader(bag_dir) as r:
+        ref = file_interface.read_bag_trajectory(r, "/ground_truth/chair_pose")
+        est = file_interface.read_bag_trajectory(r, "/estimate")
+    ref, est = sync.associate_trajectories(ref, est)
+    ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
+    ape.process_data((ref, est))
+    tr = reader.read(log_path, topics=[wcnav.logs.AGENT_STATE, wcnav.logs.GROUND_TRUTH, wcnav.logs.OBSERVATION]).trace()
+    want = wcnav.evaluation.metrics.localization(tr.estimate, tr.odom, tr.truth, pf_aliases=False)["est_rmse_m"]
+    assert ape.get_statistic(evo_metrics.StatisticsType.rmse) == pytest.approx(want, rel=1e-9)
