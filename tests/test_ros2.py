@@ -91,6 +91,10 @@ def test_export_read_back_by_rosbags(exported):
                         (gt.pose, [truth[t][k] for k in ("x", "y", "theta")])):
             assert [m.position.x, m.position.y] == want[:2]
             assert math.remainder(_yaw(m.orientation) - want[2], 2 * math.pi) == pytest.approx(0, abs=1e-12)
+        cov = np.asarray(es.pose.covariance).reshape(6, 6)          # (x, y, yaw) at rows/columns 0, 1, 5
+        assert cov[np.ix_([0, 1, 5], [0, 1, 5])].tolist() == states[t]["estimate_cov"]
+        assert not np.any(np.delete(np.delete(cov, [0, 1, 5], 0), [0, 1, 5], 1))
+        assert not np.any(od.pose.covariance)                       # the odometry gives none
     for t, m in msgs["/particles"]:
         assert len(m.poses) == len(parts[t].poses) == 1000
         assert [p.position.x for p in m.poses[:5]] == [p.position.x for p in parts[t].poses[:5]]
