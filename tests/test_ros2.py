@@ -354,6 +354,10 @@ def test_encoder_ticks_receive_stamps_and_odometry_truth(tmp_path):
         "stamps": "receive", "max_age": 0.05, "encoders": {"topic": "/ticks", "kind": "ticks", "left": 1, "right": 2, "left_sign": -1},
         "sonar": [{"name": "front", "topic": "/us", "x": 0.7, "y": 0.0, "bearing": 0.0}],
         "ground_truth": {"topic": "/gt"}}))
+    m.write_text(m.read_text().replace('"receive"', '"header"'))
+    with pytest.raises(wcnav.config.ConfigError, match=r"topic /ticks: std_msgs/msg/Int64MultiArray has no header"):
+        bag.run(tmp_path / "rec", m, "paper-fig3")
+    m.write_text(m.read_text().replace('"header"', '"receive"'))
     b = bag.run(tmp_path / "rec", m, load_scenario("paper-fig3", {"start.theta": 0.0}))
     assert b.steps == 31 and b.world.ticks[0] == 5 * NS + 3_000_000
     assert b.world.encoders[-1].tolist() == [math.floor(0.2 * 3.0 / r * tpr / (2 * math.pi))] * 2

@@ -102,6 +102,9 @@ def read(bag, tmap: topicmap.TopicMap, ticks_per_rev: int, max_range: float) -> 
                 if value is None:
                     st.counts.invalid += 1
                     continue
+                if header and not hasattr(msg, "header"):
+                    raise ConfigError(f"{bag}: topic {c.topic}: {c.msgtype} has no header stamp "
+                                      f"(set stamps = \"receive\" in the MAP.toml)")
                 st.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec if header else t_rec)
                 st.values.append(value)
         except ConfigError:
