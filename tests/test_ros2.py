@@ -59,7 +59,13 @@ def test_export_read_back_by_rosbags(exported):
     steps = [t for t, _ in obs]
     msgs = defaultdict(list)
     assert "storage_identifier: mcap" in (bag_dir / "metadata.yaml").read_text()
-    assert (bag_dir / "bag.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
+    from mcap.reader import make_reader                 # what Foxglove sees: a ROS 2 profile MCAP
+    with open(bag_dir / "bag.mcap", "rb") as f:
+        mr = make_reader(f)
+        summary = mr.get_summary()
+        assert mr.get_header().profile == "ros2"
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
     with Reader(bag_dir) as r:
         types = {c.topic: c.msgtype for c in r.connections}
         for c, t, raw in r.messages():

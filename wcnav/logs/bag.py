@@ -40,6 +40,7 @@ class Stream:
     """One mapped topic: its readings (stamp ns, value) in recording order, and what happened."""
     role: str                       # "encoders", "sonar <name>", "ground truth"
     topic: str
+    max_age: float = 0.0            # s, of the resampling rule
     msgtype: str = ""
     stamps: list = field(default_factory=list)
     values: list = field(default_factory=list)
@@ -182,7 +183,8 @@ class BagWorld:
         for st in streams.values():
             section = (tmap.encoders if st.role == "encoders" else tmap.ground_truth if st.role == "ground truth"
                        else next(s for s in tmap.sonar if f"sonar {s.name}" == st.role))
-            st.index, st.counts = resample(st.stamps, self.ticks, int(round(tmap.age(section) * 1e9)), st.counts)
+            st.max_age = tmap.age(section)
+            st.index, st.counts = resample(st.stamps, self.ticks, int(round(st.max_age * 1e9)), st.counts)
         n = len(self.ticks)
         # encoders: a late tick holds the last value (cumulative counts)
         idx = enc.index
@@ -297,7 +299,7 @@ class BagReplay:
             "steps": self.steps, "control_period": float(self.scenario.agent.control_period),
             "span_ns": [int(self.world.ticks[0]), int(self.world.ticks[-1])],
             "ground_truth": not no_truth,
-            "streams": {st.topic: {"role": st.role, "type": st.msgtype, **st.counts.as_dict()}
+            "streams": {st.topic: {"role": st.role, "type": st.msgtype, "max_age_s": st.max_age, **st.counts.as_dict()}
                         for st in self.streams.values()},
             "metrics": m,
             "unavailable": [k for k in loc if k not in m],
