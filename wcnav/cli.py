@@ -95,15 +95,14 @@ def _parser() -> argparse.ArgumentParser:
                                                     "start, target) the agent is built from (default: none)")
     q.add_argument("--seed", type=int, default=None, help="with --topics: the agent's seed (default: 0)")
     overrides(q)
-    x = command("export", "write a log for other tools (ros2: a rosbag2 folder, docs/ros2.md)")
-    x.add_argument("log", help="a run.mcap")
-    x.add_argument("--format", choices=("tum", "ros2"), default="tum", help="file format")
-    x.add_argument("--out", required=True, help="output folder")
-
     q = command("render", "render a physics log to video")
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write")
 
+    x = command("export", "write a log for other tools (TUM files for evo; ros2: a rosbag2 folder, docs/ros2.md)")
+    x.add_argument("log", help="a run.mcap")
+    x.add_argument("--format", choices=("tum", "ros2"), default="tum", help="file format")
+    x.add_argument("--out", required=True, help="output folder")
     h = command("report", "(re)build report.html of a suite's results or of one run")
     h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder (results.jsonl) or a run's folder (result.json)")
 
@@ -237,14 +236,14 @@ def _cmd_replay(args) -> int:
     return commands.replay(args.log, config.parse_set_args(args.set), args.out)
 
 
-def _cmd_export(args) -> int:
-    from wcnav.logs import export
-    return export.main(args)
-
-
 def _cmd_render(args) -> int:
     from wcnav.logs import render
     return render.render(args.log, args.out)
+
+
+def _cmd_export(args) -> int:
+    from wcnav.logs import export
+    return export.main(args)
 
 
 def _cmd_odometry(args) -> int:
