@@ -391,3 +391,19 @@ def test_evo_reads_the_exported_bag(exported):
     tr = reader.read(log_path, topics=[wcnav.logs.AGENT_STATE, wcnav.logs.GROUND_TRUTH, wcnav.logs.OBSERVATION]).trace()
     want = wcnav.evaluation.metrics.localization(tr.estimate, tr.odom, tr.truth, pf_aliases=False)["est_rmse_m"]
     assert ape.get_statistic(evo_metrics.StatisticsType.rmse) == pytest.approx(want, rel=1e-9)
+
+
+def test_an_agent_without_telemetry_exports_and_replays_without_its_topics(tmp_path, capsys):
+    wcnav.run("paper-fig3", engine="kinematic", out=tmp_path / "run", seed=0, plot=False,
+              overrides={"time_limit": 1.0, "agent.kind": "agent_fixtures:blind"})
+    assert cli.main(["export", str(tmp_path / "run" / "run.mcap"), "--format", "ros2", "--out", str(tmp_path / "bag")]) == 0
+    with Reader(tmp_path / "bag") as r:
+        topics = {c.topic for c in r.connections}
+    assert topics == set(EXPECTED_TYPES) - {"/odom", "/estimate", "/particles"}
+    b = bag.run(tmp_path / "bag", tmp_path / "bag" / "topics.toml", tmp_path / "bag" / "scenario.toml")
+    res = b.as_dict("topics.toml")
+    assert res["ground_truth"] and res["agent"]["kind"] == "agent_fixtures:blind"
+    assert sorted(res["unavailable"]) == ["est_final_error_m", "est_rmse_m", "odom_final_error_m", "odom_rmse_m"]
+    # exporting onto an existing folder is refused, as bad input
+    assert cli.main(["export", str(tmp_path / "run" / "run.mcap"), "--format", "ros2", "--out", str(tmp_path / "bag")]) == 2
+    assert "already exists" in capsys.readouterr().err
