@@ -373,6 +373,12 @@ def test_encoder_ticks_receive_stamps_and_odometry_truth(tmp_path):
     assert [s.name for s in b.scenario.sensors.layout] == ["front"]
     m_ = b.metrics()
     assert m_["truth_ticks"] == 31 and m_["odom_rmse_m"] < 0.01      # 0.2 m/s straight along x, as the truth
+    # start and end (bag time): ticks 6.0 .. 7.0 s; the first holds the latest reading before it (5.903 s)
+    m.write_text("start = 6.0\nend = 7.0\n" + m.read_text())
+    b = bag.run(tmp_path / "rec", m, "paper-fig3")
+    assert b.steps == 11 and b.world.ticks[0] == 6 * NS
+    assert b.world.encoders[0].tolist() == [math.floor(0.2 * 9 * 0.1 / r * tpr / (2 * math.pi))] * 2
+    assert b.streams["encoders"].counts.late == 11        # every tick's reading is 97 ms old > max_age 50 ms
 
 
 def test_evo_reads_the_exported_bag(exported):

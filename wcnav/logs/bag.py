@@ -166,17 +166,18 @@ class BagWorld:
     """The resampled recording as a world: ``reset()`` gives the first tick's TimeStep, ``step``
     the next whatever the action (open loop); ``ground_truth()`` the tick's truth pose."""
 
-    def __init__(self, streams: dict[str, Stream], tmap: topicmap.TopicMap, control_period: float, max_range: float):
+    def __init__(self, streams: dict[str, Stream], tmap: topicmap.TopicMap, control_period: float, max_range: float,
+                 source: str = "<bag>"):
         enc = streams["encoders"]
         if not enc.stamps:
-            raise ConfigError(f"topic {enc.topic}: no usable encoder readings in the bag")
+            raise ConfigError(f"{source}: topic {enc.topic}: no usable encoder readings")
         dt = int(round(control_period * 1e9))
         t0 = min(enc.stamps)
         if tmap.start is not None:
             t0 = max(t0, int(round(tmap.start * 1e9)))
         t1 = max(enc.stamps) if tmap.end is None else min(max(enc.stamps), int(round(tmap.end * 1e9)))
         if t1 < t0:
-            raise ConfigError(f"topic {enc.topic}: no encoder reading between start and end")
+            raise ConfigError(f"{source}: topic {enc.topic}: no encoder reading between start and end")
         self.ticks = t0 + dt * np.arange((t1 - t0) // dt + 1, dtype=np.int64)
         self.t0 = t0
         self.streams = streams
@@ -187,13 +188,15 @@ class BagWorld:
             st.index, st.counts = resample(st.stamps, self.ticks, int(round(st.max_age * 1e9)), st.counts)
         n = len(self.ticks)
         # encoders: a late tick holds the last value (cumulative counts)
+        # (before the first fresh one: the latest reading at or before the first tick, whatever its age)
         idx = enc.index
         enc_vals = np.zeros((n, 2), np.int64)
-        last = None
+        before = [k for k, t in enumerate(enc.stamps) if t <= t0]
+        last = enc.values[max(before, key=lambda k: enc.stamps[k])]
         for i in range(n):
             if idx[i] >= 0:
                 last = enc.values[idx[i]]
-            enc_vals[i] = last if last is not None else enc.values[int(np.argmin(enc.stamps))]
+            enc_vals[i] = last
         self.encoders = enc_vals
         sonars = [st for role, st in streams.items() if role.startswith("sonar")]
         self.ranges = np.full((n, len(sonars)), float(max_range))
@@ -321,7 +324,7 @@ def run(bag, topics, scenario, overrides: dict | None = None, seed: int = 0) -> 
     sc = scenario_for(scenario, tmap, overrides, seed)
     tpr = tmap.encoders.ticks_per_rev or sc.chair.errors.encoder_ticks_per_rev
     streams = read(bag, tmap, tpr, float(sc.sensors.max_range))
-    world = BagWorld(streams, tmap, float(sc.agent.control_period), float(sc.sensors.max_range))
+    world = BagWorld(streams, tmap, float(sc.agent.control_period), float(sc.sensors.max_range), str(bag))
     agent = registry.build(wcnav.AgentSpec.from_scenario(sc), seed)
     rec = _Record(world)
     rollout(world, agent, [rec, _Exhausted(world)], name=sc.name)
