@@ -31,7 +31,8 @@ class _Help(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         h = action.help or ""
-        if ("default" in h or not action.option_strings or action.default in (None, False, [])
+        if ("default" in h or not action.option_strings or action.default is None or action.default is False
+                or action.default == []
                 or action.default is argparse.SUPPRESS):
             return h
         return h + " (default: %(default)s)"
@@ -46,10 +47,10 @@ def _parser() -> argparse.ArgumentParser:
     def command(name, hlp):
         return sub.add_parser(name, help=hlp, description=hlp, formatter_class=_Help)
 
-    def overrides(q, what="scenario"):
+    def overrides(q, what="a scenario", example="agent.kind=paper"):
         q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help=f"override a {what} field (dotted key, TOML value; repeatable; default: none), "
-                            "e.g. agent.kind=paper")
+                       help=f"override {what} field (dotted key, TOML value; repeatable; default: none), "
+                            f"e.g. {example}")
 
     command("scenarios", "list shipped scenarios, suites and registered agents")
     command("agents", "list the registered agents (shipped and the wcnav.agents entry points)")
@@ -102,9 +103,12 @@ def _parser() -> argparse.ArgumentParser:
                                                     "start, target) the agent is built from (default: none)")
     q.add_argument("--seed", type=int, default=None, help="with --topics: the agent's seed (default: 0)")
     overrides(q)
-    q = command("render", "render a physics log to video")
+    q.add_argument("--trust-log", action="store_true",
+                   help="import and run the 'package.module:factory' agent the log's scenario names "
+                        "(default: refuse, exit 2; shipped and entry-point agents need no trust)")
+    q = command("render", "render a physics log to video (the model is rebuilt from the log's scenario)")
     q.add_argument("log", help="a run.mcap of a physics run")
-    q.add_argument("--out", required=True, help="the MP4 file to write")
+    q.add_argument("--out", required=True, help="the MP4 file to write (required)")
 
     x = command("export", "write a log for other tools (TUM files for evo; ros2: a rosbag2 folder, docs/ros2.md)")
     x.add_argument("log", help="a run.mcap")
@@ -115,7 +119,7 @@ def _parser() -> argparse.ArgumentParser:
 
     o = command("odometry", "validate odometry error models against physics")
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
-    overrides(o, "odometry-check")
+    overrides(o, "an odometry-check", "umbmark.side=3.0")
     o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
     return p
 
@@ -199,7 +203,8 @@ def _print_result(result: dict, out: Path):
     verdict = "PASSED" if result["passed"] else "FAILED"
     print(f"{result['scenario']} · {result['engine']} · seed {result['seed']}: {verdict} ({result['termination']})")
     keys = ("reached_target", "final_distance_m", "time_to_target_s", "collisions", "min_clearance_m",
-            "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip", "real_time_factor")
+            "spl", "danger_time_frac", "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip",
+            "real_time_factor")
     print(f"  {'agent':18s} {result['agent']['kind']} ({result['agent']['version']})")
     for k in keys:
         if k not in m:
@@ -235,12 +240,12 @@ def _cmd_replay(args) -> int:
     if args.topics is not None or args.scenario is not None:
         if args.topics is None or args.scenario is None:
             raise UsageError("wcnav replay: --topics and --scenario go together (a ROS 2 bag replay)")
-        from wcnav.logs import bag
+        from wcnav.logs import bag            # the scenario is the user's own file, as for wcnav run
         return bag.main(args.log, args.topics, args.scenario, config.parse_set_args(args.set), args.out,
                         seed=args.seed or 0)
     if args.seed is not None:
         raise UsageError("wcnav replay: --seed is for a ROS 2 bag replay (a log replays with its own seed)")
-    return commands.replay(args.log, config.parse_set_args(args.set), args.out)
+    return commands.replay(args.log, config.parse_set_args(args.set), args.out, trust=args.trust_log)
 
 
 def _cmd_render(args) -> int:
@@ -254,8 +259,8 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_odometry(args) -> int:
-    from wcnav.evaluation import odometry_check
-    return odometry_check.main(args)
+    from wcnav.evaluation import odometry
+    return odometry.main(args.config, args.set, args.out)
 
 
 def _cmd_report(args) -> int:

@@ -5,8 +5,9 @@ programme of segments — straight lines, turns on the spot, arcs, pauses — in
 (nominal wheel radius and track, with optional Borenstein corrections), the way a calibration
 run on a real chair is driven: it never sees the ground truth. Lines are followed with
 cross-track and heading feedback; every segment ends with a stop and a short pause, as in
-UMBmark. :func:`record` runs a driver (or any agent) in an environment and keeps, per control
-step, the truth, the encoder ticks, the odometry pose and the segment being driven.
+UMBmark. It is an agent of the agent protocol (its telemetry: odometry, segment, ``arrived``
+when done). :func:`record` runs it (or any agent) through the one rollout loop and keeps, per
+control step, the truth, the encoder ticks, the odometry pose and the segment being driven.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from wcnav.agent.kinematics import inverse, wrap
 from wcnav.agent.odometry import Odometry
+from wcnav.agent.protocol import Telemetry
 
 LINE, TURN, ARC, WAIT = "line", "turn", "arc", "wait"
 
@@ -27,6 +29,7 @@ class Segment:
     length: float = 0.0        # m (line, arc: along the path; negative = backwards)
     angle: float = 0.0         # rad (turn, arc; CCW positive)
     duration: float = 0.0      # s (wait)
+    cruise: float | None = None   # m/s (line, arc) or rad/s (turn); None: the driver's speed / yaw_rate
 
 
 def square(side: float, direction: str) -> list[Segment]:
@@ -45,8 +48,10 @@ def programme(name: str, p) -> list[Segment]:
         return [Segment(LINE, length=p.straight_length)]
     if name == "arc":
         return [Segment(ARC, length=p.arc_radius * p.arc_angle, angle=p.arc_angle)]
-    if name == "spin":
-        return [Segment(TURN, angle=p.spin_angle / 2), Segment(TURN, angle=p.spin_angle / 2)]
+    if name == "spin":          # two halves, one at each of ``spin_rates`` (rad/s)
+        rates = list(p.spin_rates) or [None]
+        return [Segment(TURN, angle=p.spin_angle / 2, cruise=rates[0]),
+                Segment(TURN, angle=p.spin_angle / 2, cruise=rates[-1])]
     if name in ("square_cw", "square_ccw"):
         return square(p.square_side, name.split("_")[1])
     raise ValueError(f"unknown manoeuvre {name!r}")
@@ -81,6 +86,11 @@ class Driver:
     @property
     def odometry_pose(self) -> np.ndarray:
         return self.odometry.pose.copy()
+
+    def telemetry(self) -> Telemetry:
+        """The odometry pose, the segment being driven, and ``arrived`` once the programme is done."""
+        return Telemetry(odometry=self.odometry_pose, mode="pause" if self._phase == "pause" else "drive",
+                         scalars={"segment": float(self.index)}, arrived=self.done)
 
     def _next(self):
         seg = self.segments[self.index]
@@ -138,7 +148,8 @@ class Driver:
             rem = abs(seg.angle) - math.copysign(1.0, seg.angle) * turned
             if rem <= 0.5 * abs(self.r) * dt + 1e-4:           # there, past it, or within half a step
                 return True, 0.0, 0.0
-            self.r = math.copysign(self._profile(self.r, rem, self.yaw_rate, self.yaw_accel, dt, 0.03), seg.angle)
+            cruise = self.yaw_rate if seg.cruise is None else seg.cruise
+            self.r = math.copysign(self._profile(self.r, rem, cruise, self.yaw_accel, dt, 0.03), seg.angle)
             return False, 0.0, self.r
         c, s = math.cos(th0), math.sin(th0)
         if seg.kind == LINE:
@@ -148,7 +159,8 @@ class Driver:
             rem = abs(seg.length) - sign * along
             if rem <= 0.5 * abs(self.u) * dt + 1e-4:
                 return True, 0.0, 0.0
-            self.u = sign * self._profile(self.u, rem, self.speed, self.accel, dt, 0.02)
+            cruise = self.speed if seg.cruise is None else seg.cruise
+            self.u = sign * self._profile(self.u, rem, cruise, self.accel, dt, 0.02)
             e_th = wrap(th - th0)
             r = -1.5 * e_th - 2.0 * cross * sign      # heading and cross-track feedback
             return False, self.u, float(np.clip(r, -0.3, 0.3))
@@ -159,7 +171,7 @@ class Driver:
         rem = rem_angle * abs(R)
         if rem <= 0.5 * abs(self.u) * dt + 1e-4:
             return True, 0.0, 0.0
-        self.u = self._profile(self.u, rem, self.speed, self.accel, dt, 0.02)
+        self.u = self._profile(self.u, rem, self.speed if seg.cruise is None else seg.cruise, self.accel, dt, 0.02)
         radial = math.hypot(x - cx, y - cy) - abs(R)
         heading_ref = math.atan2(y - cy, x - cx) + math.copysign(math.pi / 2, seg.angle)
         r = self.u / R + math.copysign(1.0, seg.angle) * 1.0 * radial - 1.5 * wrap(th - heading_ref)   # outside: turn in
@@ -198,24 +210,32 @@ class Recording:
         return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "termination"}
 
 
-def record(env, agent, max_steps: int = 100000) -> Recording:
-    """Run ``agent`` in ``env`` until it is done or the episode ends."""
-    rec = Recording()
-    ts = env.reset()
-    for _ in range(max_steps):
-        action = agent(ts)
-        gt = env.ground_truth()
+class Recorder:
+    """An observer of :func:`wcnav.evaluation.rollout.rollout` that keeps a :class:`Recording`:
+    the world's truth and encoder ticks, the agent's odometry (its telemetry) and segment."""
+
+    def __init__(self):
+        self.recording = Recording()
+
+    def step(self, ts, action, tel, gt):
+        rec = self.recording
         rec.t.append(float(ts.observation["time"]))
-        rec.truth.append((gt["x"], gt["y"], gt["theta"]))
+        rec.truth.append((gt.x, gt.y, gt.theta))
         rec.ticks.append(np.asarray(ts.observation["encoders"]).copy())
-        rec.odom.append(tuple(agent.odometry_pose))
-        rec.segment.append(getattr(agent, "index", 0))
-        if "wheel_angles" in gt:
-            rec.wheel_angles.append(tuple(gt["wheel_angles"]))
-        if ts.last() or getattr(agent, "done", False):
-            rec.termination = gt.get("termination") or ("done" if getattr(agent, "done", False) else None)
-            break
-        ts = env.step(action)
-    if rec.termination == "diverged":
-        raise RuntimeError(f"the simulation diverged: {env.ground_truth().get('divergence')}")
-    return rec
+        rec.odom.append(tuple(tel.odometry))
+        rec.segment.append(int(tel.scalars.get("segment", 0)))
+        rec.wheel_angles.append(tuple(gt.wheel_angles))
+
+    def end(self, gt):
+        self.recording.termination = gt.termination
+
+
+def record(env, agent) -> Recording:
+    """Run ``agent`` (a :class:`Driver`, or any agent whose telemetry gives its odometry) in
+    ``env`` through the rollout loop until it is done (telemetry ``arrived``) or the episode ends."""
+    from wcnav.evaluation.rollout import rollout
+    rec = Recorder()
+    episode = rollout(env, agent, [rec])
+    if rec.recording.termination is None and episode.arrived:
+        rec.recording.termination = "done"
+    return rec.recording

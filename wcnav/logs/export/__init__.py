@@ -1,8 +1,8 @@
 """``wcnav export LOG --format FORMAT --out DIR``: a run log for other tools.
 
-Formats: ``ros2`` (:mod:`wcnav.logs.export.ros2`: a rosbag2 folder, MCAP storage, ROS 2 message
-types, for ``ros2 bag``, RViz, Foxglove and the ROS tools; docs/ros2.md) and ``tum`` (trajectory
-files for evo; being added in its own module).
+Formats: ``tum`` (:mod:`wcnav.logs.export.tum`: the trajectories, for evo and the TUM RGB-D
+tools) and ``ros2`` (:mod:`wcnav.logs.export.ros2`: a rosbag2 folder, MCAP storage, ROS 2
+message types, for ``ros2 bag``, RViz, Foxglove and the ROS tools; docs/ros2.md).
 """
 from __future__ import annotations
 
@@ -18,12 +18,20 @@ def export(log_path, fmt: str, out):
     from wcnav.logs import reader
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
-    if fmt != "ros2":
-        raise ConfigError(f"--format {fmt}: not available in this version of wcnav")
-    from wcnav.logs.export import ros2
-    log = reader.read(log_path, topics=ros2.TOPICS)
+    if fmt == "ros2":                           # a rosbag2 folder is written new: no mkdir here
+        from wcnav.logs.export import ros2
+        log = reader.read(log_path, topics=ros2.TOPICS)
+        log.run                                 # ConfigError if not a wcnav run log
+        return ros2.write(log, Path(out)), log
+    from wcnav.logs.export import tum
+    log = reader.read(log_path, topics=tum.TOPICS)
     log.run                                     # ConfigError if not a wcnav run log
-    return ros2.write(log, Path(out)), log
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"{out}: cannot create the output folder ({e.strerror or e})") from None
+    return tum.write(log, out), log
 
 
 def main(args) -> int:
