@@ -67,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--log-particles", default="every", metavar="every|N|none",
                    help="log all particles, an evenly spaced subsample of N, or none")
     r.add_argument("--no-log", action="store_true", help="write no run.mcap (default: write it)")
+    r.add_argument("--log-format", choices=("mcap", "ros2"), default="mcap",
+                   help="ros2: also write OUT/rosbag2/, the log as a ROS 2 bag (docs/ros2.md)")
 
     s = command("suite", "run a batch suite")
     s.add_argument("suite", help="shipped name or path of a suite TOML file")
@@ -90,9 +92,16 @@ def _parser() -> argparse.ArgumentParser:
     q = command("plot", "plot a log: trajectory, errors, ranges")
     q.add_argument("log", help="a run.mcap")
     q.add_argument("--out", default=None, help="output folder (default: the log's folder)")
-    q = command("replay", "re-run the agent (or another: --set agent.kind=...) on a log's observations")
-    q.add_argument("log", help="a run.mcap")
-    q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log)")
+    q = command("replay", "re-run the agent (or another: --set agent.kind=...) on a log's observations, "
+                          "or run an agent on a ROS 2 bag (--topics, --scenario)")
+    q.add_argument("log", help="a run.mcap, or a rosbag2 folder with --topics")
+    q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log; "
+                                               "for a bag: BAG-replay/ beside it)")
+    q.add_argument("--topics", default=None, metavar="MAP.toml",
+                   help="replay a ROS 2 bag: the file naming its topics (docs/ros2.md; default: a wcnav log)")
+    q.add_argument("--scenario", default=None, help="with --topics: the scenario (known map, nominal chair, "
+                                                    "start, target) the agent is built from (default: none)")
+    q.add_argument("--seed", type=int, default=None, help="with --topics: the agent's seed (default: 0)")
     overrides(q)
     q.add_argument("--trust-log", action="store_true",
                    help="import and run the 'package.module:factory' agent the log's scenario names "
@@ -101,9 +110,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write (required)")
 
-    x = command("export", "write a log's trajectories for other tools (TUM files for evo)")
+    x = command("export", "write a log for other tools (TUM files for evo; ros2: a rosbag2 folder, docs/ros2.md)")
     x.add_argument("log", help="a run.mcap")
-    x.add_argument("--format", choices=("tum",), default="tum", help="file format")
+    x.add_argument("--format", choices=("tum", "ros2"), default="tum", help="file format")
     x.add_argument("--out", required=True, help="output folder")
     h = command("report", "(re)build report.html of a suite's results or of one run")
     h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder (results.jsonl) or a run's folder (result.json)")
@@ -112,6 +121,15 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
     overrides(o, "an odometry-check", "umbmark.side=3.0")
     o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
+
+    n = command("sensors", "fit the filter's beam sonar model to physics (EM)")
+    n.add_argument("scenarios", nargs="*", default=["paper-fig3", "paper-fig4", "paper-fig5", "hallway"],
+                   help="shipped names or paths (default: paper-fig3 paper-fig4 paper-fig5 hallway)")
+    n.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of each scenario")
+    n.add_argument("--engine", choices=ENGINES, default="physics", help="the world the readings come from")
+    overrides(n)
+    n.add_argument("--jobs", type=int, default=1, help="runs at once")
+    n.add_argument("--out", default=None, help="output folder (default runs/sensors)")
     return p
 
 
@@ -165,6 +183,8 @@ def _cmd_run(args) -> int:
     overrides = config.parse_set_args(args.set)
     lp = check_log_particles(args.log_particles, "--log-particles")
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-{args.engine}-s{args.seed}"
+    if args.log_format == "ros2" and args.no_log:
+        raise UsageError("wcnav run: --log-format ros2 needs the log (drop --no-log)")
     interactive = sys.stderr.isatty() and not os.environ.get("CI")
     progress = None
     bar = None
@@ -181,6 +201,9 @@ def _cmd_run(args) -> int:
         if bar is not None:
             bar.stop()
     _print_result(result, out)
+    if args.log_format == "ros2" and result.get("log"):
+        from wcnav.logs.export import ros2
+        print(f"  wrote {ros2.export_run(out / result['log'], out / 'rosbag2')}/ (ROS 2 bag)")
     return EXIT_PASS if result["passed"] else EXIT_FAIL
 
 
@@ -223,6 +246,14 @@ def _cmd_plot(args) -> int:
 def _cmd_replay(args) -> int:
     from wcnav import config
     from wcnav.logs import commands
+    if args.topics is not None or args.scenario is not None:
+        if args.topics is None or args.scenario is None:
+            raise UsageError("wcnav replay: --topics and --scenario go together (a ROS 2 bag replay)")
+        from wcnav.logs import bag            # the scenario is the user's own file, as for wcnav run
+        return bag.main(args.log, args.topics, args.scenario, config.parse_set_args(args.set), args.out,
+                        seed=args.seed or 0)
+    if args.seed is not None:
+        raise UsageError("wcnav replay: --seed is for a ROS 2 bag replay (a log replays with its own seed)")
     return commands.replay(args.log, config.parse_set_args(args.set), args.out, trust=args.trust_log)
 
 
@@ -241,6 +272,11 @@ def _cmd_odometry(args) -> int:
     return odometry.main(args.config, args.set, args.out)
 
 
+def _cmd_sensors(args) -> int:
+    from wcnav.evaluation import sensor_fit
+    return sensor_fit.main(args)
+
+
 def _cmd_report(args) -> int:
     from wcnav.evaluation import html_report
     return html_report.main(args)
@@ -248,8 +284,8 @@ def _cmd_report(args) -> int:
 
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report,
-            "export": _cmd_export}
+            "render": _cmd_render, "odometry": _cmd_odometry, "sensors": _cmd_sensors,
+            "report": _cmd_report, "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:

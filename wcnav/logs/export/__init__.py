@@ -1,6 +1,8 @@
-"""``wcnav export LOG --format FORMAT --out DIR``: a run log's trajectories for other tools.
+"""``wcnav export LOG --format FORMAT --out DIR``: a run log for other tools.
 
-Formats: ``tum`` (:mod:`wcnav.logs.export.tum`, for evo and the TUM RGB-D tools).
+Formats: ``tum`` (:mod:`wcnav.logs.export.tum`: the trajectories, for evo and the TUM RGB-D
+tools) and ``ros2`` (:mod:`wcnav.logs.export.ros2`: a rosbag2 folder, MCAP storage, ROS 2
+message types, for ``ros2 bag``, RViz, Foxglove and the ROS tools; docs/ros2.md).
 """
 from __future__ import annotations
 
@@ -8,14 +10,19 @@ from pathlib import Path
 
 from wcnav.config import ConfigError
 
-FORMATS = ("tum",)
+FORMATS = ("tum", "ros2")
 
 
 def export(log_path, fmt: str, out):
-    """Write the log's trajectories in ``fmt`` under ``out``; return (files written, the log)."""
+    """Write the log in ``fmt`` under ``out``; return (files written, the log)."""
     from wcnav.logs import reader
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    if fmt == "ros2":                           # a rosbag2 folder is written new: no mkdir here
+        from wcnav.logs.export import ros2
+        log = reader.read(log_path, topics=ros2.TOPICS)
+        log.run                                 # ConfigError if not a wcnav run log
+        return ros2.write(log, Path(out)), log
     from wcnav.logs.export import tum
     log = reader.read(log_path, topics=tum.TOPICS)
     log.run                                     # ConfigError if not a wcnav run log
