@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -182,9 +181,9 @@ def bench_suite(tmp: Path) -> dict:
 
 
 def bench_memory(tmp: Path) -> dict:
-    code = ("import json, resource, wcnav; r = wcnav.run('paper-fig5', engine='physics', out=%r, plot=False); "
-            "print(json.dumps([r['metrics']['sim_time_s'], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))"
-            % str(tmp / "rss"))
+    code = (f"import json, resource, wcnav; r = wcnav.run('paper-fig5', engine='physics', out={str(tmp / 'rss')!r}, "
+            "plot=False); "
+            "print(json.dumps([r['metrics']['sim_time_s'], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     sim, rss_kb = json.loads(res.stdout.strip().splitlines()[-1])
     size = (tmp / "rss" / "run.mcap").stat().st_size / 1e6

@@ -53,9 +53,9 @@ def regenerate() -> None:
     sub = next(a for a in cli._parser()._actions if isinstance(a, argparse._SubParsersAction))
     text = DOC.read_text()
     for name, parser in sub.choices.items():
-        pattern = r"(### `wcnav %s`\n\n```\n)(.*?)(```)" % name
+        pattern = rf"(### `wcnav {name}`\n\n```\n)(.*?)(```)"
         if re.search(pattern, text, re.S):
-            text = re.sub(pattern, lambda m: m.group(1) + parser.format_help() + m.group(3), text, flags=re.S)
+            text = re.sub(pattern, lambda m, parser=parser: m.group(1) + parser.format_help() + m.group(3), text, flags=re.S)
         else:
             text += f"\n### `wcnav {name}`\n\n```\n{parser.format_help()}```\n"
     DOC.write_text(text)

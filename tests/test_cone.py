@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import shapely
 from shapely.geometry import Point, Polygon
-
 from test_geometry import random_map
+
 from wcnav import config, geometry
 
 DENSE = 2001

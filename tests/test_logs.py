@@ -289,8 +289,8 @@ def test_killed_run_leaves_a_readable_prefix(tmp_path, capsys):
     full = _raw_messages(ref / "run.mcap")
     cut = defaultdict(list)
     with open(mcap, "rb") as f:
-        from mcap.stream_reader import StreamReader
         from mcap.records import Channel, Message
+        from mcap.stream_reader import StreamReader
         channels = {}
         try:
             for rec in StreamReader(f).records:

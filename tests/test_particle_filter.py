@@ -94,11 +94,12 @@ def test_beam_em_recovers_known_mixture_weights():
 
 def test_beam_density_integrates_to_one_and_matches_the_filter_kernel():
     from scipy.integrate import quad
+
     from wcnav.agent.particle_filter import beam_density
     from wcnav.evaluation import sensor_fit
     b = config.BeamModel()
     for zs in (0.3, 1.7, 3.9):
-        cont, _ = quad(lambda z: float(beam_density(z, zs, b, 4.0)), 0.0, 4.0, points=[zs], limit=200)
+        cont, _ = quad(lambda z, zs=zs: float(beam_density(z, zs, b, 4.0)), 0.0, 4.0, points=[zs], limit=200)
         assert cont + b.z_max == pytest.approx(1.0, abs=1e-6)
         z = np.linspace(0, 4.0, 50)
         p = sensor_fit.component_densities(z, np.full(50, zs), b.sigma_hit, b.lambda_short, 4.0)

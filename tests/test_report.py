@@ -16,7 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wcnav import cli, config
-from wcnav.evaluation import axes, html_report, report, svg as svg_mod
+from wcnav.evaluation import axes, html_report, report
+from wcnav.evaluation import svg as svg_mod
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 REQUIRE = bool(os.environ.get("WCNAV_REQUIRE_BROWSER"))        # set by .ci/run: absence is a failure

@@ -59,7 +59,7 @@ def test_export_read_back_by_rosbags(exported):
     steps = [t for t, _ in obs]
     msgs = defaultdict(list)
     assert "storage_identifier: mcap" in (bag_dir / "metadata.yaml").read_text()
-    from mcap.reader import make_reader                 # what Foxglove sees: a ROS 2 profile MCAP
+    from mcap.reader import make_reader  # what Foxglove sees: a ROS 2 profile MCAP
     with open(bag_dir / "bag.mcap", "rb") as f:
         mr = make_reader(f)
         summary = mr.get_summary()
@@ -85,7 +85,7 @@ def test_export_read_back_by_rosbags(exported):
         np.testing.assert_allclose(js.position, np.asarray(o["encoders"]) * 2 * math.pi / tpr, rtol=1e-15)
         assert list(cmd.velocity) == states[t]["action"]
     for j, sensor in enumerate(s.layout):
-        for (t, o), (_, m) in zip(obs, msgs[f"/sonar/{sensor.name}"]):
+        for (_t, o), (_, m) in zip(obs, msgs[f"/sonar/{sensor.name}"]):
             assert m.radiation_type == T["sensor_msgs/msg/Range"].ULTRASOUND
             assert m.header.frame_id == f"sonar/{sensor.name}"
             assert m.field_of_view == pytest.approx(2 * s.cone_half_angle, rel=1e-6)
@@ -307,7 +307,7 @@ def test_resample_is_the_latest_reading_not_older_than_max_age(stamps, max_age):
     ticks = list(range(0, 3001, 100))
     idx, c = resample(stamps, ticks, max_age)
     naive = _naive(sorted(set(stamps)), ticks, max_age)
-    for i, got, want in zip(ticks, idx, naive):
+    for _i, got, want in zip(ticks, idx, naive):
         if want is None or not want[1]:
             assert got == -1
         else:

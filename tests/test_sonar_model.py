@@ -3,9 +3,9 @@ import math
 
 import numpy as np
 import pytest
-
 from test_geometry import random_map
-from wcnav import config, geometry
+
+from wcnav import config
 from wcnav.world import kinematic, physics, sensors
 
 FRONT = [{"name": "f", "x": 0.7, "y": 0.0, "bearing": 0.0}]

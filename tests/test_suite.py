@@ -33,7 +33,7 @@ def comparable(path):
     for r in lines:
         for k in ("wall_time_s", "real_time_factor"):
             r["metrics"].pop(k, None)
-    return sorted((json.dumps(r, sort_keys=True) for r in lines))
+    return sorted(json.dumps(r, sort_keys=True) for r in lines)
 
 
 def test_same_results_with_1_and_2_jobs_and_dask(tmp_path, undisturbed):
@@ -177,7 +177,7 @@ def test_a_run_that_kills_its_worker_every_time_is_an_error_then_resume_runs_it(
     assert "signal 9 (SIGKILL)" in e["error"]["reason"]
     assert all(r["status"] == "passed" for i, r in by_id.items() if i != bad)
     assert suite_mod.exit_status(rs) == suite_mod.EXIT_ERRORS
-    import psutil                                  # every run's process was reaped: no zombie
+    import psutil  # every run's process was reaped: no zombie
     assert [c for c in psutil.Process().children(recursive=True) if c.status() == psutil.STATUS_ZOMBIE] == []
     # counted apart: the pass rate is over the 3 verdicts, JUnit has one <error> and no <failure>
     row, = report.summary_rows(rs)
@@ -276,7 +276,7 @@ def _certificates(folder):
     from cryptography.hazmat.primitives.asymmetric import ec
     from cryptography.x509.oid import NameOID
 
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
 
     def cert(subject, issuer, key, sign_key, ca):
         b = (x509.CertificateBuilder().subject_name(subject).issuer_name(issuer).public_key(key.public_key())

@@ -249,7 +249,7 @@ def _cmd_replay(args) -> int:
     if args.topics is not None or args.scenario is not None:
         if args.topics is None or args.scenario is None:
             raise UsageError("wcnav replay: --topics and --scenario go together (a ROS 2 bag replay)")
-        from wcnav.logs import bag            # the scenario is the user's own file, as for wcnav run
+        from wcnav.logs import bag  # the scenario is the user's own file, as for wcnav run
         return bag.main(args.log, args.topics, args.scenario, config.parse_set_args(args.set), args.out,
                         seed=args.seed or 0)
     if args.seed is not None:

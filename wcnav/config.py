@@ -12,7 +12,7 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -97,7 +97,7 @@ class Cylinder(Strict):
     surface: Surface = Field("rough", description=SURFACE_DOC + "; a cylinder is curved: rough by default")
 
 
-Obstacle = Annotated[Union[Wall, Box, Cylinder], Field(discriminator="kind")]
+Obstacle = Annotated[Wall | Box | Cylinder, Field(discriminator="kind")]
 
 
 class FrictionPatch(Strict):
@@ -598,7 +598,7 @@ def scenario_from_dict(data: dict, source: str = "<scenario>") -> Scenario:
         raise ConfigError(_one_line(source, e)) from None
 
 
-def load_scenario(scenario: "str | Path | Scenario", overrides: dict[str, Any] | None = None,
+def load_scenario(scenario: str | Path | Scenario, overrides: dict[str, Any] | None = None,
                   seed: int | None = None) -> Scenario:
     """Load, override, (for generator families, generate with ``seed``) and validate a scenario."""
     if isinstance(scenario, Scenario):

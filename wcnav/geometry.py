@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numba
 import numpy as np
@@ -486,7 +486,7 @@ class Map:
     circles: np.ndarray
 
     @classmethod
-    def from_obstacles(cls, obstacles: Iterable, known_only: bool = False) -> "Map":
+    def from_obstacles(cls, obstacles: Iterable, known_only: bool = False) -> Map:
         rects, circles = [], []
         for ob in obstacles:
             if known_only and not ob.known:
@@ -605,11 +605,11 @@ class Sonar:
         self._subsets: dict = {}
 
     @classmethod
-    def from_config(cls, sensors) -> "Sonar":
+    def from_config(cls, sensors) -> Sonar:
         return cls(sensors.layout, sensors.max_range, sensors.cone_half_angle, sensors.rays_per_cone,
                    getattr(sensors, "cone", "exact"))
 
-    def with_cone(self, cone: str) -> "Sonar":
+    def with_cone(self, cone: str) -> Sonar:
         """The same sensors read with another cone (``"exact"`` or ``"rays"``)."""
         other = copy.copy(self)
         other.cone = cone

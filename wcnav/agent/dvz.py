@@ -40,7 +40,7 @@ class Zone:
     ay: float = 0.0
 
     @classmethod
-    def for_speed(cls, u: float, p) -> "Zone":
+    def for_speed(cls, u: float, p) -> Zone:
         """Eq. (5)."""
         cx = p.lambda_cx * u * u + p.cx_min
         return cls(cx=cx, cy=p.cy_ratio * cx, ax=p.ax_ratio * cx, ay=0.0)
@@ -92,7 +92,7 @@ def polar_bins(px, py, n_bins: int):
     return rho, beta
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _sector_centres(n_bins: int) -> np.ndarray:
     edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
     return 0.5 * (edges[:-1] + edges[1:])

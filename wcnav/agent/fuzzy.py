@@ -55,11 +55,12 @@ class RuleBase:
     text: str
 
     @classmethod
-    def load(cls, name_or_path: str = "default") -> "RuleBase":
+    def load(cls, name_or_path: str = "default") -> RuleBase:
         path = paths.data_dir() / "fuzzy_rules.toml" if name_or_path == "default" else Path(name_or_path)
         text = path.read_text()
         raw = tomllib.loads(text)
-        term = lambda t: (t["shape"], tuple(float(p) for p in t["points"]))
+        def term(t: dict) -> tuple[str, tuple[float, ...]]:
+            return t["shape"], tuple(float(p) for p in t["points"])
         d_terms = {k: term(v) for k, v in raw["inputs"]["d"]["terms"].items()}
         phi_terms = {k: term(v) for k, v in raw["inputs"]["phi"]["terms"].items()}
         rules = []

@@ -30,8 +30,7 @@ import math
 from collections import deque
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
-from filterpy.kalman import unscented_transform
+from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.stats import chi2
 

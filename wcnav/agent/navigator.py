@@ -18,8 +18,8 @@ from wcnav import geometry
 from wcnav.agent import dvz
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
-from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.localizers import ParticleLocalizer
+from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.perception import RangePerception
 from wcnav.agent.protocol import Telemetry
 

@@ -75,7 +75,7 @@ class Systematic:
     integration: str = "euler"
 
     @classmethod
-    def from_config(cls, mm) -> "Systematic":
+    def from_config(cls, mm) -> Systematic:
         """From a ``config.MotionModel`` (None: the nominal chair)."""
         if mm is None:
             return cls()
@@ -171,7 +171,7 @@ class Odometry:
     corrections c_L, c_R, E_b applied to the nominal values ((1, 1, 1): the nominal chair)."""
 
     def __init__(self, pose, wheel_radius: float, track: float, ticks_per_rev: int,
-                 scales: "Systematic | tuple[float, float, float]" = (1.0, 1.0, 1.0)):
+                 scales: Systematic | tuple[float, float, float] = (1.0, 1.0, 1.0)):
         self.model = scales if isinstance(scales, Systematic) else Systematic(*map(float, scales))
         self.radius = float(wheel_radius)
         self.track = float(track) * self.model.track_scale

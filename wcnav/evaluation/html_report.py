@@ -17,13 +17,13 @@ import json
 import math
 import platform
 from collections import Counter, defaultdict
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata, resources
 from pathlib import Path
 
 import numpy as np
 
-from wcnav.evaluation.svg import decimate, number, box_chart, density_png, line_chart, trajectory_svg
+from wcnav.evaluation.svg import box_chart, decimate, density_png, line_chart, number, trajectory_svg
 
 # figures show these when present (the table shows every metric whatever its name)
 MAIN_METRICS = ("final_distance_m", "min_clearance_m", "time_to_target_s", "path_length_m")
@@ -513,12 +513,12 @@ def suite_html(results, meta: dict, out: Path, scenarios: _Scenarios | None = No
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
 
 
 def _mtime(p: Path) -> str:
     try:
-        return datetime.fromtimestamp(p.stat().st_mtime, timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+        return datetime.fromtimestamp(p.stat().st_mtime, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     except OSError:
         return "?"
 

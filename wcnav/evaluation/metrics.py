@@ -15,7 +15,7 @@ import numpy as np
 
 from wcnav.agent.navigator import AVOID, GOAL
 from wcnav.evaluation import consistency, navigation
-from wcnav.evaluation import localization as trajectory   # evo's errors (this module has a localization())
+from wcnav.evaluation import localization as trajectory  # evo's errors (this module has a localization())
 
 SWITCH_MODES = [GOAL, AVOID]       # a mode switch: between these two (the paper's hysteresis)
 

@@ -87,7 +87,7 @@ def fit_beam(z, z_star, max_range: float, init: config.BeamModel | None = None, 
     w = np.array([b.z_hit, b.z_short, b.z_max, b.z_rand], float)
     sigma, lam = b.sigma_hit, b.lambda_short
     last = -np.inf
-    for it in range(1, iterations + 1):
+    for it in range(1, iterations + 1):  # noqa: B007 -- the count is returned after the loop
         p = component_densities(z, z_star, sigma, lam, max_range) * w[:, None]
         total = p.sum(axis=0)
         ll = float(np.mean(np.log(total + 1e-300)))

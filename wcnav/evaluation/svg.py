@@ -81,18 +81,22 @@ def trajectory_svg(sc, tracks, raster=None, width: int = 520, note: str = "") ->
               for xy, *rest in ((np.asarray(t[0], float).reshape(-1, 2), *t[1:]) for t in tracks)]
     xs, ys = [], []
     for p, _ in polys:
-        xs += list(p[:, 0]); ys += list(p[:, 1])
+        xs += list(p[:, 0])
+        ys += list(p[:, 1])
     for (cx, cy), r, _ in circles:
-        xs += [cx - r, cx + r]; ys += [cy - r, cy + r]
+        xs += [cx - r, cx + r]
+        ys += [cy - r, cy + r]
     for xy, *_ in tracks:
         if len(xy):
             xs += [float(np.min(xy[:, 0])), float(np.max(xy[:, 0]))]
             ys += [float(np.min(xy[:, 1])), float(np.max(xy[:, 1]))]
     if sc is not None:
-        xs += [sc.start.x, sc.target.x]; ys += [sc.start.y, sc.target.y]
+        xs += [sc.start.x, sc.target.x]
+        ys += [sc.start.y, sc.target.y]
     if raster is not None:
         x0, x1, y0, y1 = raster[1]
-        xs += [x0, x1]; ys += [y0, y1]
+        xs += [x0, x1]
+        ys += [y0, y1]
     if not xs:
         return '<p class="muted">no trajectory recorded</p>'
     x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
@@ -226,7 +230,7 @@ def box_chart(groups, ylabel: str, height: int = 260) -> str:
     x = ml + 10
     for label, series in groups:
         gx = x
-        for j, (name, colour, v) in enumerate(series):
+        for name, colour, v in series:
             cx = x + slot / 2
             if len(v):
                 q1, med, q3, lw, hw = _box_stats(v)

@@ -54,6 +54,7 @@ def _yaw(q) -> float:
 
 def _open(bag: Path):
     from rosbags.highlevel import AnyReader
+
     from wcnav.logs.export.ros2 import typestore
     if not bag.exists():
         raise ConfigError(f"{bag}: no such file or folder")

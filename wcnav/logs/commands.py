@@ -17,7 +17,6 @@ from wcnav import status
 from wcnav.logs import reader
 
 
-
 def _kb(n: int) -> str:
     return f"{n / 1e6:.2f} MB" if n >= 1e6 else f"{n / 1e3:.1f} kB"
 
@@ -193,7 +192,7 @@ def replay(log_path, overrides: dict | None = None, out=None, trust: bool = Fals
     print(f"what-if replay of {what}, {rp.steps} steps, with {ov} (open loop: logged observations)")
     print(f"  {'':18s} {'logged':>10s} {'replayed':>10s}")
     for k in ("est_rmse_m", "est_final_error_m", "odom_rmse_m", "odom_final_error_m"):
-        fmt = lambda m: f"{m[k]:10.4f}" if k in m else f"{'n/a':>10s}"  # noqa: E731
+        fmt = lambda m, k=k: f"{m[k]:10.4f}" if k in m else f"{'n/a':>10s}"  # noqa: E731
         print(f"  {k:18s} {fmt(lg)} {fmt(rp_m)}")
     if res["unavailable"]:
         print(f"  not available for agent {rp.agent['kind']!r}: {', '.join(res['unavailable'])}")

@@ -44,8 +44,21 @@ from wcnav.logs import schemas
 from wcnav.logs.particles import check_log_particles, subsample
 from wcnav.logs.scene import compiled_model, map_scene
 from wcnav.logs.sink import Sink, compression_type, dumps
-from wcnav.logs.wire import (color, f64, ld, line, point_records, pose, pose_records, string, timestamp,
-                             uint, varint, vec3, yaw_quat)
+from wcnav.logs.wire import (
+    color,
+    f64,
+    ld,
+    line,
+    point_records,
+    pose,
+    pose_records,
+    string,
+    timestamp,
+    uint,
+    varint,
+    vec3,
+    yaw_quat,
+)
 
 
 class _InProcess(Writer):
@@ -114,7 +127,7 @@ class RunLogWriter:
         obs_spec = env.observation_spec()
         self._obs_keys = list(obs_spec.keys())
         dtypes = {k: np.dtype(s.dtype).str for k, s in obs_spec.items()}
-        self.started = _dt.datetime.now(_dt.timezone.utc)
+        self.started = _dt.datetime.now(_dt.UTC)
 
         # -- metadata and attachments, outside chunks: written first, so even a run killed at
         # once leaves a file that says what it was
@@ -348,7 +361,7 @@ class RunLogWriter:
                 "last_time_s": repr(self.last_time_ns / 1e9) if self.last_time_ns is not None else "",
                 "termination": str(self._termination or ""),
                 "collisions": str(self._collisions),
-                "end_time": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds"),
+                "end_time": _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds"),
                 "log_overhead_s": f"{self.step_seconds:.6f}",
             })
             self._w.finish()

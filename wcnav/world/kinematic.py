@@ -37,7 +37,6 @@ from wcnav.config import Scenario
 from wcnav.world import sensors
 from wcnav.world.truth import GroundTruth
 
-
 CLEARANCE, MIN_CLEARANCE, CONTACT, COLLISIONS, MAX_SLIP = range(5)     # the truth array
 
 

@@ -35,8 +35,8 @@ from dm_control.suite import base
 from dm_env import specs
 
 from wcnav import geometry
-from wcnav.geometry import EDGE_COLS, EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y
 from wcnav.config import ConfigError, Scenario, load_scenario
+from wcnav.geometry import EDGE_COLS, EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y
 from wcnav.world import arena, kinematic, sensors
 from wcnav.world.truth import GroundTruth
 
@@ -107,7 +107,7 @@ class Physics(mujoco.Physics):
     """MuJoCo physics of one arena, with small accessors for the chair and its sensors."""
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario, seed: int = 0) -> "Physics":
+    def from_scenario(cls, scenario: Scenario, seed: int = 0) -> Physics:
         model = arena.build(scenario, seed=seed)
         physics = cls.from_xml_string(model.to_xml_string(), assets=model.get_assets())
         physics._bind(scenario)

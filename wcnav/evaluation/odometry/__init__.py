@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from wcnav.config import load_scenario, parse_set_args
 from wcnav.agent import odometry as odo
+from wcnav.config import load_scenario, parse_set_args
 from wcnav.evaluation import error_model, umbmark
 from wcnav.evaluation.odometry import analysis, experiments, report
 from wcnav.evaluation.odometry.config import OdometryConfig, load_config

@@ -21,11 +21,11 @@ def export(log_path, fmt: str, out):
     if fmt == "ros2":                           # a rosbag2 folder is written new: no mkdir here
         from wcnav.logs.export import ros2
         log = reader.read(log_path, topics=ros2.TOPICS)
-        log.run                                 # ConfigError if not a wcnav run log
+        log.run  # noqa: B018 -- the property raises ConfigError if this is not a wcnav run log
         return ros2.write(log, Path(out)), log
     from wcnav.logs.export import tum
     log = reader.read(log_path, topics=tum.TOPICS)
-    log.run                                     # ConfigError if not a wcnav run log
+    log.run  # noqa: B018 -- the property raises ConfigError if this is not a wcnav run log
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
