@@ -45,7 +45,8 @@ class Telemetry:
     arrived: bool | None = None                 # the agent believes it has arrived
 
     # the fields and the JSON type of each, from which the log's /agent/state schema is made
-    KINDS: ClassVar[dict[str, str]] = {"estimate": "pose", "estimate_cov": "matrix", "odometry": "pose", "particles": "matrix",
+    KINDS: ClassVar[dict[str, str]] = {
+             "estimate": "pose", "estimate_cov": "matrix", "odometry": "pose", "particles": "matrix",
              "weights": "vector", "mode": "string", "events": "strings", "zone": "matrix",
              "scalars": "numbers", "arrived": "boolean"}
 

@@ -28,7 +28,8 @@ class GroundTruth:
     pitch: float = 0.0            # rad (0 in the kinematic world)
     divergence: str | None = None # why the simulation diverged (a MuJoCo warning), if it did
 
-    DESCRIPTIONS: ClassVar[dict[str, str]] = {"x": "m, true pose, world frame", "y": "m", "theta": "rad", "v": "m/s, linear speed",
+    DESCRIPTIONS: ClassVar[dict[str, str]] = {
+                    "x": "m, true pose, world frame", "y": "m", "theta": "rad", "v": "m/s, linear speed",
                     "omega": "rad/s, yaw rate", "in_contact": "touched an obstacle during the last control step",
                     "collisions": "rising edges of contact so far", "clearance": "m, footprint to the nearest obstacle",
                     "min_clearance": "m, least clearance so far", "max_wheel_slip": "over the last control step",
@@ -72,7 +73,8 @@ class GroundTruth:
     @classmethod
     def json_schema(cls) -> dict[str, Any]:
         """The JSON Schema of :meth:`as_dict`, from the field types."""
-        kinds: dict[str, dict[str, Any]] = {"float": {"type": "number"}, "bool": {"type": "boolean"}, "int": {"type": "integer"},
+        kinds: dict[str, dict[str, Any]] = {
+                 "float": {"type": "number"}, "bool": {"type": "boolean"}, "int": {"type": "integer"},
                  "str | None": {"type": ["string", "null"]},
                  "tuple[float, float]": {"type": "array", "items": {"type": "number"}}}
         props = {f.name: {**kinds[str(f.type)], "description": cls.DESCRIPTIONS[f.name]}
