@@ -125,6 +125,18 @@ def test_the_chair_turns_towards_the_target_everywhere():
     assert _wheels(fuzzy, 0.0, 0.7) == pytest.approx((0.0, 0.0))
 
 
+def test_a_vertical_edge_of_a_membership_function_is_a_step_not_an_error():
+    """A trapezoid with a = b (a vertical rising edge) is 0 left of it and 1 on and right of it,
+    in the scalar and the vector form alike (a user's rule file may have one; the shipped one
+    does not). (Found by the mutation audit: ``b > a`` → ``b >= a`` divides by zero.)"""
+    from wcnav.agent.fuzzy import _mu, membership
+    pts = (1.0, 1.0, 2.0, 3.0)
+    x = np.array([0.5, 1.0, 1.5, 2.5, 3.5])
+    want = [0.0, 1.0, 1.0, 0.5, 0.0]
+    assert [_mu(float(v), "trapezoid", pts) for v in x] == want
+    np.testing.assert_array_equal(membership(x, "trapezoid", pts), want)
+
+
 def test_forward_speed_grows_with_distance_and_shrinks_with_the_bearing():
     fuzzy = FuzzyController(RuleBase.load())
     ahead = [sum(_wheels(fuzzy, d, 0.0)) for d in np.linspace(0.1, 6.0, 60)]
