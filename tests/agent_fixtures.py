@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from wcnav import Telemetry
 from wcnav.agent.registry import validate_params
 
 
@@ -33,3 +34,35 @@ class Params(BaseModel):
 def with_params(spec, seed):
     """Blind, with its speed from ``[agent.params]`` (validated)."""
     return Blind(spec, validate_params(Params, spec).speed)
+
+
+class ScriptParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    distance: float = Field(gt=0, description="m driven straight ahead before stopping (by the clock)")
+    speed: float = Field(0.3, gt=0, description="m/s on the nominal wheels")
+    declare: bool = Field(False, description="give Telemetry.arrived once stopped (else no telemetry)")
+
+
+class Scripted:
+    """Drives straight ahead at ``speed`` until ``distance / speed`` s have passed, then commands
+    zero for ever. With ``declare`` its only telemetry is ``arrived`` (True once it has stopped);
+    without it gives no telemetry at all."""
+
+    def __init__(self, spec, p: ScriptParams):
+        self.w = p.speed / spec.chair.wheel_radius
+        self.duration = p.distance / p.speed
+        self.declare = p.declare
+        self.stopped = False
+        if p.declare:
+            self.telemetry = lambda: Telemetry(arrived=self.stopped)
+
+    def reset(self):
+        self.stopped = False
+
+    def __call__(self, timestep):
+        self.stopped = float(timestep.observation["time"]) >= self.duration - 1e-9
+        return np.zeros(2) if self.stopped else np.array([self.w, self.w])
+
+
+def scripted(spec, seed):
+    return Scripted(spec, validate_params(ScriptParams, spec))

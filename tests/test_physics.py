@@ -158,13 +158,13 @@ def test_collision_is_counted_once_and_ends_the_episode():
     assert gt["min_clearance"] < 0.05
 
 
-def test_reaching_the_target_and_the_time_limit():
+def test_driving_through_the_target_and_the_time_limit():
     env = open_env(**{"target.x": 1.0, "target.y": 0.0, "time_limit": 3.0})
     env.reset()
     steps = 0
-    while not (ts := env.step([6, 6])).last():
+    while not (ts := env.step([6, 6])).last():     # entering the disk ends nothing (issue 16)
         steps += 1
-    assert env.ground_truth()["termination"] == "reached_target" and ts.reward == 1.0
+    assert env.ground_truth()["termination"] == "time_limit" and env.ground_truth()["x"] > 1.5
     env = open_env(time_limit=0.95)               # 10 control steps of 0.1 s
     env.reset()
     steps = 1

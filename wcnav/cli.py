@@ -172,8 +172,8 @@ def _cmd_run(args) -> int:
 def _print_result(result: dict, out: Path):
     m = result["metrics"]
     verdict = "PASSED" if result["passed"] else "FAILED"
-    print(f"{result['scenario']} · {result['engine']} · seed {result['seed']}: {verdict} ({result['termination']})")
-    keys = ("reached_target", "final_distance_m", "time_to_target_s", "collisions", "min_clearance_m",
+    print(f"{result['scenario']} · {result['engine']} · seed {result['seed']}: {verdict} (stop: {result['stop']})")
+    keys = ("reached_target", "final_distance_m", "time_to_target_s", "time_to_stop_s", "collisions", "min_clearance_m",
             "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip", "real_time_factor")
     print(f"  {'agent':18s} {result['agent']['kind']} ({result['agent']['version']})")
     for k in keys:

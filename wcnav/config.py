@@ -269,6 +269,17 @@ class PassCriteria(Strict):
     pf_beats_odometry: bool | None = Field(None, description="pf_rmse_m < odom_rmse_m")
 
 
+class Episode(Strict):
+    """When an episode ends (docs/results.md, "When an episode ends"): at a collision (if
+    ``end_on_collision``), when the agent declares arrival (then once the chair is at rest), when
+    the chair has stood still for ``settle_time`` after moving, or at ``time_limit``."""
+    end_on_collision: bool = Field(True, description="a collision ends the episode")
+    settle_time: PosFloat = Field(2.0, description="s at rest after moving that end the episode (settled); "
+                                  "also the longest wait for rest after the agent declares arrival")
+    rest_speed: PosFloat = Field(0.01, description="m/s; at rest: true |v| at most this ...")
+    rest_yaw_rate: PosFloat = Field(0.02, description="rad/s ... and true |omega| at most this")
+
+
 class Generator(Strict):
     """Random scenario families: a seed derives the obstacle field."""
     kind: Literal["clutter", "doorways"]
@@ -284,6 +295,7 @@ class Scenario(Strict):
     name: str = Field(description="scenario name")
     description: str = Field("", description="one line")
     time_limit: PosFloat = Field(60.0, description="s of simulated time")
+    episode: Episode = Field(default_factory=Episode, description="when an episode ends")
     start: Pose = Field(default_factory=Pose, description="believed (nominal) start pose")
     target: Target
     waypoints: list[Vec2] = Field(default_factory=list, description="m; intermediate goals visited in order before the target")

@@ -1,5 +1,11 @@
 """Metrics of one run and its pass/fail verdict (``result.json``, a contract: docs/results.md).
 
+The episode ends where the chair stopped (:mod:`wcnav.evaluation.rollout`), so the last step is
+the resting place: ``final_distance_m`` is the true distance to the target there,
+``reached_target`` that distance within the tolerance, ``est_final_error_m`` the agent's error
+about where it stopped; ``time_to_target_s`` is the first entry into the tolerance disk,
+``time_to_stop_s`` the end.
+
 collision = a rising edge of chair-obstacle contact; clearance = distance from the footprint to
 the nearest obstacle; RMSE = root mean square position error over the run (absolute trajectory
 error); wheel slip = |rim speed - contact-point ground speed| / max(|rim speed|, eps), the max
@@ -140,6 +146,7 @@ def compute(trace: Trace, scenario, gt_final, wall_time: float, pf_aliases: bool
         "reached_target": bool(dist[-1] <= scenario.target.tolerance),
         "final_distance_m": float(dist[-1]),
         "time_to_target_s": float(t[reached_idx[0]]) if len(reached_idx) else None,
+        "time_to_stop_s": sim_time,
         "collisions": int(gt_final.collisions),
         "min_clearance_m": float(gt_final.min_clearance),
         "path_length_m": float(steps.sum()),

@@ -103,7 +103,7 @@ def load_config(path=None, sets: dict[str, str] | None = None) -> OdometryConfig
 # --------------------------------------------------------------------------- scenarios
 
 OPEN = {"obstacles": [], "waypoints": [], "start.x": 0.0, "start.y": 0.0, "start.theta": 0.0,
-        "target.x": 500.0, "target.y": 500.0, "time_limit": 600.0,
+        "target.x": 500.0, "target.y": 500.0, "time_limit": 600.0, "episode.settle_time": 600.0,
         "chair.errors.initial_pose_std": [0.0, 0.0, 0.0], "physics.disturbances.area": [-6.0, 10.0, -8.0, 8.0]}
 DISTURBANCE_DEFAULTS = config.Disturbances()
 

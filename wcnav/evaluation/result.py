@@ -15,7 +15,7 @@ class RunResult:
     failures: list
     metrics: dict
     unavailable: list              # metrics this agent's telemetry cannot give
-    termination: str
+    stop: str                      # why the episode ended (docs/results.md); also as `termination`
     config_sha256: str | None
     log: str | None
     extra: dict = field(default_factory=dict)
@@ -26,12 +26,13 @@ class RunResult:
         """A run that could not finish (an exception, a lost worker): failed, with its reason."""
         return cls(scenario=scenario, seed=seed, engine=engine, agent=agent or {}, passed=False,
                    failures=[{"criterion": "error", "value": reason, "bound": None}], metrics={},
-                   unavailable=[], termination="error", config_sha256=None, log=None, extra=extra)
+                   unavailable=[], stop="error", config_sha256=None, log=None, extra=extra)
 
     def as_dict(self) -> dict:
         d = {"scenario": self.scenario, "seed": self.seed, "engine": self.engine, "agent": self.agent,
              "passed": self.passed, "failures": self.failures, "metrics": self.metrics,
-             "unavailable": self.unavailable, "termination": self.termination,
+             "unavailable": self.unavailable, "stop": self.stop,
+             "termination": self.stop,          # deprecated alias of `stop`, kept for one release
              "config_sha256": self.config_sha256, "log": self.log}
         d.update(self.extra)
         return d

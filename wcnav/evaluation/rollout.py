@@ -3,8 +3,20 @@
 ``rollout(env, agent, observers)`` resets the world and the agent, then per control step: the
 agent acts on the timestep, its :class:`~wcnav.Telemetry` and the world's
 :class:`~wcnav.world.truth.GroundTruth` are read, every observer's ``step`` is called, and the
-world steps. It ends when the world's episode ends, when the agent believes it has arrived
-(``telemetry.arrived``), or when an observer's ``step`` returns True. ``wcnav run`` and
+world steps. It ends (docs/results.md, "When an episode ends"):
+
+- when the world's episode ends (``collision``, ``settled``, ``time_limit``, ``diverged``: the
+  rules on the truth, :mod:`wcnav.world.ending`);
+- when the agent declares arrival (``telemetry.arrived``; the world never sees telemetry, so
+  this rule lives here): ``arrived``. With an ``ending`` (the scenario's ``[episode]`` table) the
+  agent keeps control until the true chair is at rest, at most ``settle_time`` after its
+  declaration, so that the episode ends where the chair stopped; without one (a replay, whose
+  world does not react to commands) at the declaration;
+- when an observer's ``step`` returns True: ``observer``.
+
+The stop reason is :attr:`Episode.stop`, and the final ground truth carries it as its
+``termination``. A collision or divergence on the last step outranks a declared arrival; an
+arrival outranks the world's ``settled`` or ``time_limit`` on the same step. ``wcnav run`` and
 ``wcnav replay`` both run through it (replay with a world that plays a log back).
 
 An observer is any object with some of ``start(env, agent)``, ``step(timestep, action, telemetry,
@@ -13,6 +25,7 @@ truth) -> bool | None`` and ``end(truth)``; :class:`TraceObserver`, :class:`Prog
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -20,6 +33,7 @@ import numpy as np
 
 from wcnav.agent.protocol import Telemetry, telemetry
 from wcnav.evaluation.metrics import Trace
+from wcnav.world.ending import at_rest
 
 
 class Diverged(RuntimeError):
@@ -35,12 +49,14 @@ class Episode:
     steps: int
     final_truth: object            # GroundTruth after the last step
     telemetry: Telemetry           # the agent's last telemetry
-    arrived: bool                  # ended because the agent believed it had arrived
+    arrived: bool                  # the agent declared arrival
     wall_time: float               # s
+    stop: str = ""                 # why it ended: arrived, settled, collision, time_limit, diverged, observer
 
 
-def rollout(env, agent, observers=(), name: str = "episode") -> Episode:
-    """Run one episode of ``agent`` in ``env`` (see the module docstring)."""
+def rollout(env, agent, observers=(), name: str = "episode", ending=None) -> Episode:
+    """Run one episode of ``agent`` in ``env`` (see the module docstring); ``ending`` is the
+    scenario's ``[episode]`` table (None: end at the agent's declaration of arrival at once)."""
     observers = list(observers)
     for ob in observers:
         if hasattr(ob, "start"):
@@ -50,28 +66,39 @@ def rollout(env, agent, observers=(), name: str = "episode") -> Episode:
     agent.reset()
     ts = env.reset()
     steps = 0
-    arrived = False
+    arrived_at = None
     while True:
         action = agent(ts)
         tel = telemetry(agent)
         gt = env.ground_truth()
+        t = float(ts.observation["time"])
         if not gt.finite:
-            raise Diverged(f"{name}: the simulation diverged at t={float(ts.observation['time']):.3f} s")
+            raise Diverged(f"{name}: the simulation diverged at t={t:.3f} s")
         stop = False
         for step in steppers:
             stop = bool(step(ts, action, tel, gt)) or stop
         steps += 1
-        arrived = bool(tel.arrived)
-        if ts.last() or arrived or stop:
+        if tel.arrived and arrived_at is None:
+            arrived_at = t
+        if ts.last() or stop:
+            break
+        if arrived_at is not None and (ending is None or at_rest(gt.v, gt.omega, ending)
+                                       or t - arrived_at >= ending.settle_time - 1e-9):
             break
         ts = env.step(action)
     gt = env.ground_truth()
     if gt.termination == "diverged":
         raise Diverged(f"{name}: the simulation diverged ({gt.divergence or 'MuJoCo warning'})")
+    world = (gt.termination or "time_limit") if ts.last() else None
+    if world in ("collision", "diverged") or (world and arrived_at is None):
+        reason = world
+    else:
+        reason = "arrived" if arrived_at is not None else "observer"
+    gt = dataclasses.replace(gt, termination=reason)
     for ob in observers:
         if hasattr(ob, "end"):
             ob.end(gt)
-    return Episode(steps, gt, tel, arrived, time.perf_counter() - wall0)
+    return Episode(steps, gt, tel, arrived_at is not None, time.perf_counter() - wall0, reason)
 
 
 class TraceObserver:

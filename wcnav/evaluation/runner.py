@@ -48,7 +48,7 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     if wall_budget is not None:
         observers.append(BudgetObserver(wall_budget, sc.name))
     try:
-        ep = rollout(env, agent, observers, name=sc.name)
+        ep = rollout(env, agent, observers, name=sc.name, ending=sc.episode)
     finally:
         if writer is not None:
             writer.close()
@@ -58,7 +58,7 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     fails = metrics.verdict(m, criteria or sc.pass_)
     result = RunResult(scenario=sc.name, seed=seed, engine=engine, agent=info.as_dict(), passed=not fails,
                        failures=fails, metrics=m, unavailable=metrics.unavailable(trace, paper),
-                       termination=ep.final_truth.termination or ("stopped" if ep.arrived else "time_limit"),
+                       stop=ep.stop,
                        config_sha256=config_hash(sc), log="run.mcap" if writer is not None else None).as_dict()
     if out is not None:
         (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")

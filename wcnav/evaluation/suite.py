@@ -77,7 +77,7 @@ def run_one(spec: RunSpec, out_dir: str, log: bool, criteria: dict | None, budge
         kind = type(e).__name__
         result = {"scenario": Path(spec.scenario).stem, "seed": spec.seed, "engine": spec.engine,
                   "passed": False, "failures": [{"criterion": "error", "value": f"{kind}: {e}", "bound": None}],
-                  "metrics": {"wall_time_s": time.perf_counter() - t0}, "termination": "error",
+                  "metrics": {"wall_time_s": time.perf_counter() - t0}, "stop": "error", "termination": "error",
                   "config_sha256": None, "log": None,
                   "traceback": "".join(traceback.format_exception_only(type(e), e)).strip()}
     result["run_id"] = spec.run_id
@@ -161,7 +161,7 @@ def run_suite(suite_ref, out: Path, jobs: int = 1, backend: str = "local", sched
                     r = fut.result()
                 except Exception as e:  # noqa: BLE001 - a worker that died
                     r = {"scenario": Path(spec.scenario).stem, "seed": spec.seed, "engine": spec.engine,
-                         "passed": False, "termination": "error", "config_sha256": None, "log": None,
+                         "passed": False, "stop": "error", "termination": "error", "config_sha256": None, "log": None,
                          "failures": [{"criterion": "error", "value": f"worker lost: {type(e).__name__}: {e}",
                                        "bound": None}],
                          "metrics": {}, "run_id": spec.run_id, "overrides": spec.overrides}

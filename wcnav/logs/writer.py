@@ -334,6 +334,13 @@ class RunLogWriter:
             self._next_flush = t_ns + self._flush_ns
         self.step_seconds += time.perf_counter() - c0
 
+    def ended(self, reason: str | None) -> None:
+        """The episode's stop reason from the rollout (it may be the agent's ``arrived``): the
+        ``end`` metadata's ``termination``."""
+        if reason and reason != self._termination and self.last_time_ns is not None:
+            self._termination = reason
+            self._log(self.last_time_ns, 2, "episode", f"episode ended: {reason}")
+
     # ------------------------------------------------------------------ end
     def close(self) -> None:
         """Write what is left, the ``end`` metadata, the summary and the footer. Idempotent."""
@@ -382,6 +389,10 @@ class LogObserver:
                                        agent_files=attachments(self.agent), agent_info=self.agent_info,
                                        **self.options)
         self.writer.step(ts, action, tel, gt)
+
+    def end(self, gt):
+        if self.writer is not None:
+            self.writer.ended(gt.termination)
 
     def close(self):
         if self.writer is not None:

@@ -14,8 +14,12 @@ time      simulated time, s                              float64 ()
 ========  ===========================================  ============================
 
 Action: ``[left, right]`` drive-wheel angular speeds, rad/s, in +-``chair.max_wheel_speed``.
-The episode ends at the target (true position within tolerance), at a collision, or at the
-time limit. Ground truth is read through :meth:`ground_truth`, never in the observation.
+The episode ends (:mod:`wcnav.world.ending`) at a collision (``[episode] end_on_collision``; if
+off, the chair drives on through the obstacle: this world has no contact forces), when the chair
+has stood still for ``[episode] settle_time`` after moving (``"settled"``), or at the time limit;
+the rollout also ends it when the agent declares arrival. Entering the target's disk ends
+nothing: the reward is 1.0 on each step that ends inside it. Ground truth is read through
+:meth:`ground_truth`, never in the observation.
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ from dm_env import specs
 
 from wcnav import geometry
 from wcnav.config import Scenario
-from wcnav.world import sensors
+from wcnav.world import ending, sensors
 from wcnav.world.truth import GroundTruth
 
 
@@ -37,11 +41,11 @@ CLEARANCE, MIN_CLEARANCE, CONTACT, COLLISIONS, MAX_SLIP = range(5)     # the tru
 
 
 @numba.njit(cache=True)
-def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, circles, truth):
+def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, circles, truth, stop_at_contact):
     """Eq. (3) with true radii and track over one control period, one substep per row of
     ``slips`` (relative ground-speed errors of each wheel); after each substep the footprint
-    clearance, and the episode stops at the first contact. Updates ``pose`` and ``truth`` in place
-    and returns the number of substeps done."""
+    clearance, and (``stop_at_contact``) the chair stops at the first contact. Updates ``pose``
+    and ``truth`` in place and returns the number of substeps done."""
     x, y, th = pose[0], pose[1], pose[2]
     w_l, w_r = omega[0], omega[1]
     max_slip = 0.0
@@ -61,7 +65,7 @@ def _integrate(pose, omega, radius, track, dt, slips, footprint, rect_polys, cir
         if contact and truth[CONTACT] == 0.0:
             truth[COLLISIONS] += 1.0
         truth[CONTACT] = 1.0 if contact else 0.0
-        if contact:
+        if contact and stop_at_contact:
             break
     pose[0], pose[1], pose[2] = x, y, th
     truth[MAX_SLIP] = max_slip
@@ -110,8 +114,8 @@ class KinematicWorld(dm_env.Environment):
         self.n_sub = max(1, int(round(self.period / scenario.kinematic_substep)))
         self.dt = self.period / self.n_sub
         self._rng = np.random.default_rng(seed)
-        self._target = np.array([scenario.target.x, scenario.target.y])
         self._no_slip = np.zeros((self.n_sub, 2))
+        self._settling = ending.Settling(scenario.episode)
         self._reset_next = True
 
     # -- dm_env API
@@ -124,6 +128,7 @@ class KinematicWorld(dm_env.Environment):
         self._truth = np.zeros(5)
         self._truth[[CLEARANCE, MIN_CLEARANCE]] = self.map.clearance(self.footprint, self._pose)
         self._reason = None
+        self._settling.reset()
         self._reset_next = False
         return dm_env.restart(self._observe())
 
@@ -136,7 +141,7 @@ class KinematicWorld(dm_env.Environment):
         slips = self._rng.standard_normal((self.n_sub, 2)) * slip_std if slip_std > 0 else self._no_slip
         pose = np.array(self._pose, dtype=float)
         n_done = _integrate(pose, omega, self.true_radius, self.true_track, self.dt, slips, self.footprint,
-                            self.map.rect_polygons, self.map.circles, self._truth)
+                            self.map.rect_polygons, self.map.circles, self._truth, self.scenario.episode.end_on_collision)
         self._wheel_angle = self._wheel_angle + omega * (self.dt * n_done)
         pose[2] = math.remainder(pose[2], 2 * math.pi)
         self._pose = pose
@@ -144,16 +149,19 @@ class KinematicWorld(dm_env.Environment):
         self._steps += 1
         self._t = self._steps * self.period
         obs = self._observe()
-        if self._truth[CONTACT]:
+        reward = 1.0 if ending.inside_target(pose[0], pose[1], self.scenario.target) else 0.0
+        v = omega * self.true_radius
+        settled = self._settling.update(self._t, (v[0] + v[1]) / 2, (v[1] - v[0]) / self.true_track)
+        if self._truth[CONTACT] and self.scenario.episode.end_on_collision:
             self._reason, self._reset_next = "collision", True
-            return dm_env.termination(0.0, obs)
-        if math.dist(self._pose[:2], self._target) <= self.scenario.target.tolerance:
-            self._reason, self._reset_next = "reached_target", True
-            return dm_env.termination(1.0, obs)
+            return dm_env.termination(reward, obs)
+        if settled:
+            self._reason, self._reset_next = "settled", True
+            return dm_env.termination(reward, obs)
         if self._t >= self.scenario.time_limit - 1e-9:
             self._reason, self._reset_next = "time_limit", True
-            return dm_env.truncation(0.0, obs)
-        return dm_env.transition(0.0, obs)
+            return dm_env.truncation(reward, obs)
+        return dm_env.transition(reward, obs)
 
     def observation_spec(self):
         return observation_spec(self.scenario)

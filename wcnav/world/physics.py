@@ -15,6 +15,13 @@ chair-obstacle contact (collisions are its rising edges) and clearance (:mod:`wc
 on the true pose) every step within ``NEAR`` of an obstacle, and farther away as often as a
 bound on the chair's speed requires to notice any approach. A MuJoCo warning ends the episode
 as ``"diverged"``, with the state rolled back to the start of that control step.
+
+The episode ends as in the kinematic world (:mod:`wcnav.world.ending`): ``"diverged"``,
+``"collision"`` (``[episode] end_on_collision``; if off, the contact forces push the chair back
+and the episode goes on), ``"settled"`` (at rest on the true speeds for ``[episode]
+settle_time`` after moving) or ``"time_limit"``; the rollout also ends it when the agent declares
+arrival. Entering the target's disk ends nothing: the reward is 1.0 on each control step that
+ends inside it.
 """
 from __future__ import annotations
 
@@ -31,7 +38,7 @@ from dm_env import specs
 
 from wcnav import geometry
 from wcnav.config import ConfigError, Scenario, load_scenario
-from wcnav.world import arena, kinematic, sensors
+from wcnav.world import arena, ending, kinematic, sensors
 from wcnav.world.truth import GroundTruth
 
 PREFIX = "wheelchair/"
@@ -260,8 +267,9 @@ class Navigate(base.Task):
         self.scenario = scenario
         self.map = geometry.Map.from_obstacles(scenario.obstacles)
         self.footprint = geometry.footprint_polygon(scenario.chair.footprint)
-        self._target = np.array([scenario.target.x, scenario.target.y])
         self.termination: str | None = None
+        self._settling = ending.Settling(scenario.episode)
+        self._inside = False
         c = scenario.chair
         v = c.max_wheel_speed * c.wheel_radius * max(c.errors.left_radius_scale, c.errors.right_radius_scale)
         reach = float(np.hypot(self.footprint[:, 0], self.footprint[:, 1]).max())
@@ -286,6 +294,8 @@ class Navigate(base.Task):
         physics.forward()
         physics.after_substep = self._after_substep
         self.termination = None
+        self._settling.reset()
+        self._inside = False
         self._collisions = 0
         self._contact = self._touched = False
         clearance = self.map.clearance(self.footprint, physics.chair_pose())
@@ -321,12 +331,15 @@ class Navigate(base.Task):
         t = self._truth
         t[CLEARANCE] = self.map.clearance(self.footprint, physics.chair_pose())
         t[MIN_CLEARANCE] = min(t[MIN_CLEARANCE], t[CLEARANCE])
+        x, y, _ = physics.chair_pose()
+        self._inside = ending.inside_target(x, y, self.scenario.target)
+        settled = self._settling.update(float(physics.data.time), *physics.chair_velocity())
         if physics.divergence is not None:
             self.termination = "diverged"
-        elif self._collisions > 0:
+        elif self._collisions > 0 and self.scenario.episode.end_on_collision:
             self.termination = "collision"
-        elif math.dist(physics.chair_pose()[:2], self._target) <= self.scenario.target.tolerance:
-            self.termination = "reached_target"
+        elif settled:
+            self.termination = "settled"
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
         s = self.scenario.sensors
@@ -338,7 +351,7 @@ class Navigate(base.Task):
         )
 
     def get_reward(self, physics) -> float:
-        return 1.0 if self.termination == "reached_target" else 0.0
+        return 1.0 if self._inside else 0.0
 
     def get_termination(self, physics):
         return None if self.termination is None else 0.0
