@@ -23,7 +23,7 @@ def test_a_log_on_a_device_that_is_full_says_so_and_the_run_keeps_its_result(tmp
     line, = p.stderr.strip().splitlines()
     assert f"{out}/run.mcap" in line and "No space left on device [ENOSPC]" in line, line
     result = json.loads((out / "result.json").read_text())
-    assert result["passed"] and result["termination"] == "reached_target"
+    assert result["passed"] and result["stop"] in ("arrived", "settled")
     assert (out / "trajectory.png").stat().st_size > 5000 and (out / "trace.npz").exists()
 
 
@@ -47,7 +47,7 @@ def test_a_run_to_a_full_disk_keeps_its_result_and_a_readable_log_prefix(tiny_di
     assert f"{out}/run.mcap" in line and "No space left on device [ENOSPC]" in line, line
     # the torn chunk was cut off, which gave back the room for the verdict
     result = json.loads((out / "result.json").read_text())
-    assert result["termination"] == "reached_target" and result["passed"]
+    assert result["stop"] in ("arrived", "settled") and result["passed"]
     kept = int(line.split("keeps its first ")[1].split()[0])
     assert 0 < kept == (out / "run.mcap").stat().st_size
     info = subprocess.run([sys.executable, "-m", "wcnav.cli", "info", str(out / "run.mcap")],
