@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from wcnav import paths
 from wcnav.engines import Engine
@@ -29,7 +29,8 @@ class ConfigError(ValueError):
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    # inf and nan (TOML has both) are bad input in every number of a scenario or suite
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------- the world
@@ -60,6 +61,12 @@ class Wall(Strict):
             raise ValueError("a wall needs start != end")
         return self
 
+    def rectangle(self) -> tuple[tuple[float, float], tuple[float, float], float]:
+        """The wall as a rectangle: (centre, half extents along and across it, yaw)."""
+        (x0, y0), (x1, y1) = self.start, self.end
+        return ((x0 + x1) / 2, (y0 + y1) / 2), (math.dist(self.start, self.end) / 2, self.thickness / 2), \
+            math.atan2(y1 - y0, x1 - x0)
+
 
 class Box(Strict):
     kind: Literal["box"] = "box"
@@ -68,6 +75,10 @@ class Box(Strict):
     yaw: float = Field(0.0, description="rad")
     height: PosFloat = Field(1.0, description="m (physics world only)")
     known: bool = Field(True, description="in the particle filter's map?")
+
+    def rectangle(self) -> tuple[tuple[float, float], tuple[float, float], float]:
+        """(centre, half extents, yaw), as :meth:`Wall.rectangle`."""
+        return tuple(self.center), (self.size[0] / 2, self.size[1] / 2), self.yaw
 
 
 class Cylinder(Strict):
@@ -102,6 +113,9 @@ class ChairErrors(Strict):
         (0.0, 0.0, 0.0), description="m, m, rad: std of the true start around the believed start")
     wheel_slip_std: NonNeg = Field(
         0.0, description="kinematic world: std of the relative rim-vs-ground speed error per wheel per step")
+    track_rate_gain: NonNeg = Field(
+        0.0, description="kinematic world, s/rad: effective track = track * track_scale * (1 + this * |yaw rate|) "
+                         "(a synthetic scrub, to test the rate-dependent odometry model)")
 
 
 class Chair(Strict):
@@ -171,6 +185,31 @@ class MotionModel(Strict):
     left_radius_scale: PosFloat = Field(1.0, description="believed / nominal left wheel radius (Borenstein c_L)")
     right_radius_scale: PosFloat = Field(1.0, description="believed / nominal right wheel radius (Borenstein c_R)")
     track_scale: PosFloat = Field(1.0, description="believed / nominal track (Borenstein E_b)")
+    rotation_noise: tuple[NonNeg, NonNeg] = Field(
+        (0.0, 0.0), description="wheel: (c in m, d): variance c|D| + d D^2 added to the wheels' difference D = ds_R - ds_L")
+    track_std: NonNeg = Field(
+        0.0, description="relative std of the effective track over a run (each particle draws its own track factor)")
+    track_rates: list[NonNeg] = Field(
+        [], description="rad/s, increasing: yaw-rate knots of the effective-track table (empty: constant track)")
+    track_speeds: list[NonNeg] = Field(
+        [], description="m/s, increasing: speed knots of the effective-track table (empty: rate only)")
+    track_factors: list[list[PosFloat]] = Field(
+        [], description="b_eff / (track * track_scale) at each (rate, speed) knot: one row per rate, one column per speed")
+    integration: Literal["euler", "arc"] = Field(
+        "euler", description="eq. (3) with the heading at the step's start, or the exact arc of each step")
+
+    @model_validator(mode="after")
+    def _table(self):
+        for name in ("track_rates", "track_speeds"):
+            k = getattr(self, name)
+            if any(b <= a for a, b in zip(k, k[1:])):
+                raise ValueError(f"{name} must be strictly increasing")
+        if self.track_factors:
+            cols = max(1, len(self.track_speeds))
+            if len(self.track_factors) != len(self.track_rates) or any(len(r) != cols for r in self.track_factors):
+                raise ValueError(f"track_factors must have {len(self.track_rates)} row(s) (track_rates) of "
+                                 f"{cols} value(s) (track_speeds)")
+        return self
 
 
 class Localization(Strict):
@@ -267,6 +306,27 @@ class PassCriteria(Strict):
     max_pf_rmse: NonNeg | None = Field(None, description="m")
     max_time_to_target: PosFloat | None = Field(None, description="s")
     pf_beats_odometry: bool | None = Field(None, description="pf_rmse_m < odom_rmse_m")
+    # navigation metrics (docs/metrics.md)
+    min_spl: Annotated[float, Field(ge=0, le=1)] | None = Field(None, description="smallest spl allowed")
+    max_danger_time_frac: Annotated[float, Field(ge=0, le=1)] | None = Field(
+        None, description="largest fraction of steps closer than metrics.safety_distance")
+    max_mean_abs_accel: NonNeg | None = Field(None, description="m/s^2, mean_abs_accel_mps2")
+    max_rms_jerk: NonNeg | None = Field(None, description="m/s^3, rms_jerk_mps3")
+    max_cmd_speed_tv: NonNeg | None = Field(None, description="m/s, cmd_speed_tv_mps")
+    max_cmd_yaw_rate_tv: NonNeg | None = Field(None, description="rad/s, cmd_yaw_rate_tv_rps")
+    max_curvature_p95: NonNeg | None = Field(None, description="1/m, curvature_p95_per_m")
+    max_total_turn: NonNeg | None = Field(None, description="deg, total_turn_deg")
+
+
+NAVIGATION_CRITERIA = ("min_spl", "max_danger_time_frac", "max_mean_abs_accel", "max_rms_jerk",
+                       "max_cmd_speed_tv", "max_cmd_yaw_rate_tv", "max_curvature_p95", "max_total_turn")
+
+
+class MetricsParams(Strict):
+    """Parameters of the navigation metrics (docs/metrics.md)."""
+    safety_distance: NonNeg = Field(0.2, description="m; danger_time_frac counts the steps with clearance below this")
+    pivot_speed: NonNeg = Field(0.05, description="m/s; slower steps are pivot turns, left out of curvature_p95_per_m")
+    path_cell: PosFloat = Field(0.05, description="m, grid cell of the shortest path behind spl")
 
 
 class Episode(Strict):
@@ -309,8 +369,10 @@ class Scenario(Strict):
     generator: Generator | None = None
     generated_seed: int | None = Field(None, description="set by the generator: the seed whose field this is")
     pass_: PassCriteria = Field(default_factory=PassCriteria, alias="pass")
+    metrics: MetricsParams = Field(default_factory=MetricsParams, description="navigation-metric parameters")
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True,
+                              allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _feasible(self):
@@ -342,7 +404,28 @@ class Suite(Strict):
     memory_limit_mb: PosFloat | None = Field(None, description="MiB of address space a run may add (RLIMIT_AS)")
     pass_: PassCriteria | None = Field(None, alias="pass", description="overrides the scenarios' criteria")
 
-    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, allow_inf_nan=False)
+
+    @field_validator("matrix")
+    @classmethod
+    def _finite_matrix(cls, matrix):
+        for key, values in matrix.items():
+            bad = _non_finite(values)
+            if bad is not None:
+                raise ValueError(f"{key}: {bad!r} is not a finite number")
+        return matrix
+
+
+def _non_finite(value):
+    """The first inf or nan anywhere in a TOML value (lists and tables included), else None."""
+    if isinstance(value, float):
+        return None if math.isfinite(value) else value
+    items = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+    for v in items:
+        bad = _non_finite(v)
+        if bad is not None:
+            return bad
+    return None
 
 
 # --------------------------------------------------------------------------- loading
@@ -371,6 +454,14 @@ def _one_line(source: str, err: ValidationError) -> str:
         msg = f"{msg} (got {e['input']!r})"
     more = f" (and {len(err.errors()) - 1} more)" if len(err.errors()) > 1 else ""
     return f"{source}: {key}: {msg}{more}"
+
+
+def validate(model: type[BaseModel], data: Any, source: str):
+    """``model.model_validate(data)``, or a one-line ConfigError naming ``source`` and the first problem."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_one_line(source, e)) from None
 
 
 def parse_value(text: str) -> Any:
@@ -487,10 +578,16 @@ def config_hash(scenario: Scenario) -> str:
     """sha256 of the resolved scenario as canonical JSON (sorted keys, no whitespace).
 
     ``agent.kind`` and ``agent.params`` at their defaults ("paper", empty) are left out, so that a
-    scenario hashes as it did before agents could be chosen."""
+    scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
+    defaults and the navigation ``[pass]`` criteria while unset (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
+    if data["metrics"] == MetricsParams().model_dump(mode="json"):
+        del data["metrics"]
+    for k in NAVIGATION_CRITERIA:
+        if data["pass"].get(k) is None:
+            data["pass"].pop(k, None)
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 

@@ -5,6 +5,7 @@ not be carried out (``status`` ``error``) are counted and listed apart, and are 
 """
 from __future__ import annotations
 
+import math
 import statistics
 import xml.etree.ElementTree as ET
 from collections import defaultdict
@@ -13,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wcnav import environment
 from wcnav.evaluation.axes import value_axis
 from wcnav.evaluation.suite import ERROR, PASSED, status_of
 
@@ -20,6 +22,20 @@ from wcnav.evaluation.suite import ERROR, PASSED, status_of
 METRICS = {"final_distance_m": max, "time_to_target_s": max, "collisions": max, "min_clearance_m": min,
            "odom_rmse_m": max, "odom_final_error_m": max, "pf_rmse_m": max, "pf_final_error_m": max,
            "max_wheel_slip": max, "p95_wheel_slip": max, "real_time_factor": min}
+
+
+def _farthest_from_1(vals):
+    return max(vals, key=lambda v: abs(math.log(v)) if v > 0 else math.inf)
+
+
+# the field-standard metrics (docs/metrics.md), a second table per scenario
+FIELD_METRICS = {"odom_ape_rot_rmse_deg": max, "odom_ape_trans_rmse_origin_m": max,
+                 "odom_rpe_trans_1m_rmse_m": max, "odom_drift_pct_5m": max,
+                 "est_ape_trans_rmse_m": max, "est_ape_rot_rmse_deg": max, "est_rpe_trans_1m_rmse_m": max,
+                 "est_drift_pct_5m": max, "est_anees": _farthest_from_1, "est_nees_in_95_frac": min,
+                 "spl": min, "danger_time_frac": max, "mean_abs_accel_mps2": max, "rms_jerk_mps3": max,
+                 "cmd_speed_tv_mps": max, "cmd_yaw_rate_tv_rps": max, "curvature_p95_per_m": max,
+                 "total_turn_deg": max}
 
 
 def _groups(results):
@@ -46,12 +62,13 @@ class Row(NamedTuple):
     errors: int
 
 
-def summary_rows(results) -> list[Row]:
+def summary_rows(results, metrics=None) -> list[Row]:
+    """The rows of ``metrics`` (default :data:`METRICS`)."""
     rows = []
     for (scenario, engine), rs in sorted(_groups(results).items()):
         verdicts = [r for r in rs if status_of(r) != ERROR]
         stats = {}
-        for m, worst in METRICS.items():
+        for m, worst in (metrics or METRICS).items():
             vals = [r["metrics"].get(m) for r in verdicts if r["metrics"].get(m) is not None]
             stats[m] = (statistics.median(vals), worst(vals)) if vals else (None, None)
         rows.append(Row(scenario, engine, len(verdicts), sum(status_of(r) == PASSED for r in verdicts), stats,
@@ -84,6 +101,7 @@ def summary_md(results, suite) -> str:
             rate = f"{row.passed / row.runs:.0%}" if row.runs else "–"
             lines.append(f"| {row.engine} | {row.runs} | {rate} | {row.errors} | {cells} |")
         lines.append("")
+        lines += _field_table(results, scenario)
         fails = [r for r in results if r["scenario"] == scenario and status_of(r) not in (PASSED, ERROR)]
         if fails:
             lines += ["Failed runs:", ""]
@@ -97,8 +115,24 @@ def summary_md(results, suite) -> str:
             lines += ["Infrastructure errors (no verdict):", ""]
             lines += [f"- `{r['run_id']}`: {_error_text(r)}" for r in errs]
             lines.append("")
-    lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.", ""]
+    lines += environment.summary_lines(results)
+    lines += ["Plots: `pass_fail.png`, `localization_errors.png`, `trajectories_<scenario>.png`.",
+              "Metric definitions and the evo commands that reproduce them: wcnav's docs/metrics.md.", ""]
     return "\n".join(lines)
+
+
+def _field_table(results, scenario) -> list[str]:
+    """The field-standard metrics of ``scenario`` (those any run has), median / worst."""
+    rows = summary_rows([r for r in results if r["scenario"] == scenario], FIELD_METRICS)
+    have = [m for m in FIELD_METRICS if any(row.stats[m][0] is not None for row in rows)]
+    if not have:
+        return []
+    lines = ["| engine | " + " | ".join(f"{m} (median / worst)" for m in have) + " |",
+             "|---|" + "---|" * len(have)]
+    for row in rows:
+        lines.append(f"| {row.engine} | " + " | ".join(f"{_fmt(row.stats[m][0])} / {_fmt(row.stats[m][1])}"
+                                                         for m in have) + " |")
+    return lines + [""]
 
 
 def junit_xml(results, suite) -> str:

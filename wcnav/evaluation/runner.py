@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 import wcnav
+from wcnav import environment
 from wcnav.agent import registry
 from wcnav.config import ConfigError, config_hash, load_scenario
 from wcnav.evaluation import metrics
@@ -64,13 +65,16 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     result = RunResult(scenario=sc.name, seed=seed, engine=engine, agent=info.as_dict(), passed=not fails,
                        failures=fails, metrics=m, unavailable=metrics.unavailable(trace, paper),
                        stop=ep.stop,
-                       config_sha256=config_hash(sc), log="run.mcap" if writer is not None else None).as_dict()
+                       config_sha256=config_hash(sc), log="run.mcap" if writer is not None else None,
+                       extra={"environment": environment.describe()}).as_dict()
     if out is not None:
         try:                             # result.json first: the verdict matters more than the rest
             (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
             a = trace.arrays()
             np.savez_compressed(out / "trace.npz", t=a["t"], truth=a["truth"], odom=a["odom"],
-                                estimate=a["estimate"], mode=a["mode"].astype("U8"))
+                                estimate=a["estimate"], mode=a["mode"].astype("U8"), speed=a["speed"],
+                                omega=a["omega"], clearance=a["clearance"], slip=a["slip"], action=a["action"],
+                                estimate_cov=a["cov"])
             if plot:
                 from wcnav.evaluation import plots
                 plots.trajectory(trace, sc, out / "trajectory.png", title=f"{sc.name} · {engine} · seed {seed}")
