@@ -42,7 +42,7 @@ def test_the_example_through_run_and_replay(tmp_path, capsys):
     assert code == 0, capsys.readouterr()
     res = json.loads((out / "result.json").read_text())
     assert res["agent"]["kind"] == "pursuit" and res["agent"]["source"] == "entry point"
-    assert res["termination"] == "reached_target" and res["metrics"]["collisions"] == 0
+    assert res["stop"] == "arrived" and res["metrics"]["collisions"] == 0
     m = res["metrics"]
     assert m["est_rmse_m"] == m["odom_rmse_m"] < 0.05            # its estimate is its odometry
     assert "pf_rmse_m" not in m                                   # no covariance: no consistency metrics
