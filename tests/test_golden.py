@@ -32,7 +32,8 @@ RUNS.append(("paper-fig3", 0, "physics"))
 POSES = ("truth", "odom", "estimate")
 BOUND = environment.CROSS_MACHINE_BOUNDS
 POSE_BOUND = {"truth": BOUND["truth_m"], "odom": BOUND["odometry_m"], "estimate": BOUND["estimate_m"]}
-DISCRETE_METRICS = ("collisions", "mode_switches", "reached_target", "sim_time_s", "time_to_target_s")
+DISCRETE_METRICS = ("collisions", "mode_switches", "reached_target", "sim_time_s", "time_to_target_s",
+                    "time_to_stop_s")
 NOT_COMPARED = ("wall_time_s", "real_time_factor")           # the machine's speed
 
 
@@ -127,8 +128,10 @@ def test_same_seed_same_outcome_as_the_golden_run(index, files):
     wm, gm = want["result"]["metrics"], got["result"]["metrics"]
     assert set(wm) <= set(gm), f"metrics gone: {sorted(set(wm) - set(gm))}"
     for k, v in wm.items():
-        if k not in DISCRETE_METRICS:
+        if k not in DISCRETE_METRICS and isinstance(v, float):
             assert abs(gm[k] - v) <= metric_bound(k, v), f"{k}: {gm[k]!r}, golden {v!r}"
+        elif k not in DISCRETE_METRICS:           # a verdict string (est_consistency), a count, null
+            assert gm[k] == v, f"{k}: {gm[k]!r}, golden {v!r}"
     if g["environment"]["fingerprint"] == environment.describe()["fingerprint"]:
         assert got["trace_sha256"] == want["trace_sha256"], "same environment as the golden run: must be bit for bit"
 
@@ -138,7 +141,7 @@ def test_the_filters_metrics_averaged_over_seeds_agree_more_tightly(files):
     the mean over the kinematic runs of each pf_* metric agrees within 1e-3 relative."""
     g, _ = files
     kinematic = [i for i, r in enumerate(RUNS) if r[2] == "kinematic"]
-    for k in [k for k in g["runs"][0]["result"]["metrics"] if of_estimate(k)]:
+    for k in [k for k, v in g["runs"][0]["result"]["metrics"].items() if of_estimate(k) and isinstance(v, float)]:
         want = np.mean([g["runs"][i]["result"]["metrics"][k] for i in kinematic])
         got = np.mean([computed(i)[0]["result"]["metrics"][k] for i in kinematic])
         assert abs(got - want) <= BOUND["estimate_mean_rel"] * abs(want), f"mean {k}: {got!r}, golden {want!r}"
