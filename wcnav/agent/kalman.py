@@ -118,11 +118,14 @@ class _Localizer:
         self.lost = False
         self.events: list[str] = []
 
-    def update(self, ranges) -> bool:
-        """Gate each echo, then one update with those inside the gate. False: no echo used."""
+    def update(self, ranges, fresh=None) -> bool:
+        """Gate each echo, then one update with those inside the gate. False: no echo used.
+        ``fresh``: the readings taken since the last update (Localizer protocol; default all)."""
         self.events = []
         z = np.asarray(ranges, float)
         echo = z < self.ranges.max_range
+        if fresh is not None:
+            echo &= np.asarray(fresh, bool)
         self.echoes = int(echo.sum())
         self.updated = False
         self.used, self.gated, self.nis = 0, self.echoes, math.nan

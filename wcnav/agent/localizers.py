@@ -28,8 +28,8 @@ class ParticleLocalizer:
     def predict(self, d_left: float, d_right: float) -> None:
         self.pf.predict(d_left, d_right)
 
-    def update(self, ranges) -> bool:
-        return self.pf.update(ranges)
+    def update(self, ranges, fresh=None) -> bool:
+        return self.pf.update(ranges, fresh)
 
     def estimate(self) -> np.ndarray:
         return self.pf.estimate()
