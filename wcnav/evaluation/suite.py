@@ -93,7 +93,7 @@ def _result(spec: RunSpec, termination: str, failures: list, wall: float | None,
     return RunResult(scenario=spec.name or Path(spec.scenario).stem, seed=spec.seed, engine=spec.engine,
                      agent=spec.agent, passed=False, failures=failures,
                      metrics={} if wall is None else {"wall_time_s": wall}, unavailable=[],
-                     termination=termination, config_sha256=None, log=None,
+                     stop=termination, config_sha256=None, log=None,
                      extra={**extra, "run_id": spec.run_id, "overrides": spec.overrides}).as_dict()
 
 
