@@ -8,10 +8,11 @@ import re
 MODULES: dict[str, dict] = {
     "geometry": dict(paths=["wcnav/geometry.py"],
                      tests=["tests/test_geometry.py", "tests/test_kinematic.py", "tests/test_generators.py",
-                            "tests/test_oracles.py"],
+                            "tests/test_oracles.py", "tests/test_sonar_model.py"],
                      numba=["geometry", "kinematic", "physics", "navigation"], timeout=600),
     "sensors": dict(paths=["wcnav/world/sensors.py"],
-                    tests=["tests/test_oracles.py", "tests/test_geometry.py", "tests/test_kinematic.py"],
+                    tests=["tests/test_oracles.py", "tests/test_geometry.py", "tests/test_kinematic.py",
+                           "tests/test_sonar_model.py"],
                     numba=["kinematic", "physics"], timeout=600),
     "kinematics": dict(paths=["wcnav/agent/kinematics.py"],
                        tests=["tests/test_kinematics.py", "tests/test_particle_filter.py", "tests/test_odometry.py",
