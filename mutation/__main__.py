@@ -133,6 +133,14 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _original_line(diff: str | None) -> str | None:
+    """The mutated line as it was, from the mutant's diff (the file may have changed since)."""
+    for line in (diff or "").splitlines():
+        if line.startswith("-") and not line.startswith("---"):
+            return line[1:]
+    return None
+
+
 def _summarize(key: str, db, judged: list[dict]) -> dict:
     names = ("killed", "survived", "equivalent", "pending", "sampled_out", "not_audited", "no_test")
     counts = dict.fromkeys(names, 0)
@@ -153,7 +161,7 @@ def _summarize(key: str, db, judged: list[dict]) -> dict:
         if r.is_killed:
             counts["killed"] += 1
             continue
-        line = Path(m.module_path).read_text().splitlines()[m.start_pos[0] - 1]
+        line = _original_line(r.diff) or Path(m.module_path).read_text().splitlines()[m.start_pos[0] - 1]
         j = _judged(key, line, m.operator_name, judged)
         if j is not None and j.get("verdict") == "equivalent":
             counts["equivalent"] += 1
