@@ -218,11 +218,34 @@ class DVZ(Strict):
     min_turn_rate: NonNeg = Field(0.3, description="rad/s, turn rate when blocked ahead and J_theta ~ 0")
 
 
+class Safety(Strict):
+    """Collision monitor (wcnav.agent.safety): an addition to the paper, after Nav2's collision
+    monitor; ``enabled = false`` gives the paper's navigator unchanged."""
+    enabled: bool = Field(True, description="scale down or stop commands whose predicted sweep meets an obstacle")
+    margin: NonNeg = Field(0.05, description="m kept between the footprint and any obstacle")
+    horizon: PosFloat = Field(2.0, description="s a command is held for in the predicted sweep")
+    time_before_collision: PosFloat = Field(
+        1.0, description="s; a command whose sweep hits sooner than this is scaled by t_c / this")
+    min_scale: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.2, description="below this scale the chair stops (and looks for a free turn on the spot)")
+    turn_rate: PosFloat = Field(0.4, description="rad/s of a turn on the spot chosen by the monitor")
+    turn_angle: PosFloat = Field(0.5, description="rad of a turn's sweep that must be free to take it")
+    sigma_inflation: NonNeg = Field(
+        2.0, description="the footprint is inflated against the known map by this many stds of the estimate")
+    memory_time: NonNeg = Field(20.0, description="s an echo is remembered (odometry frame)")
+    memory_radius: PosFloat = Field(3.0, description="m; remembered echoes farther than this are forgotten")
+    memory_points: Annotated[int, Field(ge=1)] = Field(600, description="most echoes remembered")
+    resolution: PosFloat = Field(0.02, description="m the fastest footprint point moves between sweep samples")
+    max_samples: Annotated[int, Field(ge=2)] = Field(200, description="most samples of one sweep")
+    epsilon: NonNeg = Field(1e-3, description="m; closer than the margin, only a sweep that gets closer still is a hit")
+
+
 class Agent(Strict):
     control_period: PosFloat = Field(0.1, description="s, T (the paper uses 1 s)")
     rules: str = Field("default", description="fuzzy rule base: 'default' (shipped) or a TOML path")
     localization: Localization = Field(default_factory=Localization)
     dvz: DVZ = Field(default_factory=DVZ)
+    safety: Safety = Field(default_factory=Safety, description="collision monitor (an addition to the paper)")
     waypoint_radius: PosFloat = Field(0.5, description="m; a waypoint counts as passed this close")
     stop_radius: PosFloat = Field(0.1, description="m, the agent stops when it believes it is this close")
     use_estimate: bool = Field(True, description="feed the filter's estimate (not raw odometry) to the controllers")

@@ -243,6 +243,12 @@ def _clearance_at(local, x, y, th, rect_polys, circles):
 
 
 @numba.njit(cache=True)
+def _clearances(local, poses, rect_polys, circles, out):
+    for i in range(poses.shape[0]):
+        out[i] = _clearance_at(local, poses[i, 0], poses[i, 1], poses[i, 2], rect_polys, circles)
+
+
+@numba.njit(cache=True)
 def _points_distance(points, rect_polys, circles, out):
     for i in range(points.shape[0]):
         px, py = points[i, 0], points[i, 1]
@@ -335,6 +341,13 @@ class Map:
         """Distance from a chair-frame polygon placed at ``pose`` to the nearest obstacle (0 on contact)."""
         return float(_clearance_at(poly, float(pose[0]), float(pose[1]), float(pose[2]),
                                    self.rect_polygons, self.circles))
+
+    def clearances(self, poly: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` of the polygon at each of the poses (K, 3), in one compiled call."""
+        poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
+        out = np.empty(len(poses))
+        _clearances(np.ascontiguousarray(poly, dtype=float), poses, self.rect_polygons, self.circles, out)
+        return out
 
     def point_distance(self, x: float, y: float) -> float:
         """Distance from a point to the nearest obstacle (0 inside one)."""

@@ -1,0 +1,144 @@
+"""The collision monitor (wcnav.agent.safety) against shapely: the footprint's true sweep decides
+whether a command was right to pass, slow, turn or stop."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Point, Polygon
+
+from wcnav import geometry
+from wcnav.agent.safety import CollisionMonitor, arc
+from wcnav.config import Box, Cylinder, Safety
+
+FOOTPRINT = (-0.30, 0.75, -0.33, 0.33)          # the nominal chair's (config.Chair)
+WIDTH = FOOTPRINT[3] - FOOTPRINT[2]
+
+
+def footprint_at(pose) -> Polygon:
+    x0, x1, y0, y1 = FOOTPRINT
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return Polygon([(pose[0] + c * px - s * py, pose[1] + s * px + c * py)
+                    for px, py in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))])
+
+
+def shapes(obstacles):
+    out = []
+    for o in obstacles:
+        if o.kind == "cylinder":
+            out.append(Point(o.center).buffer(o.radius, quad_segs=128))
+        else:
+            out.append(shapely.box(o.center[0] - o.size[0] / 2, o.center[1] - o.size[1] / 2,
+                                   o.center[0] + o.size[0] / 2, o.center[1] + o.size[1] / 2))
+    return shapely.union_all(out)
+
+
+def monitor(obstacles, **cfg):
+    return CollisionMonitor(FOOTPRINT, geometry.Map.from_obstacles(obstacles), Safety(**cfg))
+
+
+def drive(mon, u, r, seconds, dt=0.05, pose=(0.0, 0.0, 0.0)):
+    """Hold the command through the monitor, integrating the exact arc (the test's own kinematics)."""
+    pose = np.array(pose, float)
+    poses = [pose.copy()]
+    for _ in range(int(round(seconds / dt))):
+        d = mon.check(u, r, pose, pose)
+        rel = arc(d.u, d.r, np.array([dt]))[0]
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose = pose + [c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], rel[2]]
+        poses.append(pose.copy())
+    return np.array(poses)
+
+
+def gap(width, x=2.0):
+    """Two boxes ahead of the chair leaving a gap of ``width`` centred on its path."""
+    return [Box(center=[x, width / 2 + 1.0], size=[0.4, 2.0]), Box(center=[x, -width / 2 - 1.0], size=[0.4, 2.0])]
+
+
+def test_a_gap_5_cm_narrower_than_the_chair_is_not_entered():
+    """Driving straight at it (the monitor may stop and turn away, never squeeze in)."""
+    w = WIDTH - 0.05
+    obs = gap(w)
+    poses = drive(monitor(obs), 0.5, 0.0, 10.0)
+    world, opening = shapes(obs), shapely.box(1.8, -w / 2, 2.2, w / 2)
+    assert min(footprint_at(p).distance(world) for p in poses) > 0.0          # no contact
+    assert not any(footprint_at(p).intersects(opening) for p in poses)        # never in the gap
+    assert max(p[0] for p in poses) + FOOTPRINT[1] > 1.8 - 0.3                 # ... but came near it
+
+
+def test_a_gap_20_cm_wider_than_the_chair_is_passed():
+    obs = gap(WIDTH + 0.20)
+    poses = drive(monitor(obs), 0.5, 0.0, 10.0)
+    world = shapes(obs)
+    assert min(footprint_at(p).distance(world) for p in poses) > 0.0
+    assert poses[-1][0] + FOOTPRINT[0] > 2.0 + 0.2                             # the rear is through
+
+
+def test_a_pivot_between_two_close_obstacles_is_refused():
+    """Cylinders beside the front corners' swing and a wall ahead: no turn on the spot is free
+    (shapely finds the rotated footprint within the margin of a cylinder, both ways), so the
+    monitor stops; without the cylinders it turns."""
+    side = [Cylinder(center=[0.35, 0.62], radius=0.12), Cylinder(center=[0.35, -0.62], radius=0.12)]
+    wall = [Box(center=[1.0, 0.0], size=[0.2, 3.0])]          # 15 cm ahead: a pivot's corners pass
+    cfg = Safety()
+    for sign in (1.0, -1.0):                        # the oracle: each pivot really meets a cylinder
+        angles = np.linspace(0.0, sign * cfg.turn_angle, 200)
+        assert min(footprint_at((0, 0, a)).distance(shapes(side)) for a in angles) < cfg.margin
+    assert footprint_at((0, 0, 0)).distance(shapes(side + wall)) > cfg.margin
+    mon = monitor(side + wall)
+    d = mon.check(0.8, 0.0, np.zeros(3), np.zeros(3))
+    assert d.action == "stop" and (d.u, d.r) == (0.0, 0.0)
+    poses = drive(mon, 0.0, 0.4, 10.0)                       # the pivot asked for: never into them
+    assert min(footprint_at(p).distance(shapes(side)) for p in poses) > 0.0
+    assert mon.check(0.0, 0.4, poses[-1], poses[-1]).action == "stop"
+    d = monitor(wall).check(0.8, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
+    assert d.action == "turn right" and d.u == 0.0 and d.r < 0.0
+
+
+def test_remembered_echoes_stop_the_chair_like_the_map():
+    """An obstacle the map does not hold, known only by echoes, stops the chair as well."""
+    mon = monitor([])
+    pts = np.column_stack([np.full(20, 1.5), np.linspace(-0.5, 0.5, 20)])
+    mon.remember(pts, np.zeros(3), 0.0)
+    poses = drive(mon, 0.5, 0.0, 6.0)
+    echoes = shapely.MultiPoint(pts)
+    assert min(footprint_at(p).distance(echoes) for p in poses) > 0.5 * mon.cfg.margin
+    mon.remember(np.zeros((0, 2)), np.zeros(3), mon.cfg.memory_time + 1.0)    # forgotten
+    assert len(mon.memory) == 0
+
+
+def test_moving_away_from_a_close_obstacle_is_allowed():
+    """Closer than the margin already, a sweep that does not get closer passes: straight along a
+    wall 3 cm to the left. Turning right swings the rear-left corner into it: refused."""
+    mon = monitor([Box(center=[0.0, 0.36 + 0.1], size=[3.0, 0.2])])
+    assert mon.check(0.3, 0.0, np.zeros(3), np.zeros(3)).action == "pass"
+    assert mon.check(0.3, -0.3, np.zeros(3), np.zeros(3)).action != "pass"
+
+
+@settings(max_examples=40, deadline=None)
+@given(u=st.floats(-0.8, 0.8), r=st.floats(-1.2, 1.2), cx=st.floats(-2.0, 2.5), cy=st.floats(-2.0, 2.0),
+       rad=st.floats(0.1, 0.5))
+def test_time_to_collision_against_shapely(u, r, cx, cy, rad):
+    """The first time the footprint comes within the margin of a cylinder along the exact arc, against
+    shapely on a fine time grid: equal to within one sample's travel."""
+    ob = [Cylinder(center=[cx, cy], radius=rad)]
+    world = shapes(ob)
+    if footprint_at((0, 0, 0)).distance(world) < 0.1:
+        return
+    mon = monitor(ob)
+    t_c = mon.time_to_collision(u, r, 2.0, np.zeros(3), np.zeros(3))
+    tau = np.linspace(0.0, 2.0, 2001)
+    d = np.array([footprint_at(p).distance(world) for p in arc(u, r, tau)])
+    hits = np.flatnonzero(d < mon.cfg.margin)
+    want = tau[hits[0]] if len(hits) else math.inf
+    reach = abs(u) + abs(r) * mon.corner_radius
+    slack = mon.cfg.resolution / max(reach, 1e-9) + 2.0 / 2000 + 0.01
+    if math.isinf(want):
+        # shapely's polygonal circle is inside the true one: allow a hit right at the margin
+        assert math.isinf(t_c) or d.min() < mon.cfg.margin + 0.005
+    else:
+        assert t_c == pytest.approx(want, abs=slack)

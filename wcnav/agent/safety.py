@@ -1,0 +1,158 @@
+"""Collision monitor: an addition to the paper (docs/paper-notes.md), after Nav2's collision
+monitor (its "approach" model: keep the predicted time to collision above a bound).
+
+The paper's navigator perceives obstacles only through four front sonar cones, so the swept
+corners of its footprint (0.75 m ahead of the axle, outside the ±67.5° cones) and gaps narrower
+than the chair are invisible to it. Each control step the monitor predicts the footprint swept by
+the command (u, r) — held for ``horizon`` seconds along its exact arc — against what the chair
+knows:
+
+- the known map, placed with the current estimate, the footprint inflated by the estimate's
+  uncertainty (``sigma_inflation`` × (position std + heading std × corner radius));
+- the remembered echoes (each sonar reading at its cone's axis, kept in the odometry frame for
+  ``memory_time``), for what the map does not hold.
+
+A sample of the sweep is a hit when its distance to an obstacle falls below ``margin`` (and, if
+the chair is already that close, when it gets closer still: moving away is always allowed). With
+t_c the first hit, the command is scaled by t_c / ``time_before_collision`` (capped at 1); below
+``min_scale`` the chair stops and tries a turn on the spot whose own sweep is free over
+``turn_angle`` (a pivot swings the front corners), preferring the direction the navigator wanted;
+if neither is free it stays stopped. A gap narrower than the footprint plus the margin is
+therefore never entered.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wcnav import geometry
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The monitor's output for one command: the command to apply and what it did."""
+    u: float
+    r: float
+    scale: float                 # applied / requested (1: untouched; 0: stopped)
+    time_to_collision: float     # s along the requested command's sweep (inf: free)
+    action: str                  # "pass", "slow", "stop", "turn left", "turn right"
+
+
+def arc(u: float, r: float, tau: np.ndarray) -> np.ndarray:
+    """Relative poses (K, 3) after holding (u, r) for times ``tau``: the exact circular arc
+    (the limit of eq. 3 as T -> 0), a straight line when r = 0."""
+    tau = np.asarray(tau, float)
+    th = r * tau
+    if abs(r) < 1e-9:
+        return np.column_stack([u * tau, np.zeros_like(tau), th])
+    rad = u / r
+    return np.column_stack([rad * np.sin(th), rad * (1.0 - np.cos(th)), th])
+
+
+def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    """World poses (K, 3) of relative poses ``rel`` taken from ``pose``."""
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    return np.column_stack([x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1], th + rel[:, 2]])
+
+
+def rect_distance(points: np.ndarray, rect) -> np.ndarray:
+    """Distance of points (..., 2) to the axis-aligned rectangle (x0, x1, y0, y1); 0 inside."""
+    x0, x1, y0, y1 = rect
+    ex = np.maximum(np.maximum(x0 - points[..., 0], points[..., 0] - x1), 0.0)
+    ey = np.maximum(np.maximum(y0 - points[..., 1], points[..., 1] - y1), 0.0)
+    return np.hypot(ex, ey)
+
+
+class CollisionMonitor:
+    """Scale down or stop commands whose predicted sweep meets an obstacle (module docstring)."""
+
+    def __init__(self, footprint, known_map: geometry.Map, cfg):
+        self.cfg = cfg
+        self.rect = tuple(float(v) for v in footprint)
+        self.map = known_map
+        x0, x1, y0, y1 = self.rect
+        self.corner_radius = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
+        self.reset()
+
+    def reset(self):
+        self.memory = np.zeros((0, 3))          # x, y in the odometry frame, time
+
+    def remember(self, points: np.ndarray, odom_pose, t: float):
+        """Add echo points given in the chair frame at ``odom_pose``; forget old and far ones."""
+        x, y, th = odom_pose
+        c, s = math.cos(th), math.sin(th)
+        pts = np.asarray(points, float).reshape(-1, 2)
+        new = np.column_stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1],
+                               np.full(len(pts), float(t))])
+        mem = np.concatenate([self.memory, new])
+        keep = ((t - mem[:, 2] <= self.cfg.memory_time)
+                & (np.hypot(mem[:, 0] - x, mem[:, 1] - y) <= self.cfg.memory_radius))
+        self.memory = mem[keep][-self.cfg.memory_points:]
+
+    def _chair_points(self, odom_pose) -> np.ndarray:
+        """The remembered echoes in the current chair frame (N, 2)."""
+        x, y, th = odom_pose
+        c, s = math.cos(th), math.sin(th)
+        dx, dy = self.memory[:, 0] - x, self.memory[:, 1] - y
+        return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+
+    def time_to_collision(self, u: float, r: float, horizon: float, estimate, odom_pose,
+                          inflation: float = 0.0) -> float:
+        """First time (s) along the sweep of (u, r) held for ``horizon`` at which the footprint comes
+        within the margin of an obstacle (known map placed with ``estimate``, footprint inflated by
+        ``inflation``; remembered echoes); ``inf`` when the whole sweep is free."""
+        cfg = self.cfg
+        reach = abs(u) + abs(r) * self.corner_radius            # fastest footprint point, m/s
+        n = int(min(cfg.max_samples, max(2, math.ceil(reach * horizon / cfg.resolution))))
+        tau = np.linspace(0.0, horizon, n + 1)
+        rel = arc(u, r, tau)
+        hit = np.zeros(len(tau), bool)
+
+        if len(self.map.rects) or len(self.map.circles):
+            x0, x1, y0, y1 = self.rect
+            poly = geometry.footprint_polygon((x0 - inflation, x1 + inflation, y0 - inflation, y1 + inflation))
+            d = self.map.clearances(poly, compose(np.asarray(estimate, float), rel))
+            hit |= (d < cfg.margin) & (d < d[0] - cfg.epsilon)
+
+        if len(self.memory):
+            p = self._chair_points(odom_pose)                     # (N, 2), current chair frame
+            c, s = np.cos(rel[:, 2]), np.sin(rel[:, 2])
+            qx = p[None, :, 0] - rel[:, None, 0]
+            qy = p[None, :, 1] - rel[:, None, 1]
+            local = np.stack([c[:, None] * qx + s[:, None] * qy, -s[:, None] * qx + c[:, None] * qy], axis=-1)
+            d = rect_distance(local, self.rect)                   # (K, N)
+            hit |= ((d < cfg.margin) & (d < d[0][None, :] - cfg.epsilon)).any(axis=1)
+
+        first = np.flatnonzero(hit)
+        return float(tau[first[0]]) if len(first) else math.inf
+
+    def inflation(self, position_std: float, heading_std: float) -> float:
+        """Footprint inflation against the known map for an estimate this uncertain (m)."""
+        return self.cfg.sigma_inflation * (position_std + heading_std * self.corner_radius)
+
+    def check(self, u: float, r: float, estimate, odom_pose, position_std: float = 0.0,
+              heading_std: float = 0.0, prefer_turn: float = 0.0) -> Decision:
+        """The command to apply instead of (u, r) (module docstring). ``prefer_turn``: the sign of
+        the turn the navigator wants if the chair has to turn on the spot."""
+        cfg = self.cfg
+        if u == 0.0 and r == 0.0:
+            return Decision(0.0, 0.0, 1.0, math.inf, "pass")
+        infl = self.inflation(position_std, heading_std)
+        t_c = self.time_to_collision(u, r, cfg.horizon, estimate, odom_pose, infl)
+        scale = min(1.0, t_c / cfg.time_before_collision)
+        if scale >= 1.0:
+            return Decision(u, r, 1.0, t_c, "pass")
+        if scale >= cfg.min_scale:
+            return Decision(u * scale, r * scale, scale, t_c, "slow")
+        side = math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0))
+        turn_time = cfg.turn_angle / cfg.turn_rate
+        for sign in (side, -side):
+            rr = sign * cfg.turn_rate
+            if (u, r) == (0.0, rr) and t_c < turn_time:
+                continue                                  # the requested pivot itself is refused
+            if self.time_to_collision(0.0, rr, turn_time, estimate, odom_pose, infl) == math.inf:
+                return Decision(0.0, rr, 0.0, t_c, "turn left" if sign > 0 else "turn right")
+        return Decision(0.0, 0.0, 0.0, t_c, "stop")
