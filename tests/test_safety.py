@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 from wcnav import geometry
-from wcnav.agent.safety import CollisionMonitor, arc
+from wcnav.agent.safety import CollisionMonitor
 from wcnav.config import Box, Cylinder, Safety
 
 FOOTPRINT = (-0.30, 0.75, -0.33, 0.33)          # the nominal chair's (config.Chair)
@@ -41,15 +41,25 @@ def monitor(obstacles, **cfg):
     return CollisionMonitor(FOOTPRINT, geometry.Map.from_obstacles(obstacles), Safety(**cfg))
 
 
+def unicycle(pose, u, r, seconds, n=200):
+    """The test's own kinematics: the unicycle integrated in n small steps (midpoint heading)."""
+    x, y, th = (float(v) for v in pose)
+    out = []
+    h = seconds / n
+    for _ in range(n):
+        mid = th + 0.5 * r * h
+        x, y, th = x + u * h * math.cos(mid), y + u * h * math.sin(mid), th + r * h
+        out.append((x, y, th))
+    return np.array(out)
+
+
 def drive(mon, u, r, seconds, dt=0.05, pose=(0.0, 0.0, 0.0)):
-    """Hold the command through the monitor, integrating the exact arc (the test's own kinematics)."""
+    """Hold the command through the monitor."""
     pose = np.array(pose, float)
     poses = [pose.copy()]
     for _ in range(int(round(seconds / dt))):
         d = mon.check(u, r, pose, pose)
-        rel = arc(d.u, d.r, np.array([dt]))[0]
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        pose = pose + [c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], rel[2]]
+        pose = unicycle(pose, d.u, d.r, dt, n=5)[-1]
         poses.append(pose.copy())
     return np.array(poses)
 
@@ -97,6 +107,8 @@ def test_a_pivot_between_two_close_obstacles_is_refused():
     assert mon.check(0.0, 0.4, poses[-1], poses[-1]).action == "stop"
     d = monitor(wall).check(0.8, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
     assert d.action == "turn right" and d.u == 0.0 and d.r < 0.0
+    d = monitor(wall + side[1:]).check(0.8, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
+    assert d.action == "turn left" and d.r > 0.0           # the wanted side is closed: the other
 
 
 def test_remembered_echoes_stop_the_chair_like_the_map():
@@ -132,7 +144,8 @@ def test_time_to_collision_against_shapely(u, r, cx, cy, rad):
     mon = monitor(ob)
     t_c = mon.time_to_collision(u, r, 2.0, np.zeros(3), np.zeros(3))
     tau = np.linspace(0.0, 2.0, 2001)
-    d = np.array([footprint_at(p).distance(world) for p in arc(u, r, tau)])
+    path = np.vstack([np.zeros((1, 3)), unicycle((0, 0, 0), u, r, 2.0, n=2000)])
+    d = np.array([footprint_at(p).distance(world) for p in path])
     hits = np.flatnonzero(d < mon.cfg.margin)
     want = tau[hits[0]] if len(hits) else math.inf
     reach = abs(u) + abs(r) * mon.corner_radius
