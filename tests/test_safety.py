@@ -155,3 +155,25 @@ def test_time_to_collision_against_shapely(u, r, cx, cy, rad):
         assert math.isinf(t_c) or d.min() < mon.cfg.margin + 0.005
     else:
         assert t_c == pytest.approx(want, abs=slack)
+
+
+# ------------------------------------------------------------------ the route on the known map
+
+def test_a_route_goes_around_what_blocks_the_straight_line_and_keeps_its_clearance():
+    from shapely.geometry import LineString
+
+    from wcnav.agent.route import plan
+    from wcnav.config import Wall
+    wall = [Wall(start=[0.0, -3.0], end=[0.0, 2.0], thickness=0.2)]
+    known = geometry.Map.from_obstacles(wall)
+    route = plan(known, (-2.0, 0.0), (2.0, 0.0), clearance=0.45)
+    assert route[-1] == (2.0, 0.0) and len(route) >= 2
+    line = LineString([(-2.0, 0.0)] + route)
+    body = LineString([(0.0, -3.0), (0.0, 2.0)]).buffer(0.1, cap_style="flat")
+    assert line.distance(body) > 0.45 - 0.05                  # the clearance, to half a cell
+    assert max(y for _, y in route) > 2.0                      # around the open end
+    straight = 2 * math.hypot(2.0, 2.0 + 0.1 + 0.45)           # the taut string around the wall's end
+    assert line.length < 1.1 * straight
+    assert plan(geometry.Map.from_obstacles([]), (-2.0, 0.0), (2.0, 0.0), 0.45) == [(2.0, 0.0)]
+    closed = [Wall(start=[0.0, -9.0], end=[0.0, 9.0], thickness=0.2)]
+    assert plan(geometry.Map.from_obstacles(closed), (-2.0, 0.0), (2.0, 0.0), 0.45, border=0.3) is None
