@@ -42,3 +42,14 @@ def test_a_loaded_generated_scenario_is_not_generated_twice():
     env = wcnav.load(sc, engine="kinematic", seed=2)
     assert len(env.scenario.obstacles) == len(sc.obstacles)
     assert np.array_equal(env.map.circles, geometry.Map.from_obstacles(sc.obstacles).circles)
+
+
+def test_unknown_fraction_hides_obstacles_from_the_map_without_moving_them():
+    base = config.load_scenario("clutter", seed=7)
+    hidden = config.load_scenario("clutter", {"generator.unknown_fraction": 0.5}, seed=7)
+    assert [o.model_dump(exclude={"known"}) for o in base.obstacles] == \
+           [o.model_dump(exclude={"known"}) for o in hidden.obstacles]
+    unknown = [o for o in hidden.obstacles if not o.known]
+    assert 0 < len(unknown) < len(hidden.obstacles)
+    assert all(o.kind != "wall" for o in unknown)
+    assert all(o.known for o in base.obstacles)

@@ -294,6 +294,8 @@ class Generator(Strict):
     keep_clear: PosFloat = Field(1.2, description="m kept free around start and target")
     doors: Annotated[int, Field(ge=1)] = Field(3, description="door openings (doorways)")
     door_width: PosFloat = Field(0.9, description="m (doorways)")
+    unknown_fraction: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.0, description="fraction of the generated obstacles (not walls) unknown to the agent's map")
 
 
 class Scenario(Strict):

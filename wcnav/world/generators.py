@@ -10,6 +10,10 @@ per seed, always solvable: start and target are kept clear and connected for the
   (the chair's rear must be through before it turns).
   What it tests is passing the door.
 
+``unknown_fraction`` of the generated obstacles (not the room's or corridor's walls) are left out
+of the agent's map (``known = false``: people, moved furniture), chosen by a stream of their own so
+that the layout of a seed does not depend on it.
+
 Solvability is checked on an occupancy grid of the obstacles inflated by the chair's half-width:
 a breadth-first search must connect start and target. A field that fails is drawn again.
 """
@@ -134,8 +138,15 @@ def generate(data: dict, seed: int, tries: int = 200) -> dict:
     rng = np.random.default_rng([int(seed), _KEY])
     for _ in range(tries):
         obs, bounds, waypoints = FAMILIES[kind](g, start, target, rng, half_width)
+        walls = [o for o in obs if o["kind"] == "wall"]
         if connected(obs, start, target, half_width + 0.1, bounds):
             out = dict(data)
+            frac = float(g.get("unknown_fraction", 0.0))
+            if frac > 0.0:
+                pick = np.random.default_rng([int(seed), _KEY, 1])
+                for o in obs:
+                    if o not in walls and pick.random() < frac:
+                        o["known"] = False
             out["obstacles"] = list(data.get("obstacles", [])) + obs
             if waypoints and not data.get("waypoints"):
                 out["waypoints"] = waypoints
