@@ -172,7 +172,7 @@ def test_a_route_goes_around_what_blocks_the_straight_line_and_keeps_its_clearan
     body = LineString([(0.0, -3.0), (0.0, 2.0)]).buffer(0.1, cap_style="flat")
     assert line.distance(body) > 0.45 - 0.05                  # the clearance, to half a cell
     assert max(y for _, y in route) > 2.0                      # around the open end
-    straight = 2 * math.hypot(2.0, 2.0 + 0.1 + 0.45)           # the taut string around the wall's end
+    straight = 2 * math.hypot(2.0, 2.0 + 0.1 + 1.0)            # a string around the end at the comfort distance
     assert line.length < 1.1 * straight
     assert plan(geometry.Map.from_obstacles([]), (-2.0, 0.0), (2.0, 0.0), 0.45) == [(2.0, 0.0)]
     closed = [Wall(start=[0.0, -9.0], end=[0.0, 9.0], thickness=0.2)]

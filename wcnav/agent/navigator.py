@@ -13,11 +13,12 @@ import math
 import numpy as np
 
 from wcnav import geometry
-from wcnav.agent import dvz
+from wcnav.agent import dvz, route
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
+from wcnav.agent.safety import CollisionMonitor
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
 
@@ -35,12 +36,16 @@ class Navigator:
         self.half_width = max(-chair.footprint[2], chair.footprint[3])
         self.sonar = geometry.Sonar.from_config(scenario.sensors)
         self.known_map = geometry.Map.from_obstacles(scenario.obstacles, known_only=True)
-        self.goals = [np.array(w, dtype=float) for w in scenario.waypoints]
-        self.goals.append(np.array([scenario.target.x, scenario.target.y]))
         self.start = np.array([scenario.start.x, scenario.start.y, scenario.start.theta])
+        goals = [tuple(w) for w in scenario.waypoints] + [(scenario.target.x, scenario.target.y)]
+        if self.cfg.route:
+            goals = self._route(goals)
+        self.goals = [np.array(w, dtype=float) for w in goals]
         self.rules = RuleBase.load(self.cfg.rules)
         self.fuzzy = FuzzyController(self.rules)
         self.seed = seed
+        self.monitor = (CollisionMonitor(chair.footprint, self.known_map, self.cfg.safety)
+                        if self.cfg.safety.enabled else None)
         self.odometry = Odometry(self.start, self.radius, self.track, chair.errors.encoder_ticks_per_rev,
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
         self.reset()
@@ -65,6 +70,11 @@ class Navigator:
         self.intrusion = 0.0
         self.estimate = self.start.copy()
         self.events: list[str] = []
+        self.safety_action = "pass"
+        self.safety_scale = 1.0
+        self.safety_interventions = 0
+        if self.monitor is not None:
+            self.monitor.reset()
 
     @property
     def target(self) -> np.ndarray:
@@ -108,6 +118,8 @@ class Navigator:
         # perception of the zone at the current speed
         p = self.cfg.dvz
         px, py = self._obstacle_points(obs["ranges"], t)
+        if self.monitor is not None:
+            self.monitor.remember(self._echo_points(obs["ranges"]), self.odometry.pose, t)
         rho, beta = dvz.polar_bins(px, py, p.sectors)
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
@@ -139,17 +151,32 @@ class Navigator:
 
         vl, vr, _, phi = self.fuzzy(self.estimate, self.target)
         if self.mode == GOAL:
-            return self._command(vl, vr)
+            return self._command(vl, vr, prefer_turn=phi)
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
-        return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed)
+        return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed, prefer_turn=phi)
+
+    def _route(self, goals):
+        """The goals joined by routes on the known map (wcnav.agent.route); a leg with no route is
+        kept straight (the reactive layers then do what they can)."""
+        out, here = [], tuple(self.start[:2])
+        for g in goals:
+            leg = route.plan(self.known_map, here, g, self.half_width + self.cfg.route_clearance)
+            out += leg if leg else [g]
+            here = g
+        return out
+
+    def _echo_points(self, ranges) -> np.ndarray:
+        """The current echoes on their cones' axes, in the chair frame (N, 2)."""
+        ranges = np.asarray(ranges, float)
+        echo = ranges < self.sonar.max_range
+        return np.column_stack([self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo]),
+                                self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])])
 
     def _obstacle_points(self, ranges, t):
         """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory)."""
         p = self.cfg.dvz
-        ranges = np.asarray(ranges, float)
-        echo = ranges < self.sonar.max_range
-        cx = self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo])
-        cy = self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])
+        pts = self._echo_points(ranges)
+        cx, cy = pts[:, 0], pts[:, 1]
         x, y, th = self.odometry.pose
         c, s = math.cos(th), math.sin(th)
         if p.memory_time > 0:
@@ -206,8 +233,10 @@ class Navigator:
                 self.switches += 1
             self.mode = mode
 
-    def _command(self, v_left: float, v_right: float, limit: float | None = None) -> np.ndarray:
-        """Rim speeds (m/s) -> wheel angular speeds (rad/s), scaled to respect the limit."""
+    def _command(self, v_left: float, v_right: float, limit: float | None = None,
+                 prefer_turn: float | None = None) -> np.ndarray:
+        """Rim speeds (m/s) -> wheel angular speeds (rad/s), scaled to respect the limit, then
+        through the collision monitor (when on, and the chair is not stopping)."""
         w = np.array([v_left, v_right]) / self.radius
         lim = min(self.max_wheel, limit or self.max_wheel)
         peak = float(np.max(np.abs(w)))
@@ -215,4 +244,23 @@ class Navigator:
             w *= lim / peak
         self.wheels = w * self.radius
         self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+        if self.monitor is not None and prefer_turn is not None:
+            w = self._monitored(prefer_turn)
         return w
+
+    def _monitored(self, prefer_turn: float) -> np.ndarray:
+        """The command through the collision monitor (wcnav.agent.safety); its interventions are
+        events and counted."""
+        pos_std, heading_std = self.pf.spread()
+        d = self.monitor.check(self.u, self.r, self.estimate, self.odometry.pose, pos_std, heading_std,
+                               prefer_turn)
+        if d.action != "pass":
+            self.safety_interventions += 1
+        if d.action != self.safety_action:
+            self.events.append(f"safety: {d.action}" + (f" (time to collision {d.time_to_collision:.2f} s)"
+                                                        if d.action != "pass" else ""))
+        self.safety_action, self.safety_scale = d.action, d.scale
+        if d.action != "pass":
+            self.u, self.r = d.u, d.r
+            self.wheels = np.array(inverse(d.u, d.r, self.track))
+        return self.wheels / self.radius

@@ -125,6 +125,17 @@ class ParticleFilter:
             self.resampled = True
         return True
 
+    def spread(self) -> tuple[float, float]:
+        """Position std (m, the major axis of the weighted covariance) and heading std (rad,
+        circular: sqrt(-2 ln R), R the length of the weighted mean unit vector)."""
+        w = self.weights
+        xy = self.particles[:, :2]
+        d = xy - w @ xy
+        cov = (w[:, None] * d).T @ d
+        c, s = w @ np.cos(self.particles[:, 2]), w @ np.sin(self.particles[:, 2])
+        R = min(1.0, math.hypot(c, s))
+        return float(math.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0))), float(math.sqrt(-2.0 * math.log(max(R, 1e-300))))
+
     def estimate(self) -> np.ndarray:
         """Largest-weight particle (paper, sec. 5) or the weighted mean (circular in theta)."""
         if self.cfg.estimate == "max_weight":
