@@ -232,6 +232,9 @@ class Safety(Strict):
     turn_angle: PosFloat = Field(0.5, description="rad of a turn's sweep that must be free to take it")
     sigma_inflation: NonNeg = Field(
         2.0, description="the footprint is inflated against the known map by this many stds of the estimate")
+    explained: NonNeg = Field(
+        0.15, description="m; an echo within this of the known map's range (seen from the estimate) is the map's, "
+                          "not remembered")
     memory_time: NonNeg = Field(20.0, description="s an echo is remembered (odometry frame)")
     memory_radius: PosFloat = Field(3.0, description="m; remembered echoes farther than this are forgotten")
     memory_points: Annotated[int, Field(ge=1)] = Field(600, description="most echoes remembered")

@@ -119,7 +119,7 @@ class Navigator:
         p = self.cfg.dvz
         px, py = self._obstacle_points(obs["ranges"], t)
         if self.monitor is not None:
-            self.monitor.remember(self._echo_points(obs["ranges"]), self.odometry.pose, t)
+            self.monitor.remember(self._unexplained_echoes(obs["ranges"]), self.odometry.pose, t)
         rho, beta = dvz.polar_bins(px, py, p.sectors)
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
@@ -171,6 +171,15 @@ class Navigator:
         echo = ranges < self.sonar.max_range
         return np.column_stack([self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo]),
                                 self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])])
+
+    def _unexplained_echoes(self, ranges) -> np.ndarray:
+        """The echoes that the known map, seen from the estimate, does not explain — nearer than
+        the map's range by more than ``safety.explained`` — in the chair frame: what the
+        collision monitor must remember (the map stands for the rest)."""
+        ranges = np.asarray(ranges, float)
+        expected = self.sonar.read(self.known_map, self.estimate)[0]
+        keep = ranges < expected - self.cfg.safety.explained
+        return self._echo_points(np.where(keep, ranges, self.sonar.max_range))
 
     def _obstacle_points(self, ranges, t):
         """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory)."""

@@ -34,7 +34,7 @@ def _segment_clearance(known: geometry.Map, a, b, step: float) -> float:
 
 
 def plan(known: geometry.Map, start, goal, clearance: float, cell: float = 0.1, border: float = 1.0,
-         comfort: float = 1.0, keep_away: float = 4.0) -> list[tuple[float, float]] | None:
+         comfort: float = 1.5, keep_away: float = 8.0) -> list[tuple[float, float]] | None:
     """Waypoints (the route's corners after ``start``, ending at ``goal``), or None if no route."""
     start, goal = (float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))
     x0, x1, y0, y1 = known.bounds()

@@ -17,7 +17,9 @@ the chair is already that close, when it gets closer still: moving away is alway
 t_c the first hit, the command is scaled by t_c / ``time_before_collision`` (capped at 1); below
 ``min_scale`` the chair stops and tries a turn on the spot whose own sweep is free over
 ``turn_angle`` (a pivot swings the front corners), preferring the direction the navigator wanted;
-if neither is free it stays stopped. A gap narrower than the footprint plus the margin is
+if neither is free it stays stopped. The direction of such an escape turn is kept until a
+command passes again, so that a navigator whose wish flips from side to side as the chair turns
+cannot make it dither. A gap narrower than the footprint plus the margin is
 therefore never entered.
 """
 from __future__ import annotations
@@ -79,6 +81,7 @@ class CollisionMonitor:
 
     def reset(self):
         self.memory = np.zeros((0, 3))          # x, y in the odometry frame, time
+        self.escape = 0.0                       # the sign of the escape turn under way (0: none)
 
     def remember(self, points: np.ndarray, odom_pose, t: float):
         """Add echo points given in the chair frame at ``odom_pose``; forget old and far ones."""
@@ -144,15 +147,19 @@ class CollisionMonitor:
         t_c = self.time_to_collision(u, r, cfg.horizon, estimate, odom_pose, infl)
         scale = min(1.0, t_c / cfg.time_before_collision)
         if scale >= 1.0:
+            self.escape = 0.0
             return Decision(u, r, 1.0, t_c, "pass")
         if scale >= cfg.min_scale:
+            self.escape = 0.0
             return Decision(u * scale, r * scale, scale, t_c, "slow")
-        side = math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0))
+        side = self.escape or math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0))
         turn_time = cfg.turn_angle / cfg.turn_rate
         for sign in (side, -side):
             rr = sign * cfg.turn_rate
             if (u, r) == (0.0, rr) and t_c < turn_time:
                 continue                                  # the requested pivot itself is refused
             if self.time_to_collision(0.0, rr, turn_time, estimate, odom_pose, infl) == math.inf:
+                self.escape = sign
                 return Decision(0.0, rr, 0.0, t_c, "turn left" if sign > 0 else "turn right")
+        self.escape = 0.0
         return Decision(0.0, 0.0, 0.0, t_c, "stop")
