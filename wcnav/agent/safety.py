@@ -60,6 +60,26 @@ def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
     return np.column_stack([x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1], th + rel[:, 2]])
 
 
+def uncertainty(localizer_telemetry: dict) -> tuple[float, float]:
+    """Position std (m: the major semi-axis of the xy covariance) and heading std (rad) of an
+    estimate, from a localizer's ``estimate_cov``, else from its weighted particles (heading:
+    circular, sqrt(-2 ln R) with R the length of the weighted mean unit vector); (0, 0) if it
+    gives neither."""
+    cov = localizer_telemetry.get("estimate_cov")
+    if cov is not None:
+        cov = np.asarray(cov, float)
+        return (math.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2])[-1]), 0.0)),
+                math.sqrt(max(float(cov[2, 2]), 0.0)))
+    p, w = localizer_telemetry.get("particles"), localizer_telemetry.get("weights")
+    if p is None or w is None:
+        return 0.0, 0.0
+    d = p[:, :2] - w @ p[:, :2]
+    cov = (w[:, None] * d).T @ d
+    R = min(1.0, math.hypot(float(w @ np.cos(p[:, 2])), float(w @ np.sin(p[:, 2]))))
+    return (math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0)),
+            math.sqrt(-2.0 * math.log(max(R, 1e-300))))
+
+
 def rect_distance(points: np.ndarray, rect) -> np.ndarray:
     """Distance of points (..., 2) to the axis-aligned rectangle (x0, x1, y0, y1); 0 inside."""
     x0, x1, y0, y1 = rect
