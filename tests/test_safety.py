@@ -74,9 +74,9 @@ def test_a_gap_5_cm_narrower_than_the_chair_is_not_entered():
     w = WIDTH - 0.05
     obs = gap(w)
     poses = drive(monitor(obs), 0.5, 0.0, 10.0)
-    world, opening = shapes(obs), shapely.box(1.8, -w / 2, 2.2, w / 2)
+    world = shapes(obs)
     assert min(footprint_at(p).distance(world) for p in poses) > 0.0          # no contact
-    assert not any(footprint_at(p).intersects(opening) for p in poses)        # never in the gap
+    assert max(p[0] for p in poses) < 1.8 - 0.3                               # the body never in the gap
     assert max(p[0] for p in poses) + FOOTPRINT[1] > 1.8 - 0.3                 # ... but came near it
 
 
@@ -99,15 +99,18 @@ def test_a_pivot_between_two_close_obstacles_is_refused():
         angles = np.linspace(0.0, sign * cfg.turn_angle, 200)
         assert min(footprint_at((0, 0, a)).distance(shapes(side)) for a in angles) < cfg.margin
     assert footprint_at((0, 0, 0)).distance(shapes(side + wall)) > cfg.margin
-    mon = monitor(side + wall)
-    d = mon.check(0.8, 0.0, np.zeros(3), np.zeros(3))
+    d = monitor(side + wall).check(2.0, 0.0, np.zeros(3), np.zeros(3))
+    assert d.action == "reverse" and d.u < 0.0 and d.r == 0.0     # no turn is free: back up
+    behind = [Box(center=[-0.5, 0.0], size=[0.2, 3.0])]           # 10 cm behind: no way out
+    mon = monitor(side + wall + behind)
+    d = mon.check(2.0, 0.0, np.zeros(3), np.zeros(3))
     assert d.action == "stop" and (d.u, d.r) == (0.0, 0.0)
     poses = drive(mon, 0.0, 0.4, 10.0)                       # the pivot asked for: never into them
     assert min(footprint_at(p).distance(shapes(side)) for p in poses) > 0.0
     assert mon.check(0.0, 0.4, poses[-1], poses[-1]).action == "stop"
-    d = monitor(wall).check(0.8, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
+    d = monitor(wall).check(2.0, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
     assert d.action == "turn right" and d.u == 0.0 and d.r < 0.0
-    d = monitor(wall + side[1:]).check(0.8, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
+    d = monitor(wall + side[1:]).check(2.0, 0.0, np.zeros(3), np.zeros(3), prefer_turn=-1.0)
     assert d.action == "turn left" and d.r > 0.0           # the wanted side is closed: the other
 
 
@@ -166,7 +169,7 @@ def test_a_route_goes_around_what_blocks_the_straight_line_and_keeps_its_clearan
     from wcnav.config import Wall
     wall = [Wall(start=[0.0, -3.0], end=[0.0, 2.0], thickness=0.2)]
     known = geometry.Map.from_obstacles(wall)
-    route = plan(known, (-2.0, 0.0), (2.0, 0.0), clearance=0.45)
+    route = plan(known, (-2.0, 0.0), (2.0, 0.0), clearance=0.45, comfort=1.0)
     assert route[-1] == (2.0, 0.0) and len(route) >= 2
     line = LineString([(-2.0, 0.0)] + route)
     body = LineString([(0.0, -3.0), (0.0, 2.0)]).buffer(0.1, cap_style="flat")

@@ -224,9 +224,9 @@ class Safety(Strict):
     monitor; ``enabled = false`` gives the paper's navigator unchanged."""
     enabled: bool = Field(True, description="scale down or stop commands whose predicted sweep meets an obstacle")
     margin: NonNeg = Field(0.05, description="m kept between the footprint and any obstacle")
-    horizon: PosFloat = Field(2.0, description="s a command is held for in the predicted sweep")
+    horizon: PosFloat = Field(1.0, description="s a command is held for in the predicted sweep")
     time_before_collision: PosFloat = Field(
-        1.0, description="s; a command whose sweep hits sooner than this is scaled by t_c / this")
+        0.5, description="s; a command whose sweep hits sooner than this is scaled by t_c / this")
     min_scale: Annotated[float, Field(ge=0, le=1)] = Field(
         0.2, description="below this scale the chair stops (and looks for a free turn on the spot)")
     turn_rate: PosFloat = Field(0.4, description="rad/s of a turn on the spot chosen by the monitor")
@@ -236,6 +236,9 @@ class Safety(Strict):
     explained: NonNeg = Field(
         0.15, description="m; an echo within this of the known map's range (seen from the estimate) is the map's, "
                           "not remembered")
+    max_inflation: NonNeg = Field(0.1, description="m, the most the footprint is inflated against the known map")
+    reverse_speed: NonNeg = Field(0.1, description="m/s of the backing-up escape when no turn is free (0: never back up)")
+    reverse_distance: PosFloat = Field(0.3, description="m behind the chair that must be free to back up")
     memory_time: NonNeg = Field(20.0, description="s an echo is remembered (odometry frame)")
     memory_radius: PosFloat = Field(3.0, description="m; remembered echoes farther than this are forgotten")
     memory_points: Annotated[int, Field(ge=1)] = Field(600, description="most echoes remembered")

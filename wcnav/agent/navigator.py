@@ -78,7 +78,6 @@ class Navigator:
         self.events: list[str] = []
         self.safety_action = "pass"
         self.safety_scale = 1.0
-        self.safety_interventions = 0
         if self.monitor is not None:
             self.monitor.reset()
 
@@ -284,13 +283,11 @@ class Navigator:
         return w
 
     def _monitored(self, prefer_turn: float) -> np.ndarray:
-        """The command through the collision monitor (wcnav.agent.safety); its interventions are
-        events and counted."""
+        """The command through the collision monitor (wcnav.agent.safety); a change of what it
+        does is an event, its scale a telemetry scalar (counted in result.json)."""
         pos_std, heading_std = uncertainty(self.localizer.telemetry())
         d = self.monitor.check(self.u, self.r, self.estimate, self.odometry.pose, pos_std, heading_std,
                                prefer_turn)
-        if d.action != "pass":
-            self.safety_interventions += 1
         if d.action != self.safety_action:
             self.events.append(f"safety: {d.action}" + (f" (time to collision {d.time_to_collision:.2f} s)"
                                                         if d.action != "pass" else ""))

@@ -8,7 +8,9 @@ the command (u, r) — held for ``horizon`` seconds along its exact arc — agai
 knows:
 
 - the known map, placed with the current estimate, the footprint inflated by the estimate's
-  uncertainty (``sigma_inflation`` × (position std + heading std × corner radius));
+  uncertainty (``sigma_inflation`` × (position std + heading std × corner radius), at most
+  ``max_inflation``: a filter's spread in open space can be tens of centimetres while its error
+  is a few — the cap is how far the map is distrusted at most);
 - the remembered echoes (each sonar reading at its cone's axis, kept in the odometry frame for
   ``memory_time``), for what the map does not hold.
 
@@ -17,9 +19,10 @@ the chair is already that close, when it gets closer still: moving away is alway
 t_c the first hit, the command is scaled by t_c / ``time_before_collision`` (capped at 1); below
 ``min_scale`` the chair stops and tries a turn on the spot whose own sweep is free over
 ``turn_angle`` (a pivot swings the front corners), preferring the direction the navigator wanted;
-if neither is free it stays stopped. The direction of such an escape turn is kept until a
-command passes again, so that a navigator whose wish flips from side to side as the chair turns
-cannot make it dither. A gap narrower than the footprint plus the margin is
+if neither is free it backs up slowly (``reverse_speed``) when its sweep over ``reverse_distance``
+behind is free — the way it came, checked against the map and the remembered echoes — until a
+turn is free, and otherwise stays stopped. The direction of such an escape is kept until a command passes again,
+so that a navigator whose wish flips from side to side as the chair turns cannot make it dither. A gap narrower than the footprint plus the margin is
 therefore never entered.
 """
 from __future__ import annotations
@@ -39,7 +42,7 @@ class Decision:
     r: float
     scale: float                 # applied / requested (1: untouched; 0: stopped)
     time_to_collision: float     # s along the requested command's sweep (inf: free)
-    action: str                  # "pass", "slow", "stop", "turn left", "turn right"
+    action: str                  # "pass", "slow", "stop", "turn left", "turn right", "reverse"
 
 
 def arc(u: float, r: float, tau: np.ndarray) -> np.ndarray:
@@ -101,7 +104,7 @@ class CollisionMonitor:
 
     def reset(self):
         self.memory = np.zeros((0, 3))          # x, y in the odometry frame, time
-        self.escape = 0.0                       # the sign of the escape turn under way (0: none)
+        self.escape: float | str = 0.0          # the escape under way: +-1 (a turn), "reverse", 0 (none)
 
     def remember(self, points: np.ndarray, odom_pose, t: float):
         """Add echo points given in the chair frame at ``odom_pose``; forget old and far ones."""
@@ -154,7 +157,8 @@ class CollisionMonitor:
 
     def inflation(self, position_std: float, heading_std: float) -> float:
         """Footprint inflation against the known map for an estimate this uncertain (m)."""
-        return self.cfg.sigma_inflation * (position_std + heading_std * self.corner_radius)
+        return min(self.cfg.max_inflation,
+                   self.cfg.sigma_inflation * (position_std + heading_std * self.corner_radius))
 
     def check(self, u: float, r: float, estimate, odom_pose, position_std: float = 0.0,
               heading_std: float = 0.0, prefer_turn: float = 0.0) -> Decision:
@@ -172,7 +176,8 @@ class CollisionMonitor:
         if scale >= cfg.min_scale:
             self.escape = 0.0
             return Decision(u * scale, r * scale, scale, t_c, "slow")
-        side = self.escape or math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0))
+        side = (self.escape if self.escape in (-1.0, 1.0) else
+                math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0)))
         turn_time = cfg.turn_angle / cfg.turn_rate
         for sign in (side, -side):
             rr = sign * cfg.turn_rate
@@ -181,5 +186,10 @@ class CollisionMonitor:
             if self.time_to_collision(0.0, rr, turn_time, estimate, odom_pose, infl) == math.inf:
                 self.escape = sign
                 return Decision(0.0, rr, 0.0, t_c, "turn left" if sign > 0 else "turn right")
+        if cfg.reverse_speed > 0.0:
+            back_time = cfg.reverse_distance / cfg.reverse_speed
+            if self.time_to_collision(-cfg.reverse_speed, 0.0, back_time, estimate, odom_pose, infl) == math.inf:
+                self.escape = "reverse"
+                return Decision(-cfg.reverse_speed, 0.0, 0.0, t_c, "reverse")
         self.escape = 0.0
         return Decision(0.0, 0.0, 0.0, t_c, "stop")
