@@ -261,7 +261,9 @@ class Agent(Strict):
     safety: Safety = Field(default_factory=Safety, description="collision monitor (an addition to the paper)")
     route: bool = Field(False, description="plan a route on the known map at reset and follow it as waypoints "
                                            "(wcnav.agent.route; an addition to the paper)")
-    route_clearance: NonNeg = Field(0.15, description="m the route keeps beyond the chair's half-width")
+    route_clearance: NonNeg = Field(0.15, description="m the route keeps beyond the chair's half-width, at least")
+    route_wide_clearance: NonNeg = Field(
+        0.35, description="m beyond the half-width the route keeps if it can (passages the DVZ's zone fits through)")
     waypoint_radius: PosFloat = Field(0.5, description="m; a waypoint counts as passed this close")
     stop_radius: PosFloat = Field(0.1, description="m, the agent stops when it believes it is this close")
     use_estimate: bool = Field(True, description="feed the filter's estimate (not raw odometry) to the controllers")

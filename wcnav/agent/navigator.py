@@ -183,11 +183,17 @@ class Navigator:
         return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed, prefer_turn=phi)
 
     def _route(self, goals):
-        """The goals joined by routes on the known map (wcnav.agent.route); a leg with no route is
-        kept straight (the reactive layers then do what they can)."""
+        """The goals joined by routes on the known map (wcnav.agent.route): through passages wide
+        enough for the DVZ's zone if there is such a route (``route_wide_clearance``), else through
+        any the chair fits (``route_clearance``); a leg with no route is kept straight (the
+        reactive layers then do what they can)."""
         out, here = [], tuple(self.start[:2])
         for g in goals:
-            leg = route.plan(self.known_map, here, g, self.half_width + self.cfg.route_clearance)
+            leg = None
+            for margin in sorted({self.cfg.route_wide_clearance, self.cfg.route_clearance}, reverse=True):
+                leg = route.plan(self.known_map, here, g, self.half_width + margin)
+                if leg:
+                    break
             out += leg if leg else [g]
             here = g
         return out
