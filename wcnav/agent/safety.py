@@ -21,8 +21,9 @@ t_c the first hit, the command is scaled by t_c / ``time_before_collision`` (cap
 ``turn_angle`` (a pivot swings the front corners), preferring the direction the navigator wanted;
 if neither is free it backs up slowly (``reverse_speed``) when its sweep over ``reverse_distance``
 behind is free — the way it came, checked against the map and the remembered echoes — until a
-turn is free, and otherwise stays stopped. The direction of such an escape is kept until a command passes again,
-so that a navigator whose wish flips from side to side as the chair turns cannot make it dither. A gap narrower than the footprint plus the margin is
+turn is free, and otherwise stays stopped. An escape, once begun, goes on (in its direction) until the navigator's
+command passes untouched, so that a navigator whose wish flips from side to side as the chair
+turns, or who creeps forward again as soon as it has backed up, cannot make it dither. A gap narrower than the footprint plus the margin is
 therefore never entered.
 """
 from __future__ import annotations
@@ -173,8 +174,7 @@ class CollisionMonitor:
         if scale >= 1.0:
             self.escape = 0.0
             return Decision(u, r, 1.0, t_c, "pass")
-        if scale >= cfg.min_scale:
-            self.escape = 0.0
+        if scale >= cfg.min_scale and not self.escape:
             return Decision(u * scale, r * scale, scale, t_c, "slow")
         side = (self.escape if self.escape in (-1.0, 1.0) else
                 math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0)))
