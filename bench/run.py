@@ -9,6 +9,9 @@ physics_overhead        closed-loop paper-fig5 physics run (1000 particles) over
 kinematic_rtf           simulated seconds per wall second, kinematic world, full agent
 suite_speedup_2_jobs    an 8-run suite, --jobs 1 over --jobs 2; against two_process_speedup_limit,
                         the speedup of the same kind of runs in two independent processes at once
+safety_step_ms          the paper agent's control step (ms, mean over a kinematic paper-fig5 run), with
+                        the collision monitor on; against the same run with it off (safety_overhead_ms:
+                        the difference) and one monitor check alone (safety_check_ms)
 peak_rss_mb             of one physics run with logging, in a fresh process
 mcap_mb_per_sim_minute  size of that run's log per simulated minute
 """
@@ -141,6 +144,36 @@ def bench_kinematic(repeat: int) -> dict:
             "kinematic_sim_s": r["metrics"]["sim_time_s"]}
 
 
+def bench_safety(repeat: int) -> dict:
+    import wcnav
+    from wcnav.config import load_scenario
+
+    def agent_ms(enabled: bool) -> tuple[float, object]:
+        sc = load_scenario("paper-fig5", {"agent.safety.enabled": enabled})
+        best, agent = float("inf"), None
+        for _ in range(repeat):
+            env, agent = wcnav.load(sc, engine="kinematic", seed=0), wcnav.make_agent(sc, seed=0)
+            ts, spent, n = env.reset(), 0.0, 0
+            while True:
+                t0 = time.perf_counter()
+                action = agent(ts)
+                spent += time.perf_counter() - t0
+                n += 1
+                if ts.last() or agent.done:
+                    break
+                ts = env.step(action)
+            best = min(best, 1e3 * spent / n)
+        return best, agent
+
+    off, _ = agent_ms(False)
+    on, agent = agent_ms(True)
+    mon, est = agent.monitor, agent.estimate
+    n = 200
+    t_check = best_of(lambda: [mon.check(0.5, 0.2, est, est, 0.02, 0.02) for _ in range(n)], repeat) / n
+    return {"safety_step_ms": on, "agent_step_ms_without_safety": off, "safety_overhead_ms": on - off,
+            "safety_check_ms": 1e3 * t_check}
+
+
 def bench_suite(tmp: Path) -> dict:
     from wcnav.evaluation.suite import run_suite
     suite = tmp / "eight.toml"
@@ -188,16 +221,17 @@ def bench_memory(tmp: Path) -> dict:
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m bench")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
-    p.add_argument("--only", nargs="*", default=None, help="pf physics kinematic suite memory")
+    p.add_argument("--only", nargs="*", default=None, help="pf physics kinematic safety suite memory")
     args = p.parse_args(argv)
     rep = 3 if args.quick else 7
-    parts = args.only or ["pf", "kinematic", "physics", "suite", "memory"]
+    parts = args.only or ["pf", "kinematic", "safety", "physics", "suite", "memory"]
     out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for name in parts:
             fn = {"pf": lambda: bench_pf(rep), "physics": lambda: bench_physics(tmp),
                   "kinematic": lambda: bench_kinematic(max(2, rep // 2)), "suite": lambda: bench_suite(tmp),
+                  "safety": lambda: bench_safety(max(2, rep // 2)),
                   "memory": lambda: bench_memory(tmp)}[name]
             out.update(fn())
     targets = {"pf_vs_mujoco_rays": (">=", 20), "physics_overhead": ("<=", 2.0), "kinematic_rtf": (">=", 300),
