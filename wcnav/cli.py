@@ -1,7 +1,8 @@
 """The ``wcnav`` command line (a contract: docs/cli.md).
 
 Exit status (:mod:`wcnav.status`): 0 passed, 1 ran but failed its criteria, 2 bad input or usage
-(one line on stderr, no traceback unless --debug), 3 internal error, 130 interrupted.
+(one line on stderr, no traceback unless --debug), 3 internal error, 4 (``suite``) no verdict
+failed but some runs could not be carried out (infrastructure errors), 130 interrupted.
 """
 from __future__ import annotations
 
@@ -70,12 +71,18 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("suite", help="shipped name or path of a suite TOML file")
     s.add_argument("--jobs", type=int, default=None, help="runs at once (default: the number of CPUs)")
     s.add_argument("--backend", choices=("local", "dask"), default="local",
-                   help="a local process pool, or Dask")
+                   help="a process per run on this machine, or Dask")
     s.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: a local cluster)")
     s.add_argument("--out", default=None, help="output folder (default runs/suite-NAME)")
     s.add_argument("--junit", default=None, metavar="FILE", help="also write a JUnit XML report here (default: none)")
-    s.add_argument("--resume", action="store_true", help="run only the runs missing from the folder's results.jsonl (default: run all)")
+    s.add_argument("--resume", action="store_true", help="run only the runs missing from the folder's results.jsonl "
+                   "or recorded there as infrastructure errors (default: run all)")
     s.add_argument("--no-log", action="store_true", help="write no per-run MCAP logs (default: write them)")
+    s.add_argument("--retries", type=int, default=None, metavar="N",
+                   help="run a run whose worker was lost up to N more times (default: the suite's retries, 2)")
+    for k, what in (("ca", "the CA certificate"), ("cert", "this client's certificate"), ("key", "its private key")):
+        s.add_argument(f"--tls-{k}", default=None, metavar="FILE",
+                       help=f"Dask over TLS: {what}, PEM (default: Dask's configuration)")
 
     q = command("info", "summarize a log")
     q.add_argument("log", help="a run.mcap")
@@ -89,6 +96,9 @@ def _parser() -> argparse.ArgumentParser:
     q = command("render", "render a physics log to video")
     q.add_argument("log", help="a run.mcap of a physics run")
     q.add_argument("--out", required=True, help="the MP4 file to write")
+
+    h = command("report", "(re)build report.html of a suite's results or of one run")
+    h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder (results.jsonl) or a run's folder (result.json)")
 
     o = command("odometry", "validate odometry error models against physics")
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
@@ -183,7 +193,7 @@ def _print_result(result: dict, out: Path):
     for f in result["failures"]:
         print(f"  failed: {f['criterion']} (value {f['value']}, bound {f['bound']})")
     print(f"  wrote {out}/result.json" + (f", {out}/{result['log']}" if result.get("log") else "")
-          + f", {out}/trajectory.png")
+          + f", {out}/trajectory.png, {out}/report.html")
 
 
 def _cmd_suite(args) -> int:
@@ -217,9 +227,14 @@ def _cmd_odometry(args) -> int:
     return odometry_check.main(args)
 
 
+def _cmd_report(args) -> int:
+    from wcnav.evaluation import html_report
+    return html_report.main(args)
+
+
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry}
+            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:
