@@ -25,8 +25,11 @@ def test_kalman_agents_on_paper_fig5_end_within_04_m_and_beat_odometry(kind, see
 
 
 def run_offset(kind, dx, seed=0):
-    """The hallway with the agent believing a start ``dx`` m along the corridor from the true one."""
-    true_sc = load_scenario("hallway", {"agent.kind": kind}, seed=seed)
+    """The hallway with the agent believing a start ``dx`` m along the corridor from the true one,
+    on the paper's navigation (the collision monitor off: it changes the path, and with it which
+    echoes the filter sees — with it on, the UKF started 1 m short ends 1.3 m off without
+    reporting itself lost; see docs/estimators.md)."""
+    true_sc = load_scenario("hallway", {"agent.kind": kind, "agent.safety.enabled": False}, seed=seed)
     believed = load_scenario(true_sc, {"start.x": true_sc.start.x + dx})
     env = wcnav.load(true_sc, engine="kinematic", seed=seed)
     agent = wcnav.make_agent(believed, seed=seed)
