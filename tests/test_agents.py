@@ -92,7 +92,7 @@ def test_logs_and_replays_exactly(kind, engine, tmp_path):
     out = tmp_path / "run"
     r = wcnav.run("paper-fig3", seed=1, engine=engine, out=out, plot=False,
                   overrides={"agent.kind": kind, "time_limit": 1.5})
-    rp = replay.run(out / "run.mcap")
+    rp = replay.run(out / "run.mcap", trust=True)          # our own log (BLIND is a module:factory)
     assert rp.identical and rp.steps == round(r["metrics"]["sim_time_s"] / 0.1) + 1
     assert rp.agent["kind"] == kind
 
@@ -104,14 +104,17 @@ def test_an_agent_without_telemetry_through_run_suite_and_replay(tmp_path, capsy
     assert code in (0, 1)
     res = json.loads((out / "result.json").read_text())
     assert res["agent"] == {"kind": BLIND, "entry_point": BLIND, "source": "module:factory", "version": "unknown"}
-    assert set(res["unavailable"]) == {"est_rmse_m", "est_final_error_m", "odom_rmse_m", "odom_final_error_m",
-                                       "mode_switches", "est_anees", "est_nees_in_95_frac", "est_consistency"}
+    from wcnav.evaluation.metrics import NEEDS          # with the evo metrics of each track
+    assert set(res["unavailable"]) == set(NEEDS) >= {"est_rmse_m", "est_final_error_m", "odom_rmse_m",
+                                                     "odom_final_error_m", "mode_switches", "est_anees",
+                                                     "est_nees_in_95_frac", "est_consistency",
+                                                     "est_ape_rot_rmse_deg", "odom_drift_pct_5m"}
     assert not set(res["unavailable"]) & set(res["metrics"])
     assert "not available" in capsys.readouterr().out
     # a log without estimate, odometry, particles or zone topics, which replays exactly
     log = wcnav.logs.reader.read(out / "run.mcap")
     assert {"/chair/estimate", "/chair/odometry", "/pf/particles", "/dvz/zone"}.isdisjoint(log.topics)
-    assert cli.main(["replay", str(out / "run.mcap")]) == 0
+    assert cli.main(["replay", str(out / "run.mcap"), "--trust-log"]) == 0
     # what-if: the paper agent on the blind agent's observations, and the other way round
     assert cli.main(["replay", str(out / "run.mcap"), "--set", "agent.kind=paper", "--out", str(tmp_path / "w")]) == 0
     w = json.loads((tmp_path / "w" / "result.json").read_text())
@@ -225,10 +228,12 @@ def test_what_the_chair_knows_is_in_the_agent_spec(key, value):
     assert _spec({key: value}) != _spec()
 
 
-def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
-    text = (Path(__file__).parents[1] / "docs" / "agents.md").read_text()
-    code = next(b for b in text.split("```python\n")[1:] if b.startswith("# my_pkg/nav.py")).split("```")[0]
-    pkg = tmp_path / "my_pkg"
+def test_the_example_in_docs_agents_md_is_the_example_package_and_runs_and_replays(tmp_path, monkeypatch):
+    root = Path(__file__).parents[1]
+    text = (root / "docs" / "agents.md").read_text()
+    code = text.split("## A complete example")[1].split("```python\n")[1].split("```")[0]
+    assert code == (root / "examples" / "custom_agent" / "wcnav_pursuit" / "agent.py").read_text()
+    pkg = tmp_path / "my_pkg"              # as a module:factory kind, installed or not
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "nav.py").write_text(code)
@@ -236,12 +241,11 @@ def test_the_example_in_docs_agents_md_runs_and_replays(tmp_path, monkeypatch):
     out = tmp_path / "run"
     r = wcnav.run("paper-fig3", engine="kinematic", out=out, plot=False,
                   overrides={"agent.kind": "my_pkg.nav:make_agent", "agent.params.speed": 0.3})
-    assert r["unavailable"] == [] or set(r["unavailable"]) <= {"mode_switches", "est_anees", "est_nees_in_95_frac",
-                                                                 "est_consistency"}      # no estimate_cov
+    assert set(r["unavailable"]) == {"est_anees", "est_nees_in_95_frac", "est_consistency"}   # no estimate_cov
     assert r["metrics"]["est_rmse_m"] == r["metrics"]["odom_rmse_m"] and "pf_rmse_m" not in r["metrics"]
     assert r["termination"] in ("collision", "reached_target", "stopped")   # no obstacle avoidance: it goes straight
     assert r["metrics"]["path_length_m"] > 1.0
-    assert replay.run(out / "run.mcap").identical
+    assert replay.run(out / "run.mcap", trust=True).identical
 
 
 @pytest.mark.parametrize("kind", ["paper", BLIND])

@@ -31,7 +31,8 @@ class _Help(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         h = action.help or ""
-        if ("default" in h or not action.option_strings or action.default in (None, False, [])
+        if ("default" in h or not action.option_strings or action.default is None or action.default is False
+                or action.default == []
                 or action.default is argparse.SUPPRESS):
             return h
         return h + " (default: %(default)s)"
@@ -46,10 +47,10 @@ def _parser() -> argparse.ArgumentParser:
     def command(name, hlp):
         return sub.add_parser(name, help=hlp, description=hlp, formatter_class=_Help)
 
-    def overrides(q, what="scenario"):
+    def overrides(q, what="a scenario", example="agent.kind=paper"):
         q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help=f"override a {what} field (dotted key, TOML value; repeatable; default: none), "
-                            "e.g. agent.kind=paper")
+                       help=f"override {what} field (dotted key, TOML value; repeatable; default: none), "
+                            f"e.g. {example}")
 
     command("scenarios", "list shipped scenarios, suites and registered agents")
     command("agents", "list the registered agents (shipped and the wcnav.agents entry points)")
@@ -93,16 +94,23 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("log", help="a run.mcap")
     q.add_argument("--out", default=None, help="what-if output folder (default: whatif/ beside the log)")
     overrides(q)
-    q = command("render", "render a physics log to video")
+    q.add_argument("--trust-log", action="store_true",
+                   help="import and run the 'package.module:factory' agent the log's scenario names "
+                        "(default: refuse, exit 2; shipped and entry-point agents need no trust)")
+    q = command("render", "render a physics log to video (the model is rebuilt from the log's scenario)")
     q.add_argument("log", help="a run.mcap of a physics run")
-    q.add_argument("--out", required=True, help="the MP4 file to write")
+    q.add_argument("--out", required=True, help="the MP4 file to write (required)")
 
+    x = command("export", "write a log's trajectories for other tools (TUM files for evo)")
+    x.add_argument("log", help="a run.mcap")
+    x.add_argument("--format", choices=("tum",), default="tum", help="file format")
+    x.add_argument("--out", required=True, help="output folder")
     h = command("report", "(re)build report.html of a suite's results or of one run")
     h.add_argument("results", metavar="RESULTS_DIR", help="a suite's --out folder (results.jsonl) or a run's folder (result.json)")
 
     o = command("odometry", "validate odometry error models against physics")
     o.add_argument("--config", default=None, help="an odometry-check TOML file (default: the shipped one)")
-    overrides(o, "odometry-check")
+    overrides(o, "an odometry-check", "umbmark.side=3.0")
     o.add_argument("--out", default=None, help="output folder (default runs/odometry)")
     return p
 
@@ -181,7 +189,8 @@ def _print_result(result: dict, out: Path):
     verdict = "PASSED" if result["passed"] else "FAILED"
     print(f"{result['scenario']} · {result['engine']} · seed {result['seed']}: {verdict} ({result['termination']})")
     keys = ("reached_target", "final_distance_m", "time_to_target_s", "collisions", "min_clearance_m",
-            "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip", "real_time_factor")
+            "spl", "danger_time_frac", "odom_rmse_m", "est_rmse_m", "est_final_error_m", "max_wheel_slip",
+            "real_time_factor")
     print(f"  {'agent':18s} {result['agent']['kind']} ({result['agent']['version']})")
     for k in keys:
         if k not in m:
@@ -214,7 +223,7 @@ def _cmd_plot(args) -> int:
 def _cmd_replay(args) -> int:
     from wcnav import config
     from wcnav.logs import commands
-    return commands.replay(args.log, config.parse_set_args(args.set), args.out)
+    return commands.replay(args.log, config.parse_set_args(args.set), args.out, trust=args.trust_log)
 
 
 def _cmd_render(args) -> int:
@@ -222,9 +231,14 @@ def _cmd_render(args) -> int:
     return render.render(args.log, args.out)
 
 
+def _cmd_export(args) -> int:
+    from wcnav.logs import export
+    return export.main(args)
+
+
 def _cmd_odometry(args) -> int:
-    from wcnav.evaluation import odometry_check
-    return odometry_check.main(args)
+    from wcnav.evaluation import odometry
+    return odometry.main(args.config, args.set, args.out)
 
 
 def _cmd_report(args) -> int:
@@ -234,7 +248,8 @@ def _cmd_report(args) -> int:
 
 COMMANDS = {"scenarios": _cmd_scenarios, "agents": _cmd_agents, "check": _cmd_check, "run": _cmd_run,
             "suite": _cmd_suite, "info": _cmd_info, "plot": _cmd_plot, "replay": _cmd_replay,
-            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report}
+            "render": _cmd_render, "odometry": _cmd_odometry, "report": _cmd_report,
+            "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -148,14 +148,23 @@ def plot(log_path, out=None) -> int:
 
 
 # --------------------------------------------------------------------------- replay
-def replay(log_path, overrides: dict | None = None, out=None) -> int:
+def replay(log_path, overrides: dict | None = None, out=None, trust: bool = False) -> int:
     """Replay ``log_path``: exactly (no ``overrides``: exit 0 when identical, 1 when not) or as a
-    what-if (``out``/result.json, default beside the log in ``whatif/``)."""
+    what-if (``out``/result.json, default beside the log in ``whatif/``). ``trust``: import the
+    ``module:factory`` agent the log's scenario names (see :func:`wcnav.logs.replay.check_trusted`)."""
     from wcnav.logs import replay as rpl
     overrides = dict(overrides or {})
-    rp = rpl.run(log_path, overrides)
+    rp = rpl.run(log_path, overrides, trust=trust)
     meta = rp.log.run
     what = f"{rp.scenario.name} ({meta.get('engine')}, seed {rp.seed})"
+    from wcnav import environment
+    logged_env = environment.from_json(meta.get("environment"))
+    other = environment.differences(logged_env) if logged_env else []
+    if other:
+        rp.notes.append(f"the log comes from another environment ({', '.join(other)} differ): "
+                        f"expect {environment.expected_agreement()}")
+    elif logged_env is None:
+        rp.notes.append("the log does not record its environment (an older wcnav): expecting bit for bit")
     for n in rp.notes:
         print(f"note: {n}")
     if not rp.steps:
@@ -165,6 +174,12 @@ def replay(log_path, overrides: dict | None = None, out=None) -> int:
         if rp.identical:
             print(f"replayed {rp.steps} steps of {what}: estimates and commands identical to the log")
             return status.PASS
+        if other:
+            ok, how = environment.within_bounds(rp.logged_estimate, rp.estimate, rp.logged_mode, rp.mode,
+                                                len(rp.log.series(L.AGENT_STATE)))
+            print(f"replay of {what} {'agrees with' if ok else 'DIFFERS from'} the log within the "
+                  f"cross-machine bounds: {how}")
+            return status.PASS if ok else status.FAIL
         m = rp.mismatch
         print(f"replay of {what} DIFFERS from the log at step {m['step']} (t = {m['t']:.3f} s):")
         for k in ("action", "estimate", "mode"):

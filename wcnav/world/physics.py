@@ -9,8 +9,8 @@ sent to the velocity actuators. Encoders are the wheel joint angles quantized by
 ``mj_multiRay`` against obstacles only (geom group 0: never the chair, never the floor), capped
 at the maximum range, plus noise from the task's random state (:func:`sensors.noisy_ranges`).
 
-Ground truth is updated after every physics step: wheel slip (DESIGN sec. 5: |rim speed -
-ground speed of the contact point| / max(|rim speed|, eps), along the heading) always;
+Ground truth is updated after every physics step: wheel slip (|rim speed - ground speed of the
+contact point| / max(|rim speed|, eps), along the heading; ``max_wheel_slip`` in docs/results.md) always;
 chair-obstacle contact (collisions are its rising edges) and clearance (:mod:`wcnav.geometry`
 on the true pose) every step within ``NEAR`` of an obstacle, and farther away as often as a
 bound on the chair's speed requires to notice any approach. A MuJoCo warning ends the episode
@@ -44,7 +44,7 @@ _GEOMGROUP = np.array(arena.SONAR_GEOMGROUP, dtype=np.uint8)
 
 @numba.njit(cache=True)
 def _slip(qvel, sensordata, xmat, base, index, radius, eps, out):
-    """Slip of both wheels (DESIGN sec. 5); index rows: (wheel dof, hub-velocity sensor address)."""
+    """Slip of both wheels (module docstring); index rows: (wheel dof, hub-velocity sensor address)."""
     hx, hy, hz = xmat[base, 0], xmat[base, 3], xmat[base, 6]
     for w in range(2):
         dof, a = index[w, 0], index[w, 1]
@@ -191,6 +191,26 @@ class Physics(mujoco.Physics):
             mj.mj_forward(self.model.ptr, d)
 
     # -- accessors
+    @property
+    def root_qpos_address(self) -> int:
+        """Index in qpos of the chair's free joint (x, y, z, then the orientation quaternion)."""
+        return int(self._root_qadr)
+
+    @property
+    def base_body(self) -> int:
+        """Body id of the chair's base (its frame: the drive-axle midpoint)."""
+        return int(self._base)
+
+    @property
+    def slip_index(self) -> np.ndarray:
+        """[left, right] rows of (wheel dof address, hub-velocity sensor address) of the slip kernel."""
+        return self._slip_index
+
+    @property
+    def slip_radius(self) -> np.ndarray:
+        """[left, right] drive-wheel radii (m) of the slip kernel."""
+        return self._slip_radius
+
     def chair_pose(self) -> np.ndarray:
         """(x, y, theta) of the drive-axle midpoint; theta = heading of the chair's x axis."""
         d = self.data.ptr
@@ -220,14 +240,6 @@ class Physics(mujoco.Physics):
         """[left, right] drive-wheel angles from the encoder (jointpos) sensors, rad; positive
         rolls forward."""
         return self.data.ptr.sensordata[self._encoder]
-
-    def wheel_slip(self) -> tuple[float, float]:
-        """[left, right] |rim speed - ground speed of the contact point| / max(|rim speed|, eps);
-        the ground speed is the wheel centre's velocity along the chair's heading."""
-        d = self.data.ptr
-        out = np.empty(2)
-        _slip(d.qvel, d.sensordata, d.xmat, self._base, self._slip_index, self._slip_radius, SLIP_EPS, out)
-        return float(out[0]), float(out[1])
 
     def sonar_ranges(self) -> np.ndarray:
         """Noise-free reading of every sensor: nearest echo of its cone, capped at max range."""
@@ -282,7 +294,7 @@ class Navigate(base.Task):
             for side, a in zip(arena.WHEELS, self.random.uniform(-d.caster_swivel, d.caster_swivel, 2)):
                 physics.named.data.qpos[f"{PREFIX}{side}_caster_swivel"] = a
         if d.roughness_height > 0.0:        # start above the bumps
-            physics.data.qpos[physics._root_qadr + 2] = d.roughness_height
+            physics.data.qpos[physics.root_qpos_address + 2] = d.roughness_height
         physics.forward()
         physics.after_substep = self._after_substep
         self.termination = None
@@ -293,8 +305,8 @@ class Navigate(base.Task):
         self._truth[[CLEARANCE, MIN_CLEARANCE]] = clearance
         self._truth[STEP_BOUND] = self._speed_bound * physics.timestep()
         d = physics.data.ptr
-        self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics._base, physics._slip_index,
-                              physics._slip_radius, self.footprint, self.map.rect_polygons,
+        self._substep_args = (d.qvel, d.sensordata, d.xmat, d.xpos, physics.base_body, physics.slip_index,
+                              physics.slip_radius, self.footprint, self.map.rect_polygons,
                               self.map.circles, self._truth)
         # (base.Task.initialize_episode only calls after_step, which here decides termination)
 
