@@ -27,8 +27,12 @@ from wcnav import environment
 
 DATA = Path(__file__).parent / "data"
 GOLDEN, TRACES = DATA / "golden.json", DATA / "golden-traces.npz"
-RUNS = [(sc, seed, "kinematic") for sc in ("paper-fig3", "paper-fig4", "paper-fig5", "hallway") for seed in (0, 1)]
-RUNS.append(("paper-fig3", 0, "physics"))
+RUNS = [(sc, seed, "kinematic", {}) for sc in ("paper-fig3", "paper-fig4", "paper-fig5", "hallway") for seed in (0, 1)]
+RUNS.append(("paper-fig3", 0, "physics", {}))
+# the paper's navigator without our collision monitor: its results stay the paper agent's of before
+# the monitor (checked when it was added: bit-identical traces of all nine runs above)
+PAPER = {"agent.safety.enabled": False}
+RUNS += [("paper-fig4", 0, "kinematic", PAPER), ("paper-fig3", 0, "physics", PAPER)]
 POSES = ("truth", "odom", "estimate")
 BOUND = environment.CROSS_MACHINE_BOUNDS
 POSE_BOUND = {"truth": BOUND["truth_m"], "odom": BOUND["odometry_m"], "estimate": BOUND["estimate_m"]}
@@ -51,15 +55,16 @@ def run_length(modes) -> list:
     return [[str(m), len(list(g))] for m, g in itertools.groupby(modes)]
 
 
-def compute(scenario, seed, engine):
+def compute(scenario, seed, engine, overrides=None):
     """(summary, poses) of one run: what the golden files hold."""
     with tempfile.TemporaryDirectory() as out:
-        r = wcnav.run(scenario, seed=seed, engine=engine, out=out, log=False, plot=False)
+        r = wcnav.run(scenario, seed=seed, engine=engine, out=out, log=False, plot=False, overrides=overrides or None)
         z = dict(np.load(Path(out) / "trace.npz"))
     for k in NOT_COMPARED:
         r["metrics"].pop(k)
     r.pop("environment", None)
-    summary = {"scenario": scenario, "seed": seed, "engine": engine, "mujoco": mujoco.__version__,
+    summary = {"scenario": scenario, "seed": seed, "engine": engine, "overrides": dict(overrides or {}),
+               "mujoco": mujoco.__version__,
                "result": json.loads(json.dumps(r, sort_keys=True)), "steps": len(z["t"]),
                "modes": run_length(z["mode"]), "trace_sha256": trace_sha256(z)}
     return summary, {k: z[k] for k in POSES}
@@ -114,8 +119,8 @@ def computed(index):
 def test_same_seed_same_outcome_as_the_golden_run(index, files):
     g, poses = files
     want = g["runs"][index]
-    scenario, seed, engine = RUNS[index]
-    assert (want["scenario"], want["seed"], want["engine"]) == (scenario, seed, engine)
+    scenario, seed, engine, overrides = RUNS[index]
+    assert (want["scenario"], want["seed"], want["engine"], want["overrides"]) == (scenario, seed, engine, overrides)
     if engine == "physics" and want["mujoco"] != mujoco.__version__:
         pytest.skip(f"golden physics run is for MuJoCo {want['mujoco']}, this is {mujoco.__version__}")
     got, got_poses = computed(index)

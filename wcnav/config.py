@@ -275,7 +275,7 @@ class Safety(Strict):
     explained: NonNeg = Field(
         0.15, description="m; an echo within this of the known map's range (seen from the estimate) is the map's, "
                           "not remembered")
-    max_inflation: NonNeg = Field(0.1, description="m, the most the footprint is inflated against the known map")
+    max_inflation: NonNeg = Field(0.05, description="m, the most the footprint is inflated against the known map")
     reverse_speed: NonNeg = Field(0.1, description="m/s of the backing-up escape when no turn is free (0: never back up)")
     reverse_distance: PosFloat = Field(0.3, description="m behind the chair that must be free to back up")
     memory_time: NonNeg = Field(20.0, description="s an echo is remembered (odometry frame)")
