@@ -64,7 +64,7 @@ class DeadReckoning:
         self.x = self.prediction.mean(self.x, d_left, d_right)
         self.P = F @ self.P @ F.T + Q
 
-    def update(self, ranges) -> bool:
+    def update(self, ranges, fresh=None) -> bool:
         return False
 
     def estimate(self) -> np.ndarray:

@@ -21,6 +21,7 @@ from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.safety import CollisionMonitor, uncertainty
 from wcnav.agent.localizers import ParticleLocalizer
+from wcnav.agent.perception import RangePerception
 from wcnav.agent.protocol import Telemetry
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
@@ -56,6 +57,7 @@ class Navigator:
         self.odometry = Odometry(self.start, self.radius, self.track, spec.encoder_ticks_per_rev,
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
         self.localizer = localizer(spec)
+        self.perception = RangePerception(self.sonar.n, self.cfg.dvz.perception, self.cfg.dvz.perception_window)
         self.reset()
 
     def reset(self):
@@ -63,6 +65,7 @@ class Navigator:
         self.rng = np.random.default_rng([self.seed, 0x5EED])
         self.odometry.reset(self.start)
         self.localizer.reset(self.start, self.rng)
+        self.perception.reset()
         self.mode = GOAL
         self.goal_index = 0
         self.done = False
@@ -137,16 +140,21 @@ class Navigator:
         dl, dr, dt = self.odometry.observe(timestep, self.start)
         if not timestep.first():
             self.localizer.predict(dl, dr)
-        self._ranges = obs["ranges"]
-        self.localizer.update(obs["ranges"])
+        age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
+        fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
+        if fresh.all():
+            self.localizer.update(obs["ranges"])
+        else:                                     # some sensors did not fire: their readings are old
+            self.localizer.update(obs["ranges"], fresh=fresh)
+        self._ranges = self.perception(obs["ranges"], fresh)      # what the DVZ and the blocked test act on
         self.estimate = self.localizer.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 
         # perception of the zone at the current speed
         p = self.cfg.dvz
-        px, py = self._obstacle_points(obs["ranges"], t)
+        px, py = self._obstacle_points(self._ranges, t, fresh)
         if self.monitor is not None:
-            self.monitor.remember(self._unexplained_echoes(obs["ranges"]), self.odometry.pose, t)
+            self.monitor.remember(self._unexplained_echoes(obs["ranges"], fresh), self.odometry.pose, t)
         rho, beta = dvz.polar_bins(px, py, p.sectors)
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
@@ -205,20 +213,27 @@ class Navigator:
         return np.column_stack([self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo]),
                                 self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])])
 
-    def _unexplained_echoes(self, ranges) -> np.ndarray:
+    def _unexplained_echoes(self, ranges, fresh=None) -> np.ndarray:
         """The echoes that the known map, seen from the estimate, does not explain — nearer than
         the map's range by more than ``safety.explained`` — in the chair frame: what the
         collision monitor must remember (the map stands for the rest)."""
         ranges = np.asarray(ranges, float)
         expected = self.sonar.read(self.known_map, self.estimate)[0]
         keep = ranges < expected - self.cfg.safety.explained
+        if fresh is not None:
+            keep &= fresh                       # a reading a sensor did not take this period is old news
         return self._echo_points(np.where(keep, ranges, self.sonar.max_range))
 
-    def _obstacle_points(self, ranges, t):
-        """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory)."""
+    def _obstacle_points(self, ranges, t, fresh=None):
+        """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory); only
+        readings taken since the last step enter the memory."""
         p = self.cfg.dvz
-        pts = self._echo_points(ranges)
-        cx, cy = pts[:, 0], pts[:, 1]
+        ranges = np.asarray(ranges, float)
+        echo = ranges < self.sonar.max_range
+        if fresh is not None and p.memory_time > 0:
+            echo &= fresh
+        cx = self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo])
+        cy = self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])
         x, y, th = self.odometry.pose
         c, s = math.cos(th), math.sin(th)
         if p.memory_time > 0:

@@ -123,7 +123,9 @@ class Localizer(Protocol):
     """The Navigator's pose estimator (the paper's particle filter, or another filter).
 
     Per control period the Navigator calls ``predict`` with the encoder increments (m, both
-    wheels, nominal radii, not on the first step), then ``update`` with the sonar ranges, then
+    wheels, nominal radii, not on the first step), then ``update`` with the sonar ranges (and, when
+    some sensors did not fire this period, ``fresh=``: a boolean per sensor, True for the readings
+    taken since the last update — ``range_age`` below the control period), then
     reads ``estimate()``. ``reset(pose)`` starts it at the believed start. ``telemetry()`` gives
     its pieces of :class:`Telemetry` as keyword arguments (``particles``, ``weights``,
     ``estimate_cov``, ``scalars``); ``None`` values are not given."""
@@ -132,7 +134,7 @@ class Localizer(Protocol):
 
     def predict(self, d_left: float, d_right: float) -> None: ...
 
-    def update(self, ranges: np.ndarray) -> bool: ...
+    def update(self, ranges: np.ndarray, fresh: np.ndarray | None = None) -> bool: ...
 
     def estimate(self) -> np.ndarray: ...
 
