@@ -29,10 +29,10 @@ DATA = Path(__file__).parent / "data"
 GOLDEN, TRACES = DATA / "golden.json", DATA / "golden-traces.npz"
 RUNS = [(sc, seed, "kinematic", {}) for sc in ("paper-fig3", "paper-fig4", "paper-fig5", "hallway") for seed in (0, 1)]
 RUNS.append(("paper-fig3", 0, "physics", {}))
-# the paper's navigator without our collision monitor: its results stay the paper agent's of before
-# the monitor (checked when it was added: bit-identical traces of all nine runs above)
-PAPER = {"agent.safety.enabled": False}
-RUNS += [("paper-fig4", 0, "kinematic", PAPER), ("paper-fig3", 0, "physics", PAPER)]
+# the paper's scenarios run the paper's navigator (agent.safety.enabled = false in their files: the
+# runs above are the paper agent's of before the collision monitor, whose traces were checked
+# bit-identical when it was added); the monitor, on by default, in a scenario family and in paper-fig4
+RUNS += [("clutter", 11, "kinematic", {}), ("paper-fig4", 0, "kinematic", {"agent.safety.enabled": True})]
 POSES = ("truth", "odom", "estimate")
 BOUND = environment.CROSS_MACHINE_BOUNDS
 POSE_BOUND = {"truth": BOUND["truth_m"], "odom": BOUND["odometry_m"], "estimate": BOUND["estimate_m"]}
