@@ -26,10 +26,11 @@ def test_kalman_agents_on_paper_fig5_end_within_04_m_and_beat_odometry(kind, see
 
 def run_offset(kind, dx, seed=0):
     """The hallway with the agent believing a start ``dx`` m along the corridor from the true one."""
-    # measured on the paper navigator's path (agent.dvz.perception = "paper"): with the median
-    # perception (issue 18) the chair takes another path, on which the 1 m short filter ends 1.2 m
-    # off without reporting itself lost
-    true_sc = load_scenario("hallway", {"agent.kind": kind, "agent.dvz.perception": "paper"}, seed=seed)
+    # measured on the paper navigator's path (agent.dvz.perception = "paper", no collision monitor):
+    # with the median perception (issue 18) or the monitor (issue 23) the chair takes another path,
+    # on which the 1 m short filter ends 1.2-1.4 m off without reporting itself lost (docs/estimators.md)
+    true_sc = load_scenario("hallway", {"agent.kind": kind, "agent.dvz.perception": "paper",
+                                        "agent.safety.enabled": False}, seed=seed)
     believed = load_scenario(true_sc, {"start.x": true_sc.start.x + dx})
     env = wcnav.load(true_sc, engine="kinematic", seed=seed)
     agent = wcnav.make_agent(believed, seed=seed)
