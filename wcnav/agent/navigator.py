@@ -15,13 +15,14 @@ import math
 import numpy as np
 
 from wcnav import geometry
-from wcnav.agent import dvz
+from wcnav.agent import dvz, route
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.localizers import ParticleLocalizer
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.perception import RangePerception
 from wcnav.agent.protocol import Telemetry
+from wcnav.agent.safety import CollisionMonitor, uncertainty
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
 MODES = (GOAL, AVOID, STOPPED)
@@ -42,12 +43,17 @@ class Navigator:
         self.front = chair.footprint[1]
         self.half_width = max(-chair.footprint[2], chair.footprint[3])
         self.sonar = geometry.Sonar.from_config(spec.sensors)
-        self.goals = [np.array(w, dtype=float) for w in spec.waypoints]
-        self.goals.append(np.array([spec.target.x, spec.target.y]))
+        self.known_map = geometry.Map.from_obstacles(spec.known_map)
         self.start = np.array([spec.start.x, spec.start.y, spec.start.theta])
+        goals = [tuple(w) for w in spec.waypoints] + [(spec.target.x, spec.target.y)]
+        if self.cfg.route:
+            goals = self._route(goals)
+        self.goals = [np.array(w, dtype=float) for w in goals]
         self.rules = RuleBase.load(self.cfg.rules)
         self.fuzzy = FuzzyController(self.rules)
         self.seed = seed
+        self.monitor = (CollisionMonitor(chair.footprint, self.known_map, self.cfg.safety)
+                        if self.cfg.safety.enabled else None)
         self.odometry = Odometry(self.start, self.radius, self.track, spec.encoder_ticks_per_rev,
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
         self.localizer = localizer(spec)
@@ -73,6 +79,10 @@ class Navigator:
         self.intrusion = 0.0
         self.estimate = self.start.copy()
         self.events: list[str] = []
+        self.safety_action = "pass"
+        self.safety_scale = 1.0
+        if self.monitor is not None:
+            self.monitor.reset()
 
     @property
     def target(self) -> np.ndarray:
@@ -108,6 +118,8 @@ class Navigator:
             beta, d = np.asarray(df.beta, float), np.asarray(df.d, float)
             zone = np.column_stack([d * np.cos(beta), d * np.sin(beta)])
             scalars.update(c_x=float(df.zone.cx), c_y=float(df.zone.cy), a_x=float(df.zone.ax))
+        if self.monitor is not None:
+            scalars["safety_scale"] = float(self.safety_scale)
         scalars.update(loc.get("scalars", {}))
         return Telemetry(estimate=np.array(self.estimate, float), estimate_cov=loc.get("estimate_cov"),
                          odometry=self.odometry_pose, particles=loc.get("particles"), weights=loc.get("weights"),
@@ -141,6 +153,8 @@ class Navigator:
         # perception of the zone at the current speed
         p = self.cfg.dvz
         px, py = self._obstacle_points(self._ranges, t, fresh)
+        if self.monitor is not None:
+            self.monitor.remember(self._unexplained_echoes(obs["ranges"], fresh), self.odometry.pose, t)
         rho, beta = dvz.polar_bins(px, py, p.sectors)
         df = dvz.deformation(rho, beta, u_meas, p)
         self.deformation, self.intrusion = df, df.I
@@ -172,9 +186,43 @@ class Navigator:
 
         vl, vr, _, phi = self.fuzzy(self.estimate, self.target)
         if self.mode == GOAL:
-            return self._command(vl, vr)
+            return self._command(vl, vr, prefer_turn=phi)
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
-        return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed)
+        return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed, prefer_turn=phi)
+
+    def _route(self, goals):
+        """The goals joined by routes on the known map (wcnav.agent.route): through passages wide
+        enough for the DVZ's zone if there is such a route (``route_wide_clearance``), else through
+        any the chair fits (``route_clearance``); a leg with no route is kept straight (the
+        reactive layers then do what they can)."""
+        out, here = [], tuple(self.start[:2])
+        for g in goals:
+            leg = None
+            for margin in sorted({self.cfg.route_wide_clearance, self.cfg.route_clearance}, reverse=True):
+                leg = route.plan(self.known_map, here, g, self.half_width + margin)
+                if leg:
+                    break
+            out += leg if leg else [g]
+            here = g
+        return out
+
+    def _echo_points(self, ranges) -> np.ndarray:
+        """The current echoes on their cones' axes, in the chair frame (N, 2)."""
+        ranges = np.asarray(ranges, float)
+        echo = ranges < self.sonar.max_range
+        return np.column_stack([self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo]),
+                                self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])])
+
+    def _unexplained_echoes(self, ranges, fresh=None) -> np.ndarray:
+        """The echoes that the known map, seen from the estimate, does not explain — nearer than
+        the map's range by more than ``safety.explained`` — in the chair frame: what the
+        collision monitor must remember (the map stands for the rest)."""
+        ranges = np.asarray(ranges, float)
+        expected = self.sonar.read(self.known_map, self.estimate)[0]
+        keep = ranges < expected - self.cfg.safety.explained
+        if fresh is not None:
+            keep &= fresh                       # a reading a sensor did not take this period is old news
+        return self._echo_points(np.where(keep, ranges, self.sonar.max_range))
 
     def _obstacle_points(self, ranges, t, fresh=None):
         """Current echoes plus remembered ones, in the chair frame (odometry keeps the memory); only
@@ -240,8 +288,10 @@ class Navigator:
             self.events.append(f"mode {self.mode} -> {mode}")
             self.mode = mode
 
-    def _command(self, v_left: float, v_right: float, limit: float | None = None) -> np.ndarray:
-        """Rim speeds (m/s) -> wheel angular speeds (rad/s), scaled to respect the limit."""
+    def _command(self, v_left: float, v_right: float, limit: float | None = None,
+                 prefer_turn: float | None = None) -> np.ndarray:
+        """Rim speeds (m/s) -> wheel angular speeds (rad/s), scaled to respect the limit, then
+        through the collision monitor (when on, and the chair is not stopping)."""
         w = np.array([v_left, v_right]) / self.radius
         lim = min(self.max_wheel, limit or self.max_wheel)
         peak = float(np.max(np.abs(w)))
@@ -249,4 +299,21 @@ class Navigator:
             w *= lim / peak
         self.wheels = w * self.radius
         self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+        if self.monitor is not None and prefer_turn is not None:
+            w = self._monitored(prefer_turn)
         return w
+
+    def _monitored(self, prefer_turn: float) -> np.ndarray:
+        """The command through the collision monitor (wcnav.agent.safety); a change of what it
+        does is an event, its scale a telemetry scalar (counted in result.json)."""
+        pos_std, heading_std = uncertainty(self.localizer.telemetry())
+        d = self.monitor.check(self.u, self.r, self.estimate, self.odometry.pose,  # type: ignore[union-attr]
+                               pos_std, heading_std, prefer_turn)  # (only called with a monitor: see above)
+        if d.action != self.safety_action:
+            self.events.append(f"safety: {d.action}" + (f" (time to collision {d.time_to_collision:.2f} s)"
+                                                        if d.action != "pass" else ""))
+        self.safety_action, self.safety_scale = d.action, d.scale
+        if d.action != "pass":
+            self.u, self.r = d.u, d.r
+            self.wheels = np.array(inverse(d.u, d.r, self.track))
+        return self.wheels / self.radius

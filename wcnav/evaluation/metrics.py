@@ -46,6 +46,7 @@ class Trace:
     omega: list = field(default_factory=list)
     clearance: list = field(default_factory=list)
     slip: list = field(default_factory=list)
+    safety: list = field(default_factory=list)     # the collision monitor's scale (NaN: the agent has none)
     action: list = field(default_factory=list)
     zones: list = field(default_factory=list)      # (t, true pose, zone polygon in the chair frame)
     given: set = field(default_factory=set)        # telemetry fields given at some step
@@ -64,6 +65,7 @@ class Trace:
         self.omega.append(gt.omega)
         self.clearance.append(gt.clearance)
         self.slip.append(gt.max_wheel_slip)
+        self.safety.append(tel.scalars.get("safety_scale", math.nan))
         self.action.append((math.nan, math.nan) if action is None else tuple(float(a) for a in action))
         self.given |= tel.given()
         if (tel.mode == AVOID and tel.zone is not None and len(self.zones) < ZONE_MAX
@@ -106,6 +108,16 @@ def localization(est, odom, truth, pf_aliases: bool = True) -> dict:
     if pf_aliases:
         out.update({alias: out[k] for alias, k in PF_ALIASES.items() if k in out})
     return out
+
+
+def safety(scale: np.ndarray) -> dict:
+    """Interventions of an agent's collision monitor (``scalars["safety_scale"]``, wcnav.agent.safety):
+    control steps whose command it changed, and those in which it stopped the chair or turned it on
+    the spot. Absent for agents without one."""
+    scale = np.asarray(scale, float)
+    if not len(scale) or np.isnan(scale).all():
+        return {}
+    return {"safety_interventions": int(np.sum(scale < 1.0)), "safety_stops": int(np.sum(scale == 0.0))}
 
 
 def unavailable(trace: Trace, pf_aliases: bool = True) -> list[str]:
@@ -168,6 +180,7 @@ def compute(trace: Trace, scenario, gt_final, wall_time: float, pf_aliases: bool
         "max_wheel_slip": float(np.max(a["slip"])) if len(a["slip"]) else 0.0,
         "p95_wheel_slip": float(np.percentile(a["slip"], 95)) if len(a["slip"]) else 0.0,
         "max_accel_mps2": float(np.max(accel)) if len(accel) else 0.0,
+        **safety(a["safety"]),
         "sim_time_s": sim_time,
         "wall_time_s": float(wall_time),
         "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else math.inf,
