@@ -33,7 +33,7 @@ SETTLE = 2.0                               # [episode] settle_time's default
 DT = 0.1                                   # the control period
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def run(script, engine):
     return wcnav.run("paper-fig3", seed=0, engine=engine, overrides={**OPEN, **SCRIPTS[script]},
                      log=False, plot=False)

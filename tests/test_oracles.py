@@ -68,6 +68,41 @@ def test_the_mean_estimate_is_the_weighted_mean_circular_in_theta():
     assert abs(est[2]) > 2.9
 
 
+def test_the_particle_covariance_is_numpys_weighted_covariance():
+    """The documented covariance sum_i w^i e^i e^i^T, e^i the deviation from the weighted mean
+    (the heading's from the circular mean, wrapped): its x, y block is numpy's
+    ``np.cov(..., aweights=w, bias=True)``; the heading terms are the formula written out."""
+    pf, *_ = _filter(500)
+    rng = np.random.default_rng(4)
+    pf.particles = rng.normal([1.0, -2.0, 3.0], [0.3, 0.2, 0.4], size=(500, 3))   # across the seam
+    pf.particles[:, 2] = np.angle(np.exp(1j * pf.particles[:, 2]))
+    w = rng.uniform(0.1, 1.0, 500)
+    pf.log_w = np.log(w / w.sum())
+    w = pf.weights
+    got = pf.covariance()
+    np.testing.assert_allclose(got[:2, :2], np.cov(pf.particles[:, :2].T, aweights=w, bias=True), rtol=1e-9)
+    mean = w @ pf.particles
+    th = np.angle(w @ np.exp(1j * pf.particles[:, 2]))
+    e = pf.particles - [mean[0], mean[1], th]
+    e[:, 2] = np.angle(np.exp(1j * e[:, 2]))
+    np.testing.assert_allclose(got, (w[:, None] * e).T @ e, rtol=1e-9)
+    assert got[2, 2] < 0.4 ** 2 * 1.3                 # the seam did not blow the heading's variance up
+
+
+def test_after_resampling_the_max_weight_estimate_is_still_the_best_particle():
+    """Resampling copies particles: the max-weight estimate (paper, sec. 5) must stay the pose of
+    the particle that had the largest weight before it, not whichever copy comes first."""
+    pf, sonar, known, start = _filter(200, resample_threshold=0.5, estimate="max_weight")
+    ranges = sonar.read(known, start[None, :], np.empty((1, len(sonar.ray_x))), np.empty((1, sonar.n)))[0]
+    rng = np.random.default_rng(1)
+    pf.particles = start + rng.normal(0.0, [0.8, 0.8, 0.6], size=(200, 3))
+    pf.particles[57] = start                            # the one particle that explains the scan
+    pf.log_w[:] = -math.log(200)
+    pf.update(ranges)
+    assert pf.resampled
+    np.testing.assert_array_equal(pf.estimate(), start)
+
+
 # ------------------------------------------------------------------ fuzzy go-to-goal (sec. 2)
 
 def _wheels(fuzzy, d, phi):
@@ -88,6 +123,18 @@ def test_the_chair_turns_towards_the_target_everywhere():
         vl, vr = _wheels(fuzzy, d, 0.0)
         assert vl == pytest.approx(vr) and vl > 0.0
     assert _wheels(fuzzy, 0.0, 0.7) == pytest.approx((0.0, 0.0))
+
+
+def test_a_vertical_edge_of_a_membership_function_is_a_step_not_an_error():
+    """A trapezoid with a = b (a vertical rising edge) is 0 left of it and 1 on and right of it,
+    in the scalar and the vector form alike (a user's rule file may have one; the shipped one
+    does not). (Found by the mutation audit: ``b > a`` → ``b >= a`` divides by zero.)"""
+    from wcnav.agent.fuzzy import _mu, membership
+    pts = (1.0, 1.0, 2.0, 3.0)
+    x = np.array([0.5, 1.0, 1.5, 2.5, 3.5])
+    want = [0.0, 1.0, 1.0, 0.5, 0.0]
+    assert [_mu(float(v), "trapezoid", pts) for v in x] == want
+    np.testing.assert_array_equal(membership(x, "trapezoid", pts), want)
 
 
 def test_forward_speed_grows_with_distance_and_shrinks_with_the_bearing():
@@ -122,6 +169,22 @@ def test_sonar_noise_has_the_configured_std():
     assert std == pytest.approx(0.02, rel=0.03)
 
 
+def test_a_sonar_without_echo_reads_max_range_and_readings_stay_in_range():
+    """The sensor model's stated contract (docs: no echo reads ``max_range``; echoes are clipped to
+    [0, max_range]): a cone that sees nothing (the cast gives exactly ``max_range``) reads exactly
+    ``max_range`` every time, never a noisy value; an echo near 0 or near ``max_range`` is clipped
+    there, not beyond. (Found by the mutation audit: ``<`` → ``<=``, the clip's 0 moved.)"""
+    from wcnav.world import sensors
+    rng = np.random.default_rng(7)
+    max_range, std = 3.0, 0.05
+    true = np.array([max_range, 0.01, max_range - 0.01, 1.5])
+    r = np.array([sensors.noisy_ranges(true, rng, std, max_range) for _ in range(2000)])
+    assert (r[:, 0] == max_range).all()
+    assert r.min() == 0.0 and (r[:, 1] == 0.0).mean() > 0.2          # P(N < -0.2 std) ≈ 0.42
+    assert r.max() == max_range and (r[:, 2] == max_range).mean() > 0.2
+    assert r[:, 3].std() == pytest.approx(std, rel=0.1)
+
+
 # ------------------------------------------------------------------ metrics
 
 def test_localization_errors_of_a_constant_offset_are_the_offset():
@@ -152,6 +215,18 @@ def _footprint(sc, pose):
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return Polygon([(pose[0] + c * px - s * py, pose[1] + s * px + c * py)
                     for px, py in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))])
+
+
+def test_pf_beats_odometry_fails_exactly_when_the_estimate_is_not_better():
+    """``pf_beats_odometry``: est_rmse_m < odom_rmse_m (docs/results.md), a strict inequality."""
+    from wcnav.config import PassCriteria
+    c = PassCriteria(reach_target=False, max_collisions=None, pf_beats_odometry=True)
+    names = lambda m: [f["criterion"] for f in metrics.verdict(m, c)]  # noqa: E731
+    base = {"reached_target": True, "final_distance_m": 0.0, "collisions": 0, "min_clearance_m": 1.0,
+            "time_to_target_s": 1.0}
+    assert "pf_beats_odometry" not in names({**base, "est_rmse_m": 0.1, "odom_rmse_m": 0.2})
+    assert "pf_beats_odometry" in names({**base, "est_rmse_m": 0.3, "odom_rmse_m": 0.2})
+    assert "pf_beats_odometry" in names({**base, "est_rmse_m": 0.2, "odom_rmse_m": 0.2})
 
 
 def test_min_clearance_is_the_smallest_clearance_along_the_run(tmp_path):

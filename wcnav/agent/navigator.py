@@ -18,11 +18,11 @@ from wcnav import geometry
 from wcnav.agent import dvz, route
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
-from wcnav.agent.odometry import Odometry, scales
-from wcnav.agent.safety import CollisionMonitor, uncertainty
 from wcnav.agent.localizers import ParticleLocalizer
+from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.perception import RangePerception
 from wcnav.agent.protocol import Telemetry
+from wcnav.agent.safety import CollisionMonitor, uncertainty
 
 GOAL, AVOID, STOPPED = "goal", "avoid", "stopped"
 MODES = (GOAL, AVOID, STOPPED)
@@ -307,8 +307,8 @@ class Navigator:
         """The command through the collision monitor (wcnav.agent.safety); a change of what it
         does is an event, its scale a telemetry scalar (counted in result.json)."""
         pos_std, heading_std = uncertainty(self.localizer.telemetry())
-        d = self.monitor.check(self.u, self.r, self.estimate, self.odometry.pose, pos_std, heading_std,
-                               prefer_turn)
+        d = self.monitor.check(self.u, self.r, self.estimate, self.odometry.pose,  # type: ignore[union-attr]
+                               pos_std, heading_std, prefer_turn)  # (only called with a monitor: see above)
         if d.action != self.safety_action:
             self.events.append(f"safety: {d.action}" + (f" (time to collision {d.time_to_collision:.2f} s)"
                                                         if d.action != "pass" else ""))
