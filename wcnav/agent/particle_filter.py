@@ -77,7 +77,7 @@ def _beam_parts(z, zs, z_hit, z_short, z_max, z_rand, sigma, lam, max_range):
                       math.erf(-zs / (sigma * math.sqrt(2.0))))                # eta of p_hit on [0, z_max]
         if mass > 0.0:
             p += z_hit * math.exp(-0.5 * e * e) / (sigma * math.sqrt(2.0 * math.pi) * mass)
-        if z <= zs and zs > 0.0:
+        if z_short != 0.0 and z <= zs and zs > 0.0:       # without a short component its term is 0
             short = z_short * lam * math.exp(-lam * z) / (1.0 - math.exp(-lam * zs))   # eta: 1 on [0, z*]
             p += short
     return p, short

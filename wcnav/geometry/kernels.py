@@ -422,6 +422,46 @@ def _clearance(poly, rect_polys, circles):
 
 
 @numba.njit(cache=True)
+def clearance_below(poly, rects, rect_polys, circles, cap):
+    """:func:`_clearance` of ``poly`` where that is below ``cap`` (the same value); where it is not,
+    some value >= ``cap``. A shape is measured only if the distance from the polygon's vertex
+    centroid to it is within ``cap`` plus the polygon's radius about that centroid (the triangle
+    inequality: a shape further away is further than ``cap`` from every point of the polygon);
+    ``rects`` are the map's rectangles in the order of ``rect_polys``."""
+    n = poly.shape[0]
+    cx = 0.0
+    cy = 0.0
+    for v in range(n):
+        cx += poly[v, 0]
+        cy += poly[v, 1]
+    cx /= n
+    cy /= n
+    pr = 0.0
+    for v in range(n):
+        pr = max(pr, math.hypot(poly[v, 0] - cx, poly[v, 1] - cy))
+    reach = (cap + pr) * (1.0 + 1e-9) + 1e-9        # rounding of the bound: measure rather than skip
+    best = np.inf
+    for k in range(rect_polys.shape[0]):
+        rx = cx - rects[k, 0]
+        ry = cy - rects[k, 1]
+        lx = rects[k, 4] * rx + rects[k, 5] * ry
+        ly = -rects[k, 5] * rx + rects[k, 4] * ry
+        ex = max(abs(lx) - rects[k, 2], 0.0)
+        ey = max(abs(ly) - rects[k, 3], 0.0)
+        if ex * ex + ey * ey > reach * reach:
+            continue
+        best = min(best, _poly_poly_dist(poly, rect_polys[k]))
+    for k in range(circles.shape[0]):
+        dx = cx - circles[k, 0]
+        dy = cy - circles[k, 1]
+        if dx * dx + dy * dy > (reach + circles[k, 2]) ** 2:
+            continue
+        d = _poly_point_dist(poly, circles[k, 0], circles[k, 1]) - circles[k, 2]
+        best = min(best, max(d, 0.0))
+    return best
+
+
+@numba.njit(cache=True)
 def clearance_at(local, x, y, th, rect_polys, circles):
     c = math.cos(th)
     s = math.sin(th)
