@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from wcnav import geometry
@@ -62,7 +63,73 @@ def reach(sonar: geometry.Sonar, off_axis, edge_range: float) -> np.ndarray:
 def seen_through(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh, margin: float,
                  edge_range: float) -> np.ndarray:
     """Which ``points`` (chair frame, (N, 2)) a ``fresh`` reading sees through and so erases: in
-    its cone, nearer than min(reading, R(theta)) - ``margin`` (module docstring)."""
+    its cone, nearer than min(reading, R(theta)) - ``margin`` (module docstring). Compiled
+    (:func:`_seen_through`) unless ``COMPILED`` is off: then :func:`seen_through_numpy`."""
+    if not COMPILED:
+        return seen_through_numpy(sonar, points, ranges, fresh, margin, edge_range)
+    pts = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 2))
+    out = np.zeros(len(pts), bool)
+    if len(pts):
+        _seen_through(pts, sonar.x, sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range,
+                      np.asarray(ranges, float), np.asarray(fresh, bool), float(margin), float(edge_range), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, out):
+    """:func:`seen_through_numpy`'s test per point and fresh sensor, compiled (its result can differ
+    only where a point lies on a cone's edge or at the erasing range to the last bit: numpy's
+    arctan2 and power are not libm's on every CPU). The angle and the edge's range are computed
+    only for a point nearer than the reading and ahead of the sensor (a half-angle < 90 deg)."""
+    for j in range(sx.shape[0]):
+        if not fresh[j]:
+            continue
+        cb, sb = math.cos(bearing[j]), math.sin(bearing[j])
+        for q in range(pts.shape[0]):
+            if out[q]:
+                continue
+            dx, dy = pts[q, 0] - sx[j], pts[q, 1] - sy[j]
+            rho = math.hypot(dx, dy)
+            if rho >= ranges[j] - margin or dx * cb + dy * sb <= 0.0:
+                continue          # not nearer than the reading (so than min(reading, R)), or behind the sensor
+            off = abs((math.atan2(dy, dx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
+            free = min(ranges[j], max_range * edge_range ** ((min(off, half) / half) ** 2)) - margin
+            if off <= half and rho < free:
+                out[q] = True
+
+
+@numba.njit(cache=True)
+def _newest_per_cell(xy, cell):
+    """Whether each row of ``xy`` is the last (newest) of its cell of size ``cell``."""
+    seen = {(0, 0): True}
+    seen.clear()
+    keep = np.zeros(xy.shape[0], np.bool_)
+    for i in range(xy.shape[0] - 1, -1, -1):
+        key = (int(math.floor(xy[i, 0] / cell)), int(math.floor(xy[i, 1] / cell)))
+        if key not in seen:
+            seen[key] = True
+            keep[i] = True
+    return keep
+
+
+def newest_per_cell(mem: np.ndarray, cell: float) -> np.ndarray:
+    """The rows of ``mem`` (x, y, ...) that are the newest (last) of their cell of size ``cell``, in
+    their order: one remembered point per cell. Compiled unless ``COMPILED`` is off (then
+    ``np.unique`` over the cells' keys, its reference)."""
+    if not COMPILED:
+        key = np.floor(mem[:, :2] / cell).astype(np.int64)
+        _, last = np.unique(key[::-1], axis=0, return_index=True)
+        return mem[np.sort(len(mem) - 1 - last)]
+    return mem[_newest_per_cell(np.ascontiguousarray(mem[:, :2]), float(cell))]
+
+
+# the compiled seen_through and newest_per_cell; False: their numpy references (tests/test_kernels.py)
+COMPILED = True
+
+
+def seen_through_numpy(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh, margin: float,
+                       edge_range: float) -> np.ndarray:
+    """:func:`seen_through` in numpy: its reference."""
     pts = np.asarray(points, float).reshape(-1, 2)
     out = np.zeros(len(pts), bool)
     if not len(pts):

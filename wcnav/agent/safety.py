@@ -36,8 +36,9 @@ import numba
 import numpy as np
 
 from wcnav import geometry
-from wcnav.geometry.kernels import clearance_below
+from wcnav.agent import echoes
 from wcnav.agent.protocol import LocalizerTelemetry
+from wcnav.geometry.kernels import clearance_below
 
 # what the monitor did to a command (Decision.action; the navigator's "safety: ..." events)
 SafetyAction = Literal["pass", "slow", "stop", "turn left", "turn right", "reverse"]
@@ -218,9 +219,7 @@ class CollisionMonitor:
                                np.full(len(pts), float(t))])
         mem = np.concatenate([self.memory, new])
         if cell > 0.0 and len(new):
-            key = np.floor(mem[:, :2] / cell).astype(np.int64)
-            _, last = np.unique(key[::-1], axis=0, return_index=True)   # the newest of each cell
-            mem = mem[np.sort(len(mem) - 1 - last)]
+            mem = echoes.newest_per_cell(mem, cell)                     # the newest of each cell
         keep = ((t - mem[:, 2] <= self.cfg.memory_time)
                 & (np.hypot(mem[:, 0] - x, mem[:, 1] - y) <= self.cfg.memory_radius))
         self.memory = mem[keep][-self.cfg.memory_points:]

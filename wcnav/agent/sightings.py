@@ -58,7 +58,5 @@ class Sightings:
             new = np.column_stack([x + c * arc[:, 0] - s * arc[:, 1], y + s * arc[:, 0] + c * arc[:, 1],
                                    np.full(len(arc), float(t))])
             mem = np.concatenate([mem, new])
-            key = np.floor(mem[:, :2] / self.cell).astype(np.int64)
-            _, last = np.unique(key[::-1], axis=0, return_index=True)     # the newest of each cell
-            mem = mem[np.sort(len(mem) - 1 - last)]
+            mem = echoes.newest_per_cell(mem, self.cell)                   # the newest of each cell
         self.points = mem[-self.most:]
