@@ -121,6 +121,8 @@ class Navigator:
         if self.sightings is not None:
             self.sightings.reset()
         self._t = 0.0
+        self._uncertainty_of: object = None
+        self._uncertainty_std = (0.0, 0.0)
         self._fresh_seed: int | None = self.seed     # no step since this reset
 
     @property
@@ -179,6 +181,7 @@ class Navigator:
         self._fresh_seed = None
         self.events = []
         self._t = t
+        self._uncertainty_of = None               # asked anew after this step's predict and update
         if self.arbiter is not None:
             self.arbiter.release_if_over(t)
 
@@ -240,7 +243,7 @@ class Navigator:
         at_target = d_goal <= self.cfg.stop_radius
         if self.arrival is not None and not self.done:
             if at_target:
-                pos_std = uncertainty(self.localizer.telemetry())[0]
+                pos_std = self._uncertainty()[0]
                 if not self.arrival.certain(pos_std):          # at the target only if it knows it
                     r, events = self.arrival.withhold(t, pos_std, self.sonar, self.known_map, self.estimate)
                     self.events += events
@@ -543,9 +546,17 @@ class Navigator:
 
     def _pivot_free(self, side: float) -> bool:
         """Is a turn on the spot towards ``side`` free, by the collision monitor?"""
-        pos_std, heading_std = uncertainty(self.localizer.telemetry())
+        pos_std, heading_std = self._uncertainty()
         return self.monitor.pivot_free(side, self.estimate, self.odometry.pose,  # type: ignore[union-attr]
                                        pos_std, heading_std)
+
+    def _uncertainty(self) -> tuple[float, float]:
+        """:func:`wcnav.agent.safety.uncertainty` of the localizer's telemetry, once per step and
+        telemetry (the monitor, its pivot test and the arrival check ask within one step)."""
+        tel = self.localizer.telemetry()
+        if tel is not self._uncertainty_of:
+            self._uncertainty_of, self._uncertainty_std = tel, uncertainty(tel)
+        return self._uncertainty_std
 
     def _set_mode(self, mode: Mode) -> None:
         if mode != self.mode:
@@ -578,7 +589,7 @@ class Navigator:
     def _monitored(self, prefer_turn: float) -> Array:
         """The command through the collision monitor (wcnav.agent.safety); a change of what it
         does is an event, its scale a telemetry scalar (counted in result.json)."""
-        pos_std, heading_std = uncertainty(self.localizer.telemetry())
+        pos_std, heading_std = self._uncertainty()
         held = self.arbiter.held if self.arbiter is not None else 0.0
         if self.arbiter is not None and not held:
             prefer_turn = self.r if abs(self.r) > 1e-3 else prefer_turn   # the command's own turn first

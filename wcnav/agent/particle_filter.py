@@ -270,11 +270,12 @@ class ParticleFilter:
             self.resampled = True
         return True
 
-    def estimate(self) -> np.ndarray:
-        """Largest-weight particle (paper, sec. 5) or the weighted mean (circular in theta)."""
+    def estimate(self, weights: np.ndarray | None = None) -> np.ndarray:
+        """Largest-weight particle (paper, sec. 5) or the weighted mean (circular in theta);
+        ``weights``: :attr:`weights` if already at hand."""
         if self.cfg.estimate == "max_weight":
             return self.particles[self.best].copy()
-        w = self.weights
+        w = self.weights if weights is None else weights
         x, y = w @ self.particles[:, 0], w @ self.particles[:, 1]
         th = np.arctan2(w @ np.sin(self.particles[:, 2]), w @ np.cos(self.particles[:, 2]))
         return np.array([x, y, th])

@@ -24,6 +24,7 @@ class ParticleLocalizer:
         self.known_map = geometry.Map.from_obstacles(spec.known_map)
         self._pf: ParticleFilter | None = None
         self._telemetry: LocalizerTelemetry | None = None
+        self._weights: Array | None = None
 
     @property
     def pf(self) -> ParticleFilter:
@@ -35,6 +36,7 @@ class ParticleLocalizer:
     def reset(self, pose: Array, rng: np.random.Generator) -> None:
         self._pf = ParticleFilter(self.cfg, pose, self.track, self.sonar, self.known_map, rng)
         self._telemetry = None
+        self._weights = None
 
     def predict(self, d_left: float, d_right: float) -> None:
         self._telemetry = None
@@ -42,10 +44,17 @@ class ParticleLocalizer:
 
     def update(self, ranges: Array, fresh: NDArray[np.bool_] | None = None) -> bool:
         self._telemetry = None
+        self._weights = None
         return self.pf.update(ranges, fresh)
 
+    def _normalized(self) -> Array:
+        """The filter's normalized weights, once per update (the estimate and the telemetry ask)."""
+        if self._weights is None:
+            self._weights = self.pf.weights
+        return self._weights
+
     def estimate(self) -> Array:
-        return self.pf.estimate()
+        return self.pf.estimate(self._normalized())
 
     def telemetry(self) -> LocalizerTelemetry:
         """Particles, normalized weights, their covariance and the filter's scalars; computed once
@@ -53,7 +62,7 @@ class ParticleLocalizer:
         or ``reset`` anew."""
         if self._telemetry is None:
             pf = self.pf
-            w = pf.weights
+            w = self._normalized()
             self._telemetry = LocalizerTelemetry(particles=pf.particles, weights=w, estimate_cov=pf.covariance(w),
                                                  scalars={"N_eff": pf.n_eff, "pf_updated": float(pf.updated),
                                                           "resampled": float(pf.resampled)})
