@@ -45,9 +45,11 @@ def arc_offsets(sonar: geometry.Sonar) -> np.ndarray:
 def arc_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
     """The arcs (chair frame, (M, 2)) of the readings ``ranges`` of the sensors where ``keep``."""
     ranges = np.asarray(ranges, float)
+    sel = np.asarray(keep, bool) & (ranges < sonar.max_range)
+    if not sel.any():
+        return np.zeros((0, 2))
     off = arc_offsets(sonar)
     k = len(off)
-    sel = np.asarray(keep, bool) & (ranges < sonar.max_range)
     ang = (sonar.bearing[sel][:, None] + off[None, :]).ravel()
     r = np.repeat(ranges[sel], k)
     return np.column_stack([np.repeat(sonar.x[sel], k) + r * np.cos(ang),

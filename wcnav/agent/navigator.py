@@ -26,7 +26,7 @@ from wcnav.agent.kinematics import forward, inverse
 from wcnav.agent.localizers.particle import ParticleLocalizer
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
-from wcnav.agent.perception import RangePerception
+from wcnav.agent.perception import RangePerception, recent_echoes
 from wcnav.agent.protocol import AVOID, GOAL, LOCALIZE, STOPPED, AgentSpec, Array, Localizer, Mode, Telemetry
 from wcnav.agent.safety import CollisionMonitor, SafetyAction, uncertainty
 from wcnav.agent.sightings import Sightings
@@ -477,25 +477,22 @@ class Navigator:
         echo = ranges < self.sonar.max_range
         if fresh is not None and p.memory_time > 0:
             echo &= fresh
+        if p.memory_time > 0:
+            self._memory, lx, ly = recent_echoes(self._memory, self.sonar, ranges, echo, self._explained,
+                                                 self.odometry.pose, t, p.memory_time, p.memory_radius)
+            if self.monitor is not None and self.cfg.safety.echoes == "arc" and len(self._memory):
+                seen = echoes.seen_through(self.sonar, np.column_stack([lx, ly]),   # what a reading sees through
+                                           ranges, fresh if fresh is not None else np.ones(self.sonar.n, bool),
+                                           self.cfg.safety.carve_margin, self.cfg.safety.carve_edge_range)
+                if seen.any():
+                    self._memory, lx, ly = self._memory[~seen], lx[~seen], ly[~seen]
+            if self.door is not None:
+                off_map = self._memory[:, 3] == 0.0
+                return lx[off_map], ly[off_map]
+            return lx, ly
         cx = self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo])
         cy = self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])
         known = self._explained[echo]
-        x, y, th = self.odometry.pose
-        c, s = math.cos(th), math.sin(th)
-        if p.memory_time > 0:
-            new = np.column_stack([x + c * cx - s * cy, y + s * cx + c * cy, np.full(len(cx), t), known])
-            mem = np.concatenate([self._memory, new])
-            keep = (t - mem[:, 2] <= p.memory_time) & (np.hypot(mem[:, 0] - x, mem[:, 1] - y) <= p.memory_radius)
-            self._memory = mem[keep][-400:]
-            if self.monitor is not None and self.cfg.safety.echoes == "arc" and len(self._memory):
-                dx, dy = self._memory[:, 0] - x, self._memory[:, 1] - y      # what a reading sees through
-                seen = echoes.seen_through(self.sonar, np.column_stack([c * dx + s * dy, -s * dx + c * dy]),
-                                           ranges, fresh if fresh is not None else np.ones(self.sonar.n, bool),
-                                           self.cfg.safety.carve_margin, self.cfg.safety.carve_edge_range)
-                self._memory = self._memory[~seen]
-            m = self._memory[self._memory[:, 3] == 0.0] if self.door is not None else self._memory
-            dx, dy = m[:, 0] - x, m[:, 1] - y
-            return c * dx + s * dy, -s * dx + c * dy
         if self.door is not None:
             return cx[~known], cy[~known]
         return cx, cy

@@ -223,6 +223,14 @@ class Odometry:
         return float(d[0]), float(d[1])
 
     def update(self, d_left: float, d_right: float) -> np.ndarray:
+        if self.model.integration != "arc" and isinstance(d_left, float) and isinstance(d_right, float):
+            # eq. (3) and wrap in plain floats: numpy's arithmetic on 0-d arrays, the same values
+            x, y, th = (float(v) for v in self.pose)
+            ds = 0.5 * (d_right + d_left)
+            a = (th + (d_right - d_left) / self.track + math.pi) % (2.0 * math.pi) - math.pi
+            self.pose = np.array([x + ds * math.cos(th), y + ds * math.sin(th),
+                                  a + 2.0 * math.pi if a <= -math.pi else a])
+            return self.pose
         self.pose = motion(self.pose, d_left, d_right, self.track, self.model.integration)
         self.pose[2] = wrap(self.pose[2])
         return self.pose

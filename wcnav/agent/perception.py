@@ -9,6 +9,8 @@ single outlier or a single dropout never reaches the DVZ or the blocked test, at
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -58,3 +60,66 @@ def _median_filter(ranges, fresh, history, count, out):
             continue
         s = np.sort(buf[:m])
         out[j] = s[m // 2] if m % 2 else (s[m // 2 - 1] + s[m // 2]) / 2.0
+
+
+@numba.njit(cache=True)
+def _recent_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time, memory_radius,
+                   most):
+    """:func:`recent_echoes`, compiled."""
+    n_new = 0
+    for j in range(ranges.shape[0]):
+        if echo[j]:
+            n_new += 1
+    m = memory.shape[0] + n_new
+    mem = np.empty((m, 4))
+    mem[:memory.shape[0]] = memory
+    i = memory.shape[0]
+    for j in range(ranges.shape[0]):
+        if echo[j]:
+            cx = sx[j] + ranges[j] * math.cos(bearing[j])
+            cy = sy[j] + ranges[j] * math.sin(bearing[j])
+            mem[i, 0] = x + c * cx - s * cy
+            mem[i, 1] = y + s * cx + c * cy
+            mem[i, 2] = t
+            mem[i, 3] = 1.0 if explained[j] else 0.0
+            i += 1
+    keep = np.empty(m, np.bool_)
+    for i in range(m):
+        keep[i] = (t - mem[i, 2] <= memory_time) and (math.hypot(mem[i, 0] - x, mem[i, 1] - y) <= memory_radius)
+    kept = mem[keep]
+    out = kept[max(0, kept.shape[0] - most):].copy()
+    lx = np.empty(out.shape[0])
+    ly = np.empty(out.shape[0])
+    for i in range(out.shape[0]):
+        dx, dy = out[i, 0] - x, out[i, 1] - y
+        lx[i] = c * dx + s * dy
+        ly[i] = -s * dx + c * dy
+    return out, lx, ly
+
+
+def recent_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory_time: float, memory_radius: float,
+                  most: int = 400):
+    """The DVZ's memory of echoes (rows x, y in the odometry frame, time, explained by the map) with the
+    ``echo`` readings of ``ranges`` added at ``pose`` (the odometry's), then those older than
+    ``memory_time`` or further than ``memory_radius`` forgotten, the newest ``most`` kept; and the
+    kept points in the chair frame (x, y arrays). Compiled unless ``COMPILED`` is off (then numpy,
+    the reference)."""
+    x, y, th = (float(v) for v in pose)
+    c, s = math.cos(th), math.sin(th)
+    ranges = np.asarray(ranges, float)
+    if COMPILED:
+        return _recent_echoes(memory, sonar.x, sonar.y, sonar.bearing, ranges, np.asarray(echo, np.bool_),
+                              np.asarray(explained, np.bool_), x, y, c, s, float(t), float(memory_time),
+                              float(memory_radius), int(most))
+    cx = sonar.x[echo] + ranges[echo] * np.cos(sonar.bearing[echo])
+    cy = sonar.y[echo] + ranges[echo] * np.sin(sonar.bearing[echo])
+    new = np.column_stack([x + c * cx - s * cy, y + s * cx + c * cy, np.full(len(cx), t), explained[echo]])
+    mem = np.concatenate([memory, new])
+    keep = (t - mem[:, 2] <= memory_time) & (np.hypot(mem[:, 0] - x, mem[:, 1] - y) <= memory_radius)
+    mem = mem[keep][-most:]
+    dx, dy = mem[:, 0] - x, mem[:, 1] - y
+    return mem, c * dx + s * dy, -s * dx + c * dy
+
+
+# the compiled recent_echoes; False: its numpy reference (tests/test_kernels.py)
+COMPILED = True

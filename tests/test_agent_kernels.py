@@ -1,0 +1,187 @@
+"""The agent's compiled step (issue 27, round 3) gives what its numpy references give, bit for bit:
+the collision monitor's sweep, the echo memories (what a reading sees through, one point per
+cell, the DVZ's recent echoes), the odometry's scalar eq. (3) and the capped clearance; and a
+closed-loop run with every compiled part on is the run with every reference on, step by step.
+Each test compares with ``==`` on states taken from a real clutter room (docs/performance.md).
+"""
+import math
+
+import numpy as np
+import pytest
+
+import wcnav
+from wcnav import geometry
+from wcnav.agent import echoes, perception, safety
+from wcnav.agent.kinematics import wrap
+from wcnav.agent.odometry import Odometry, motion
+from wcnav.config import load_scenario
+from wcnav.geometry import kernels
+
+
+def _clutter_agent(steps: int = 120, seed: int = 0):
+    """A clutter room's navigator after ``steps`` closed-loop kinematic steps, with its world."""
+    sc = load_scenario("clutter", seed=seed)
+    env, agent = wcnav.load(sc, engine="kinematic", seed=seed), wcnav.make_agent(sc, seed=seed)
+    ts = env.reset()
+    for _ in range(steps):
+        ts = env.step(agent(ts))
+        if ts.last():
+            break
+    return sc, agent
+
+
+def test_compiled_sweep_is_the_numpy_sweep():
+    """Caught (each planted once): the clearance cap at the margin alone (a start beyond the margin
+    then hides hits); a remembered point skipped when within the margin along one axis only
+    (`and` for `or`: hits missed); the sweep's samples as k * horizon / n (not linspace's
+    k * step); the memory's start distance taken at the current sample."""
+    sc, agent = _clutter_agent()
+    mon = agent.monitor
+    rng = np.random.default_rng(0)
+    odom = agent.odometry.pose
+    cases = []
+    for k in range(1500):
+        u, r = rng.uniform(-0.5, 1.0), rng.uniform(-1.5, 1.5) * (rng.random() > 0.2)
+        est = agent.estimate + rng.normal(0.0, [0.8, 0.8, 1.0])
+        mem = np.column_stack([odom[0] + rng.normal(0.0, 1.0, k % 40), odom[1] + rng.normal(0.0, 1.0, k % 40),
+                               np.zeros(k % 40)])
+        cases.append((u, r, rng.uniform(0.3, 2.0), est, rng.uniform(0.0, 0.1), mem))
+
+    def sweep(compiled):
+        old, safety.COMPILED_SWEEP = safety.COMPILED_SWEEP, compiled
+        try:
+            out = []
+            for u, r, horizon, est, infl, mem in cases:
+                mon.memory = mem
+                out.append(mon.time_to_collision(u, r, horizon, est, odom, infl))
+            return np.array(out)
+        finally:
+            safety.COMPILED_SWEEP = old
+
+    want, got = sweep(False), sweep(True)
+    assert np.array_equal(got, want)
+    assert 200 < np.isfinite(want).sum() < 1400          # hits and free sweeps, both
+
+
+def test_capped_clearance_is_the_clearance_below_the_cap():
+    """Caught: the shapes' bound without the polygon's radius (near shapes skipped); the circles'
+    bound without their radius."""
+    sc = load_scenario("clutter", seed=3)
+    world = geometry.Map.from_obstacles(sc.obstacles)
+    local = geometry.footprint_polygon(sc.chair.footprint)
+    lo, hi = np.array(world.bounds()).reshape(2, 2).T
+    rng = np.random.default_rng(1)
+    for _ in range(3000):
+        x, y, th = rng.uniform(lo[0] - 0.5, hi[0] + 0.5), rng.uniform(lo[1] - 0.5, hi[1] + 0.5), rng.uniform(-4, 4)
+        c, s = math.cos(th), math.sin(th)
+        poly = np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+        cap = rng.choice([0.05, 0.2, 1.0])
+        want = kernels.clearance_at(local, x, y, th, world.rect_polygons, world.circles)
+        got = kernels.clearance_below(poly, world.rects, world.rect_polygons, world.circles, cap)
+        assert got == want if want < cap else got >= cap
+
+
+def test_compiled_echo_memories_are_the_numpy_ones():
+    """Caught: a point behind the sensor skipped with `< 0` kept but the reading's own range test
+    as `>` (points at the erasing range); the newest of a cell replaced by the oldest."""
+    sc = load_scenario("clutter", seed=0)
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    rng = np.random.default_rng(2)
+    erased = 0
+    for k in range(400):
+        pts = rng.uniform(-1.0, 4.5, (int(rng.integers(0, 300)), 2))
+        if k % 3 == 0 and len(pts):                       # points at a reading's range, on its axis
+            j = int(rng.integers(0, sonar.n))
+            pts[:5] = np.column_stack([sonar.x[j] + 1.9 * math.cos(sonar.bearing[j]),
+                                       sonar.y[j] + 1.9 * math.sin(sonar.bearing[j])])[:1]
+        ranges = np.where(rng.random(sonar.n) < 0.2, sonar.max_range, rng.uniform(0.0, sonar.max_range, sonar.n))
+        ranges[rng.integers(0, sonar.n)] = 2.0
+        fresh = rng.random(sonar.n) < 0.8
+        m = int(rng.integers(1, 300))
+        mem = np.column_stack([rng.normal(0.0, 0.2, (m, 2)), np.arange(float(m))])
+        got = []
+        for compiled in (False, True):
+            echoes.COMPILED = compiled
+            try:
+                got.append((echoes.seen_through(sonar, pts, ranges, fresh, 0.1, 0.5),
+                            echoes.newest_per_cell(mem, 0.05)))
+            finally:
+                echoes.COMPILED = True
+        assert np.array_equal(got[0][0], got[1][0]) and np.array_equal(got[0][1], got[1][1])
+        erased += int(got[0][0].sum())
+    assert erased > 1000
+
+
+def test_compiled_recent_echoes_are_the_numpy_ones():
+    """Caught: the newest `most` kept as the oldest; the radius test on the squared distance."""
+    sc = load_scenario("clutter", seed=0)
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    rng = np.random.default_rng(5)
+    memory, pose, longest = np.zeros((0, 4)), np.zeros(3), 0
+    for k in range(600):
+        ranges = np.where(rng.random(sonar.n) < 0.3, sonar.max_range, rng.uniform(0.2, sonar.max_range, sonar.n))
+        echo = (ranges < sonar.max_range) & (rng.random(sonar.n) < 0.8)
+        explained = rng.random(sonar.n) < 0.5
+        pose = pose + rng.normal(0.0, [0.05, 0.05, 0.1])  # a drive: the memory fills up, then ages and leaves
+        out = []
+        for compiled in (False, True):
+            perception.COMPILED = compiled
+            try:
+                out.append(perception.recent_echoes(memory, sonar, ranges, echo, explained, pose, 0.05 * k, 6.0,
+                                                    2.5, most=60))
+            finally:
+                perception.COMPILED = True
+        for a, b in zip(*out):
+            assert np.array_equal(a, b)
+        memory = out[0][0]
+        longest = max(longest, len(memory))
+    assert longest == 60                                  # the cap was reached
+
+
+def test_scalar_odometry_is_eq3_and_wrap():
+    """Caught: the heading wrapped before adding the turn; the wrap's -pi edge kept at -pi."""
+    odo = Odometry([0.0, 0.0, 0.0], 0.17, 0.56, 4096)
+    rng = np.random.default_rng(6)
+    for k in range(20000):
+        pose = np.array([rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-3.2, 3.2)])
+        if k % 50 == 0:
+            pose[2] = math.pi * (1 if k % 100 else -1)
+        dl, dr = float(rng.normal(0.0, 0.02)), float(rng.normal(0.0, 0.02))
+        if k % 70 == 0:
+            dl, dr = 0.0, 0.0
+        want = motion(pose, dl, dr, odo.track)
+        want[2] = wrap(want[2])
+        odo.pose = pose.copy()
+        assert np.array_equal(odo.update(dl, dr), want)
+
+
+@pytest.mark.parametrize("seed", [100, 104])
+def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
+    """A kinematic closed loop in a clutter room with a third of the obstacles unknown (the monitor,
+    its memory and the re-planner's at work) with the compiled sweep, echo memories and recent
+    echoes against their numpy references: every action and telemetry equal. Caught: each
+    test's mutants above that change a run (the sweep's cap at the margin, the newest-of-cell as
+    the oldest)."""
+    def run(compiled):
+        old = safety.COMPILED_SWEEP, echoes.COMPILED, perception.COMPILED
+        safety.COMPILED_SWEEP = echoes.COMPILED = perception.COMPILED = compiled
+        try:
+            sc = load_scenario("clutter", {"time_limit": 30.0, "generator.unknown_fraction": 0.333}, seed=seed)
+            env, agent = wcnav.load(sc, engine="kinematic", seed=seed), wcnav.make_agent(sc, seed=seed)
+            ts, rows, remembered = env.reset(), [], 0
+            while True:
+                a = agent(ts)
+                tel = agent.telemetry()
+                rows.append((np.asarray(a).tolist(), tel.estimate.tolist(), tel.mode, tel.events,
+                             sorted(tel.scalars.items()), np.asarray(tel.weights).tolist()[:50]))
+                remembered += len(agent.monitor.memory) > 0
+                if ts.last() or agent.done:
+                    return rows, remembered
+                ts = env.step(a)
+        finally:
+            safety.COMPILED_SWEEP, echoes.COMPILED, perception.COMPILED = old
+
+    want, remembered = run(False)
+    got, _ = run(True)
+    assert got == want
+    assert len(want) > 100 and remembered > 50            # the memories were at work
