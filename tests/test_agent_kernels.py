@@ -31,10 +31,12 @@ def _clutter_agent(steps: int = 120, seed: int = 0):
 
 
 def test_compiled_sweep_is_the_numpy_sweep():
-    """Caught (each planted once): the clearance cap at the margin alone (a start beyond the margin
-    then hides hits); a remembered point skipped when within the margin along one axis only
-    (`and` for `or`: hits missed); the sweep's samples as k * horizon / n (not linspace's
-    k * step); the memory's start distance taken at the current sample."""
+    """Caught (each planted once): the map's clearance cap at 0 (every shape beyond the
+    footprint's own radius skipped: hits missed); a remembered point skipped within half the
+    margin of the footprint; the sweep's samples as k * horizon / n (not linspace's k * step);
+    the memory's start distance taken at the current sample. (A cap at the margin alone is a
+    real bug this test does not see: it adds a hit only when the start is within epsilon
+    beyond the margin.)"""
     sc, agent = _clutter_agent()
     mon = agent.monitor
     rng = np.random.default_rng(0)
@@ -82,8 +84,8 @@ def test_capped_clearance_is_the_clearance_below_the_cap():
 
 
 def test_compiled_echo_memories_are_the_numpy_ones():
-    """Caught: a point behind the sensor skipped with `< 0` kept but the reading's own range test
-    as `>` (points at the erasing range); the newest of a cell replaced by the oldest."""
+    """Caught: the shortcut's range test 5 cm short (points the reading does see through kept);
+    the newest point of a cell replaced by the oldest."""
     sc = load_scenario("clutter", seed=0)
     sonar = geometry.Sonar.from_config(sc.sensors)
     rng = np.random.default_rng(2)
@@ -113,7 +115,7 @@ def test_compiled_echo_memories_are_the_numpy_ones():
 
 
 def test_compiled_recent_echoes_are_the_numpy_ones():
-    """Caught: the newest `most` kept as the oldest; the radius test on the squared distance."""
+    """Caught: the oldest `most` kept instead of the newest; the radius test on the squared distance."""
     sc = load_scenario("clutter", seed=0)
     sonar = geometry.Sonar.from_config(sc.sensors)
     rng = np.random.default_rng(5)
@@ -139,7 +141,7 @@ def test_compiled_recent_echoes_are_the_numpy_ones():
 
 
 def test_scalar_odometry_is_eq3_and_wrap():
-    """Caught: the heading wrapped before adding the turn; the wrap's -pi edge kept at -pi."""
+    """Caught: the heading wrapped before adding the turn; the wrap's -pi edge left at -pi."""
     odo = Odometry([0.0, 0.0, 0.0], 0.17, 0.56, 4096)
     rng = np.random.default_rng(6)
     for k in range(20000):
@@ -159,9 +161,9 @@ def test_scalar_odometry_is_eq3_and_wrap():
 def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
     """A kinematic closed loop in a clutter room with a third of the obstacles unknown (the monitor,
     its memory and the re-planner's at work) with the compiled sweep, echo memories and recent
-    echoes against their numpy references: every action and telemetry equal. Caught: each
-    test's mutants above that change a run (the sweep's cap at the margin, the newest-of-cell as
-    the oldest)."""
+    echoes against their numpy references: every action and telemetry equal. Caught: the newest
+    point of a cell replaced by the oldest (the sweep's and the recent echoes' mutants above do
+    not change these two runs: their own tests catch them)."""
     def run(compiled):
         old = safety.COMPILED_SWEEP, echoes.COMPILED, perception.COMPILED
         safety.COMPILED_SWEEP = echoes.COMPILED = perception.COMPILED = compiled
