@@ -6,6 +6,7 @@ Each test compares with ``==`` on states taken from a real clutter room (docs/pe
 """
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -187,3 +188,75 @@ def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
     got, _ = run(True)
     assert got == want
     assert len(want) > 100 and remembered > 50            # the memories were at work
+
+
+@numba.njit(cache=True)
+def _ray_rect_both_slabs(lx, ly, ldx, ldy, hx, hy, best):
+    """The slab test as it was before issue 27's round 3: both slabs' divisions always done."""
+    if kernels._receding(ly, ldy, hy) or kernels._receding(lx, ldx, hx):
+        return best
+    tmin, tmax = kernels._slab(ly, ldy, hy, -np.inf, np.inf)
+    if tmin > tmax:
+        return best
+    tmin, tmax = kernels._slab(lx, ldx, hx, tmin, tmax)
+    if tmax < tmin or tmax < 0.0:
+        return best
+    t = tmin if tmin > 0.0 else 0.0
+    return t if t < best else best
+
+
+@numba.njit(cache=True)
+def _both_ray_tests(rays, out):
+    for i in range(rays.shape[0]):
+        r = rays[i]
+        out[i, 0] = kernels._ray_rect_local(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
+        out[i, 1] = _ray_rect_both_slabs(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
+
+
+def test_slab_entry_first_is_both_slabs():
+    """The ray-rectangle test that stops at a slab's entry beyond the best range gives the full
+    test's range. Caught: the entry taken as t2 for ld > 0 (the exit); the early stop at an entry
+    equal to the best (`>=`: a hit at exactly the best range is the same value, but a grazing
+    entry with tmax < 0 before is not) — planted, the first fails here."""
+    rng = np.random.default_rng(7)
+    n = 400000
+    lx, ly = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
+    ang = rng.uniform(-math.pi, math.pi, n)
+    ldx, ldy = np.cos(ang), np.sin(ang)
+    axis = rng.random(n)
+    ldx[axis < 0.05], ldy[(axis > 0.05) & (axis < 0.1)] = 0.0, 0.0          # rays along an axis
+    hx, hy = rng.uniform(0.0, 1.5, n), rng.uniform(0.0, 1.5, n)
+    edge = rng.random(n) < 0.05
+    lx[edge] = hx[edge] * rng.choice([-1.0, 1.0], edge.sum())              # origins on a face's line
+    best = rng.choice([4.0, 1.0, 0.3], n)
+    rays = np.column_stack([lx, ly, ldx, ldy, hx, hy, best])
+    out = np.empty((n, 2))
+    _both_ray_tests(rays, out)
+    assert np.array_equal(out[:, 0], out[:, 1])
+    assert 0.1 < np.mean(out[:, 0] < best) < 0.9                            # hits and misses
+
+
+@pytest.mark.parametrize("name, seed", [("clutter", 0), ("paper-fig5", 0), ("hallway", 0), ("clutter", 7)])
+def test_culled_cone_is_the_cone(name, seed):
+    """The particle filter's cast with each sensor's shapes culled to those the cloud can read
+    (kernels.cone_culled) reads what the full loop (kernels.cone) reads, for the filter's own
+    clouds and wider ones, some partly inside obstacles. Caught: the behind test without the
+    origins' spread radius; the range test without it; the spread of the axes not counted (a
+    cone turned away from the mean axis culls what it sees)."""
+    sc = load_scenario(name, seed=seed)
+    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    x0, x1, y0, y1 = world.bounds()
+    rng = np.random.default_rng(8)
+    for k in range(120):
+        centre = (rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-4, 4))
+        spread = (0.02, 0.1, 0.5, 2.0)[k % 4]
+        n = int(rng.choice([32, 200, 1000]))
+        poses = centre + rng.normal(0.0, [spread, spread, spread], (n, 3))
+        cols = [np.ascontiguousarray(poses[:, i]) for i in range(3)]
+        want, got = np.empty((n, sonar.n)), np.empty((n, sonar.n))
+        args = (sonar.x, sonar.y, sonar.bearing, sonar.half_angle, world.rects, world.circles, sonar.max_range)
+        kernels.cone(*cols, *args, want)
+        kernels.cone_culled(*cols, *args, got)
+        assert np.array_equal(got, want)
+    assert sonar.read(world, poses).tolist() == want.tolist()                # the filter's path

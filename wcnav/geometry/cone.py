@@ -10,10 +10,12 @@ import math
 import numpy as np
 
 from wcnav.geometry.kernels import (
+    CULL_MIN_POSES,
     EDGE_COLS,
     EDGE_T,
     PARALLEL_MIN_POSES,
     cone,
+    cone_culled,
     cone_parallel,
     cone_view,
     origin_groups,
@@ -93,7 +95,8 @@ class Sonar:
             use = np.ones(self.n, bool) if sensors is None else np.asarray(sensors, bool)
             n = int(use.sum())
             out = np.empty((poses.shape[0], n)) if out is None else out[:, :n]
-            kernel = cone_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else cone
+            p = poses.shape[0]
+            kernel = cone_parallel if p >= PARALLEL_MIN_POSES else cone_culled if p >= CULL_MIN_POSES else cone
             kernel(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
                    np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
                    self.half_angle, world.rects, world.circles, self.max_range, out)

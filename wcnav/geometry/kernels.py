@@ -23,7 +23,8 @@ RECT_COLS = 7   # cx, cy, hx, hy, cos(yaw), sin(yaw), yaw
 
 @numba.njit(cache=True, inline="always")
 def _slab(lo, ld, h, tmin, tmax):
-    """Clip [tmin, tmax] by the slab |lo + t ld| <= h; empty when tmin > tmax."""
+    """Clip [tmin, tmax] by the slab |lo + t ld| <= h; empty when tmin > tmax (the reference of
+    :func:`_ray_rect_local`'s slabs, tests/test_agent_kernels.py)."""
     if ld != 0.0:
         t1 = (-h - lo) / ld
         t2 = (h - lo) / ld
@@ -48,10 +49,27 @@ def _ray_rect_local(lx, ly, ldx, ldy, hx, hy, best):
     is the same whichever slab clips first)."""
     if _receding(ly, ldy, hy) or _receding(lx, ldx, hx):
         return best
-    tmin, tmax = _slab(ly, ldy, hy, -np.inf, np.inf)
+    # :func:`_slab` of y, then of x, each slab's entry computed first: an entry beyond ``best`` is
+    # a hit that cannot count (the hit is at or after it), so the exit's division is not done.
+    # Entry and exit are _slab's t1, t2 after its swap (for ld > 0, t1 <= t2: rounding keeps order).
+    if ldy != 0.0:
+        tmin = max(-np.inf, ((-hy - ly) if ldy > 0.0 else (hy - ly)) / ldy)
+        if tmin > best:
+            return best
+        tmax = min(np.inf, ((hy - ly) if ldy > 0.0 else (-hy - ly)) / ldy)
+    elif ly < -hy or ly > hy:
+        return best
+    else:
+        tmin, tmax = -np.inf, np.inf
     if tmin > tmax:
         return best
-    tmin, tmax = _slab(lx, ldx, hx, tmin, tmax)
+    if ldx != 0.0:
+        tmin = max(tmin, ((-hx - lx) if ldx > 0.0 else (hx - lx)) / ldx)
+        if tmin > best:
+            return best
+        tmax = min(tmax, ((hx - lx) if ldx > 0.0 else (-hx - lx)) / ldx)
+    elif lx < -hx or lx > hx:
+        return best
     if tmax < tmin or tmax < 0.0:
         return best
     t = tmin if tmin > 0.0 else 0.0          # origin inside: range 0
@@ -227,6 +245,98 @@ def cone(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
     ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
     for i in range(px.shape[0]):
         _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out)
+
+
+CULL_MARGIN = 1e-6     # m: a culled shape is this much beyond what any reading of the cloud can see
+
+
+@numba.njit(cache=True)
+def _visible_shapes(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_range):
+    """The shapes one sensor can read from any pose of a cloud (a conservative superset, in map
+    order): a shape is left out when it is beyond the maximum range of every sensor origin of the
+    cloud (its distance from the origins' centroid, less their spread radius), or behind every
+    cone (all its points behind the plane, at the origins' spread radius behind their centroid,
+    perpendicular to the cloud's mean axis, when every cone's edge is within 90 deg of that axis),
+    each by ``CULL_MARGIN``. Such a shape is one :func:`_cone_one` leaves out too: every
+    comparison that would skip it holds by far more than rounding."""
+    n = px.shape[0]
+    ox = np.empty(n)
+    oy = np.empty(n)
+    gx = gy = 0.0
+    ac = as_ = 0.0
+    for i in range(n):
+        ox[i] = px[i] + c[i] * sxj - s[i] * syj
+        oy[i] = py[i] + s[i] * sxj + c[i] * syj
+        gx += ox[i]
+        gy += oy[i]
+        ac += c[i] * cbj - s[i] * sbj                     # the axes' mean direction
+        as_ += s[i] * cbj + c[i] * sbj
+    gx /= n
+    gy /= n
+    rho = 0.0
+    for i in range(n):
+        rho = max(rho, math.hypot(ox[i] - gx, oy[i] - gy))
+    rho = rho * (1.0 + 1e-9) + CULL_MARGIN
+    norm = math.hypot(ac, as_)
+    behind = norm > 0.0
+    if behind:
+        ac /= norm
+        as_ /= norm
+        spread = 0.0                                      # the largest angle of an axis from the mean axis
+        for i in range(n):
+            a = c[i] * cbj - s[i] * sbj
+            b = s[i] * cbj + c[i] * sbj
+            spread = max(spread, abs(math.atan2(a * as_ - b * ac, a * ac + b * as_)))
+        behind = spread + half < 0.5 * math.pi - 1e-6
+    reach = max_range + rho + CULL_MARGIN
+    keep_r = np.zeros(rects.shape[0], np.bool_)
+    for k in range(rects.shape[0]):
+        rc, rs, hx, hy = rects[k, 4], rects[k, 5], rects[k, 2], rects[k, 3]
+        rx, ry = gx - rects[k, 0], gy - rects[k, 1]
+        ex = max(abs(rc * rx + rs * ry) - hx, 0.0)
+        ey = max(abs(-rs * rx + rc * ry) - hy, 0.0)
+        if ex * ex + ey * ey > reach * reach:
+            continue
+        if behind:
+            front = ((rects[k, 0] - gx) * ac + (rects[k, 1] - gy) * as_ + hx * abs(rc * ac + rs * as_)
+                     + hy * abs(-rs * ac + rc * as_))          # the farthest vertex along the axis
+            if front < -rho - CULL_MARGIN:
+                continue
+        keep_r[k] = True
+    keep_c = np.zeros(circles.shape[0], np.bool_)
+    for k in range(circles.shape[0]):
+        dx, dy, r = circles[k, 0] - gx, circles[k, 1] - gy, circles[k, 2]
+        if math.hypot(dx, dy) - r > reach:
+            continue
+        if behind and dx * ac + dy * as_ + r < -rho - CULL_MARGIN:
+            continue
+        keep_c[k] = True
+    return rects[keep_r], circles[keep_c]
+
+
+@numba.njit(cache=True)
+def cone_culled(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
+    """:func:`cone` for a cloud of poses (the particle filter's): per sensor, only the shapes
+    it can read from some pose of the cloud (:func:`_visible_shapes`), in map order, through
+    the same :func:`_cone_one` — the same readings, bit for bit (tests/test_agent_kernels.py)."""
+    cb, sb = _trig(bearing)
+    ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
+    c = np.empty(px.shape[0])
+    s = np.empty(px.shape[0])
+    for i in range(px.shape[0]):
+        c[i] = math.cos(pth[i])
+        s[i] = math.sin(pth[i])
+    for j in range(sx.shape[0]):
+        r_j, c_j = _visible_shapes(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
+        for i in range(px.shape[0]):
+            x0 = px[i] + c[i] * sx[j] - s[i] * sy[j]
+            y0 = py[i] + s[i] * sx[j] + c[i] * sy[j]
+            ca = c[i] * cb[j] - s[i] * sb[j]
+            sa = s[i] * cb[j] + c[i] * sb[j]
+            out[i, j] = _cone_one(x0, y0, ca, sa, ch, sh, tan_half, r_j, c_j, max_range)
+
+
+CULL_MIN_POSES = 32    # fewer poses: the plain loop (culling costs a pass over the cloud per sensor)
 
 
 @numba.njit(cache=True, parallel=True)
