@@ -190,7 +190,7 @@ def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
     assert len(want) > 100 and remembered > 50            # the memories were at work
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)   # fresh: numba caches do not see a change of kernels.py
 def _ray_rect_both_slabs(lx, ly, ldx, ldy, hx, hy, best):
     """The slab test as it was before issue 27's round 3: both slabs' divisions always done."""
     if kernels._receding(ly, ldy, hy) or kernels._receding(lx, ldx, hx):
@@ -205,7 +205,7 @@ def _ray_rect_both_slabs(lx, ly, ldx, ldy, hx, hy, best):
     return t if t < best else best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)   # fresh: numba caches do not see a change of kernels.py
 def _both_ray_tests(rays, out):
     for i in range(rays.shape[0]):
         r = rays[i]
@@ -215,9 +215,8 @@ def _both_ray_tests(rays, out):
 
 def test_slab_entry_first_is_both_slabs():
     """The ray-rectangle test that stops at a slab's entry beyond the best range gives the full
-    test's range. Caught: the entry taken as t2 for ld > 0 (the exit); the early stop at an entry
-    equal to the best (`>=`: a hit at exactly the best range is the same value, but a grazing
-    entry with tmax < 0 before is not) — planted, the first fails here."""
+    test's range. Caught: the y slab's entry taken as its exit for ld > 0; the early stop at an
+    entry beyond half the best range."""
     rng = np.random.default_rng(7)
     n = 400000
     lx, ly = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)

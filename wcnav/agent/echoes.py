@@ -125,7 +125,7 @@ def newest_per_cell(mem: np.ndarray, cell: float) -> np.ndarray:
     return mem[_newest_per_cell(np.ascontiguousarray(mem[:, :2]), float(cell))]
 
 
-# the compiled seen_through and newest_per_cell; False: their numpy references (tests/test_kernels.py)
+# the compiled seen_through and newest_per_cell; False: their numpy references (tests/test_agent_kernels.py)
 COMPILED = True
 
 

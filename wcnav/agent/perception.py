@@ -121,5 +121,5 @@ def recent_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory
     return mem, c * dx + s * dy, -s * dx + c * dy
 
 
-# the compiled recent_echoes; False: its numpy reference (tests/test_kernels.py)
+# the compiled recent_echoes; False: its numpy reference (tests/test_agent_kernels.py)
 COMPILED = True

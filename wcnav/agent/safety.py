@@ -38,7 +38,7 @@ import numpy as np
 from wcnav import geometry
 from wcnav.agent import echoes
 from wcnav.agent.protocol import LocalizerTelemetry
-from wcnav.geometry.kernels import clearance_below
+from wcnav.geometry.kernels import sweep_first_hit
 
 # what the monitor did to a command (Decision.action; the navigator's "safety: ..." events)
 SafetyAction = Literal["pass", "slow", "stop", "turn left", "turn right", "reverse"]
@@ -122,72 +122,7 @@ def _memory_hits(p, rel, c, s, rect, margin, epsilon, hit):
                 hit[k] = True
 
 
-@numba.njit(cache=True)
-def _sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, use_map, rects, rect_polys, circles, pts,
-                     margin, epsilon):
-    """:meth:`CollisionMonitor.time_to_collision`'s sweep, compiled, sample by sample up to the first
-    hit (the same arithmetic: ``np.linspace``'s samples, :func:`arc`, :func:`compose`,
-    ``clearance_at``, :func:`_memory_hits`). Two shortcuts that cannot change a hit: the map's
-    clearance is measured exactly only below a cap beyond ``margin`` + ``epsilon``
-    (``clearance_below``: a sample further away is no hit, and a start further away makes
-    ``d < d_0 - epsilon`` true for every d below the margin either way); a remembered point whose
-    offset from the footprint exceeds the margin along an axis is no hit without its hypot.
-    Returns the first hit's time, inf when none."""
-    x0, x1, y0, y1 = rect
-    local = np.empty((4, 2))
-    local[0, 0], local[0, 1] = x0 - inflation, y0 - inflation          # geometry.footprint_polygon's order
-    local[1, 0], local[1, 1] = x1 + inflation, y0 - inflation
-    local[2, 0], local[2, 1] = x1 + inflation, y1 + inflation
-    local[3, 0], local[3, 1] = x0 - inflation, y1 + inflation
-    cap = 2.0 * (margin + epsilon) + 1.0
-    lim = margin + 1e-9
-    step = horizon / n
-    c, s = math.cos(th), math.sin(th)
-    straight = abs(r) < 1e-9
-    rad = 0.0 if straight else u / r
-    npts = pts.shape[0]
-    d0m = np.empty(npts)
-    poly = np.empty((4, 2))
-    d0 = 0.0
-    for k in range(n + 1):
-        t = horizon if k == n else k * step + 0.0
-        a = r * t
-        if straight:
-            r0, r1 = u * t, 0.0
-        else:
-            r0, r1 = rad * math.sin(a), rad * (1.0 - math.cos(a))
-        if use_map:
-            px = x + c * r0 - s * r1
-            py = y + s * r0 + c * r1
-            pth = th + a
-            cp, sp = math.cos(pth), math.sin(pth)
-            for v in range(4):
-                poly[v, 0] = px + cp * local[v, 0] - sp * local[v, 1]
-                poly[v, 1] = py + sp * local[v, 0] + cp * local[v, 1]
-            d = clearance_below(poly, rects, rect_polys, circles, cap)
-            if k == 0:
-                d0 = d
-            if d < margin and d < d0 - epsilon:
-                return t
-        if npts:
-            ck, sk = math.cos(a), math.sin(a)
-            for q in range(npts):
-                qx, qy = pts[q, 0] - r0, pts[q, 1] - r1
-                lx, ly = ck * qx + sk * qy, -sk * qx + ck * qy
-                ex = max(max(x0 - lx, lx - x1), 0.0)
-                ey = max(max(y0 - ly, ly - y1), 0.0)
-                if k == 0:
-                    d0m[q] = math.hypot(ex, ey)
-                    continue
-                if ex >= lim or ey >= lim:
-                    continue
-                dq = math.hypot(ex, ey)
-                if dq < margin and dq < d0m[q] - epsilon:
-                    return t
-    return np.inf
-
-
-# the compiled sweep (_sweep_first_hit); False: the numpy sweep, kept as its reference (tests/test_kernels.py)
+# the compiled sweep (geometry.kernels.sweep_first_hit); False: the numpy sweep, kept as its reference (tests/test_agent_kernels.py)
 COMPILED_SWEEP = True
 
 
@@ -242,8 +177,8 @@ class CollisionMonitor:
         if COMPILED_SWEEP:
             est = np.asarray(estimate, float)
             pts = self._chair_points(odom_pose) if len(self.memory) else _NO_POINTS
-            return float(_sweep_first_hit(float(u), float(r), float(horizon), n, float(est[0]), float(est[1]),
-                                          float(est[2]), self.rect, float(inflation),
+            return float(sweep_first_hit(float(u), float(r), float(horizon), n, float(est[0]), float(est[1]),
+                                         float(est[2]), self.rect, float(inflation),
                                           bool(len(self.map.rects) or len(self.map.circles)), self.map.rects,
                                           self.map.rect_polygons, self.map.circles, pts, float(cfg.margin),
                                           float(cfg.epsilon)))
