@@ -180,3 +180,23 @@ def test_a_route_goes_around_what_blocks_the_straight_line_and_keeps_its_clearan
     assert plan(geometry.Map.from_obstacles([]), (-2.0, 0.0), (2.0, 0.0), 0.45) == [(2.0, 0.0)]
     closed = [Wall(start=[0.0, -9.0], end=[0.0, 9.0], thickness=0.2)]
     assert plan(geometry.Map.from_obstacles(closed), (-2.0, 0.0), (2.0, 0.0), 0.45, border=0.3) is None
+
+
+@pytest.mark.parametrize("overlap, inflation", [(0.03, 0.0), (-0.004, 0.05)])
+def test_an_estimate_in_the_wall_does_not_let_every_command_pass(overlap, inflation):
+    """Issue 31 (hallway-people seed 4, the monitor on): the estimate's heading was pulled 10° by a
+    person's echoes and put the footprint 3 cm into the corridor's wall (or only its inflation: the
+    estimate 4 mm clear, the footprint grown by 5 cm). The clearance was then 0 along every sweep,
+    no sample came "closer still", and the monitor passed the drive into the wall. The largest
+    footprint clear at the estimate decides instead: driving on into the wall is refused, driving
+    back out of it or along it passes. shapely confirms the overlap. Catches the single
+    (inflated) footprint of before: the drive passes."""
+    wall = [Box(center=[0.0, 0.33 - overlap + 0.1], size=[6.0, 0.2])]      # its face at y = 0.33 - overlap
+    mon = monitor(wall)
+    grown = footprint_at(np.zeros(3)).buffer(inflation, join_style="mitre") if inflation else footprint_at(np.zeros(3))
+    assert grown.intersects(shapes(wall))
+    into = mon.time_to_collision(0.3, 0.5, 1.0, np.zeros(3), np.zeros(3), inflation)
+    assert into < 1.0                                                  # a left arc swings the front in
+    assert mon.map_clearances(np.zeros((1, 3)), inflation)[0] > 0.0      # a smaller footprint is clear
+    assert mon.time_to_collision(-0.1, 0.0, 1.0, np.array([0.0, 0.0, 0.1]), np.zeros(3), inflation) == math.inf
+    assert mon.time_to_collision(0.3, 0.0, 1.0, np.zeros(3), np.zeros(3), inflation) == math.inf

@@ -38,6 +38,10 @@ import numpy as np
 from wcnav import geometry
 from wcnav.agent.protocol import LocalizerTelemetry
 
+# m by which the footprint is shrunk, in turn, when it overlaps the known map at the estimate
+# (CollisionMonitor.map_clearances); the last keeps the chair's 0.66 m width at 0.26 m
+SHRINK = (0.02, 0.05, 0.1, 0.2)
+
 # what the monitor did to a command (Decision.action; the navigator's "safety: ..." events)
 SafetyAction = Literal["pass", "slow", "stop", "turn left", "turn right", "reverse"]
 
@@ -172,9 +176,7 @@ class CollisionMonitor:
         hit = np.zeros(len(tau), bool)
 
         if len(self.map.rects) or len(self.map.circles):
-            x0, x1, y0, y1 = self.rect
-            poly = geometry.footprint_polygon((x0 - inflation, x1 + inflation, y0 - inflation, y1 + inflation))
-            d = self.map.clearances(poly, compose(np.asarray(estimate, float), rel))
+            d = self.map_clearances(compose(np.asarray(estimate, float), rel), inflation)
             hit |= (d < cfg.margin) & (d < d[0] - cfg.epsilon)
 
         if len(self.memory):
@@ -183,6 +185,23 @@ class CollisionMonitor:
 
         first = np.flatnonzero(hit)
         return float(tau[first[0]]) if len(first) else math.inf
+
+    def map_clearances(self, poses: np.ndarray, inflation: float) -> np.ndarray:
+        """Clearances (K,) to the known map along a sweep's ``poses`` of the footprint grown by
+        ``inflation`` — or, when that footprint already overlaps the map at the first pose (the
+        estimate or its inflation puts the chair in a wall: the clearance is 0 along the whole sweep,
+        no sample could come "closer still" and every command would pass), of the largest of the
+        nominal footprint and the nominal shrunk by ``SHRINK`` that is clear there. Its clearance
+        falls as the real footprint goes deeper, so the hit rule keeps its sense: moving away is
+        allowed, moving in is not."""
+        x0, x1, y0, y1 = self.rect
+        d = np.zeros(len(poses))
+        for grow in (inflation, *(g for g in (0.0, *(-s for s in SHRINK)) if g < inflation)):
+            poly = geometry.footprint_polygon((x0 - grow, x1 + grow, y0 - grow, y1 + grow))
+            d = self.map.clearances(poly, poses)
+            if d[0] > 0.0:
+                break
+        return d
 
     def inflation(self, position_std: float, heading_std: float) -> float:
         """Footprint inflation against the known map for an estimate this uncertain (m)."""
