@@ -204,3 +204,61 @@ def test_short_gate_leaves_out_exactly_the_readings_the_belief_calls_short():
     assert gated.gated == 1 and ungated.gated == 0
     np.testing.assert_array_equal(gated.log_w, twin.log_w)
     assert not np.allclose(ungated.weights, gated.weights)
+
+
+def _corridor_filter(free_space, pose0, init_std, seed=4):
+    """A filter in a 2 m corridor (walls' faces at y = +-1) with the nominal chair's footprint."""
+    sc = load_scenario("hallway", {"agent.localization.free_space": free_space,
+                                   "agent.localization.init_std": list(init_std),
+                                   "agent.localization.resample_threshold": 1e-9})
+    walls = [config.Box(center=[5.0, 1.1], size=[12.0, 0.2]), config.Box(center=[5.0, -1.1], size=[12.0, 0.2])]
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(walls)
+    pf = ParticleFilter(sc.agent.localization, pose0, sc.chair.track, sonar, world, np.random.default_rng(seed),
+                        sc.chair.footprint)
+    return pf, sonar, world, walls, sc.chair.footprint
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.01, 0.05])
+def test_the_map_prior_rules_out_exactly_the_particles_inside_a_wall(margin):
+    """The map prior p(x | m) (agent.localization.free_space, issue 31): after an update, a particle
+    has weight 0 exactly when its footprint shrunk by the margin overlaps the known map (shapely's
+    intersection of the rotated rectangle with the walls is the oracle); the others keep the weights
+    of the same update without the prior, up to normalization. The chair 0.1 m from the left wall,
+    the particles spread 0.15 m and 20 deg. Catches the prior not applied, the margin's sign
+    reversed (the footprint grown), the footprint's x and y swapped."""
+    import shapely
+    from shapely import affinity
+
+    pose0 = np.array([3.0, 1.0 - 0.33 - 0.1, 0.0])
+    pf, sonar, world, walls, fp = _corridor_filter(margin, pose0, (0.15, 0.15, 0.35))
+    ref, *_ = _corridor_filter(None, pose0, (0.15, 0.15, 0.35))
+    np.testing.assert_array_equal(pf.particles, ref.particles)
+    z = sonar.read(world, pose0[None])[0]
+    pf.update(z)
+    ref.update(z)
+    x0, x1, y0, y1 = fp
+    body = shapely.box(x0 + margin, y0 + margin, x1 - margin, y1 - margin)
+    solid = shapely.union_all([shapely.box(w.center[0] - w.size[0] / 2, w.center[1] - w.size[1] / 2,
+                                           w.center[0] + w.size[0] / 2, w.center[1] + w.size[1] / 2) for w in walls])
+    inside = np.array([affinity.translate(affinity.rotate(body, th, origin=(0, 0), use_radians=True), x, y)
+                       .intersects(solid) for x, y, th in pf.particles])
+    assert 50 < inside.sum() < len(inside) - 50           # the case tests something
+    w, w_ref = pf.weights, ref.weights
+    assert np.all(w[inside] == 0.0)
+    assert np.all(w[~inside] > 0.0)
+    np.testing.assert_allclose(w[~inside], w_ref[~inside] / w_ref[~inside].sum(), rtol=1e-9)
+    assert pf.impossible == inside.sum()
+
+
+def test_the_map_prior_leaves_the_weights_when_every_particle_is_inside():
+    """Every particle in the wall (the belief or the map is wrong there): the prior does nothing
+    rather than leave no particle of positive weight. Catches the guard removed (NaN weights)."""
+    pose0 = np.array([3.0, 1.05, 0.0])
+    pf, sonar, world, *_ = _corridor_filter(0.0, pose0, (0.01, 0.01, 0.01))
+    ref, *_ = _corridor_filter(None, pose0, (0.01, 0.01, 0.01))
+    z = np.full(sonar.n, 1.0)
+    pf.update(z)
+    ref.update(z)
+    np.testing.assert_array_equal(pf.weights, ref.weights)
+    assert pf.impossible == 0 and np.isfinite(pf.weights).all()

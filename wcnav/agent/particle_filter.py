@@ -6,7 +6,9 @@ against ranges cast in the known map (eqs. 18-19): p(y^j | x^i) = exp(-e^2 / 2 s
 sensors are combined by the paper's sum (eq. 20) or by the product of standard Bayes; or, for real
 sonars, each reading's likelihood is Thrun's beam mixture (Probabilistic Robotics, Table 6.1:
 hit, short, max, rand), combined by product, optionally without the readings that are most
-probably short (an obstacle the map does not know: ``beam.short_gate``). Only readings taken
+probably short (an obstacle the map does not know: ``beam.short_gate``). With ``free_space`` set, the
+map prior p(x | m) weighs each update too: a particle whose footprint overlaps the known map is
+impossible (weight 0; Probabilistic Robotics, sec. 5.6). Only readings taken
 since the last update are used (``range_age``: a sensor that did not fire leaves the weights
 alone). Weights are normalized (eq. 21) and resampled by residual resampling (eqs. 22-23) when N_eff = 1/sum w^2 falls
 below N_th. Weights are kept as logarithms so that products do not underflow.
@@ -18,6 +20,7 @@ import math
 import numba
 import numpy as np
 
+from wcnav import geometry
 from wcnav.agent.kinematics import wrap, wrap_one
 from wcnav.agent.odometry import noise_model
 
@@ -192,8 +195,20 @@ def _covariance(p, w):
     return out
 
 
+def free_space_polygon(footprint, margin: float) -> np.ndarray:
+    """The footprint rectangle (x_min, x_max, y_min, y_max) shrunk by ``margin`` on every side, as
+    the CCW polygon the map prior of :meth:`ParticleFilter.update` tests."""
+    x0, x1, y0, y1 = (float(v) for v in footprint)
+    if x1 - x0 <= 2.0 * margin or y1 - y0 <= 2.0 * margin:
+        raise ValueError(f"agent.localization.free_space: {margin:g} m would shrink the footprint "
+                         f"{x1 - x0:g} m x {y1 - y0:g} m to nothing")
+    return geometry.footprint_polygon((x0 + margin, x1 - margin, y0 + margin, y1 - margin))
+
+
 class ParticleFilter:
-    def __init__(self, cfg, pose0, track: float, sonar, known_map, rng: np.random.Generator):
+    def __init__(self, cfg, pose0, track: float, sonar, known_map, rng: np.random.Generator, footprint=None):
+        """``footprint`` (the chair's, x_min, x_max, y_min, y_max in its frame): needed by the map
+        prior (``cfg.free_space``), else unused."""
         self.cfg = cfg
         self.n = cfg.particles
         self.track = float(track) * cfg.motion_model.track_scale     # Borenstein's E_b correction
@@ -204,6 +219,10 @@ class ParticleFilter:
         self._pred = np.empty((self.n, sonar.n))
         self._rays = np.empty((self.n, len(sonar.ray_x)))
         self._w = np.empty(self.n)
+        free = getattr(cfg, "free_space", None)
+        if free is not None and footprint is None:
+            raise ValueError("agent.localization.free_space: the particle filter needs the chair's footprint")
+        self._free_poly = None if free is None else free_space_polygon(footprint, free)
         self.reset(pose0)
 
     def reset(self, pose0):
@@ -217,6 +236,7 @@ class ParticleFilter:
         self.resampled = False
         self.updated = False
         self.gated = 0            # readings the short-reading gate left out of the last update
+        self.impossible = 0       # particles the map prior ruled out at the last update
 
     @property
     def weights(self) -> np.ndarray:
@@ -241,8 +261,11 @@ class ParticleFilter:
         self.updated = bool(use.any())
         self.resampled = False
         self.gated = 0
+        self.impossible = 0
         if not self.updated:
             return False
+        if self._free_poly is not None:
+            self._map_prior()
         pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
         w = self._w
         if self.cfg.likelihood == "beam":
@@ -269,6 +292,16 @@ class ParticleFilter:
             self.best = int(first[0]) if len(first) else 0
             self.resampled = True
         return True
+
+    def _map_prior(self) -> None:
+        """The map prior p(x | m) (Probabilistic Robotics, sec. 5.6: a pose is possible only where
+        the robot does not overlap an occupied part of the map): every particle whose footprint,
+        shrunk by ``cfg.free_space``, overlaps the known map gets weight 0. Left alone when it
+        would leave no particle of positive weight (the map is wrong there, or the belief is)."""
+        out = self.map.clearances(self._free_poly, self.particles) <= 0.0
+        if out.any() and (np.isfinite(self.log_w) & ~out).any():
+            self.log_w[out] = -np.inf
+            self.impossible = int(out.sum())
 
     def estimate(self) -> np.ndarray:
         """Largest-weight particle (paper, sec. 5) or the weighted mean (circular in theta)."""

@@ -100,6 +100,9 @@ class Localization(Strict):
         (0.001, 0.0005), description="(a in m, b): per-wheel variance a|ds| + b ds^2 of each step's displacement ds")
     motion_floor_std: NonNeg = Field(0.001, description="m, per-wheel noise floor per step")
     motion_model: MotionModel = Field(default_factory=MotionModel, description="odometry error model and corrections")
+    free_space: NonNeg | None = Field(
+        None, description="m; the map prior p(x | m): a particle whose footprint, shrunk by this on every side, "
+                          "overlaps the known map is impossible (weight 0) at each update; unset: off")
 
 
 class DVZ(Strict):

@@ -136,7 +136,7 @@ def config_hash(scenario: Scenario) -> str:
     scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
     defaults, the navigation ``[pass]`` criteria while unset, an empty ``floor.regions``, and
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
-    while empty or unset (they came later too)."""
+    while empty or unset, and ``agent.localization.free_space`` while unset (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -149,6 +149,8 @@ def config_hash(scenario: Scenario) -> str:
         del data["floor"]["regions"]
     if not data["people"]:
         del data["people"]
+    if data["agent"]["localization"]["free_space"] is None:   # the map prior came later too
+        del data["agent"]["localization"]["free_space"]
     for k in ("people", "behaviour"):
         if data.get("generator") and data["generator"].get(k) is None:
             data["generator"].pop(k, None)

@@ -20,6 +20,7 @@ class ParticleLocalizer:
     def __init__(self, spec: AgentSpec) -> None:
         self.cfg = spec.agent.localization
         self.track = spec.chair.track
+        self.footprint = spec.chair.footprint
         self.sonar = geometry.Sonar.from_config(spec.sensors)
         self.known_map = geometry.Map.from_obstacles(spec.known_map)
         self._pf: ParticleFilter | None = None
@@ -33,7 +34,7 @@ class ParticleLocalizer:
         return self._pf
 
     def reset(self, pose: Array, rng: np.random.Generator) -> None:
-        self._pf = ParticleFilter(self.cfg, pose, self.track, self.sonar, self.known_map, rng)
+        self._pf = ParticleFilter(self.cfg, pose, self.track, self.sonar, self.known_map, rng, self.footprint)
         self._telemetry = None
 
     def predict(self, d_left: float, d_right: float) -> None:
