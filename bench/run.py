@@ -17,10 +17,14 @@ terrain_step_us         one physics step of the world (env.step / physics steps;
                         driving over each terrain class (docs/scenarios.md "Terrain"): a 1:12 ramp,
                         a 2 % cross-slope (height field), 13 mm bevelled thresholds, carpet; each
                         against the flat floor measured in the same run (terrain_step_ratio)
-people_step_ms          one world step (a control period, the chair standing, its sonar read) of
+people_step_ms          one world step (a control period, the chair creeping ahead, its sonar read) of
                         hallway-people with 0, 2, 4 and 8 scripted or social people, per engine;
                         people_cost_ratio the same over 0 people (a scenario without people runs
-                        the code path of before people existed: one ``is None`` test a step)
+                        the code path of before people existed: one ``is None`` test a step;
+                        people_none_path_ENGINE checks it: no crowd, and in physics the compiled
+                        substep loop, which a world with people leaves for the Python one); the
+                        cases measured in turn, block by block over the same simulated time; medians
+                        over the blocks (the ratio: of each block's ratio)
 agent_process_overhead_ms  the cost per control step of the agent in its own process ([agent]
                         process = "own": observation, action and telemetry over a socket) over the
                         same agent in-process, on the same 150 observations of a kinematic paper-fig5
@@ -260,29 +264,46 @@ def bench_safety(repeat: int) -> dict:
             "safety_check_ms": 1e3 * t_check}
 
 
+CREEP = np.array([0.5, 0.5])    # rad/s on both wheels: the chair creeps ahead at 8.5 cm/s (its readings change)
+
+
 def bench_people(repeat: int) -> dict:
     import wcnav
     from wcnav.config import load_scenario
 
-    def step_ms(engine: str, n: int, behaviour: str) -> float:
+    def world(engine: str, n: int, behaviour: str):
         sc = load_scenario("hallway-people", {"generator.people": n, "generator.behaviour": behaviour,
-                                              "time_limit": 1000.0}, seed=0)
+                                              "time_limit": 1000.0, "episode.end_on_collision": False}, seed=0)
         env = wcnav.load(sc, engine=engine, seed=0)
         env.reset()
-        steps = 100 if engine == "kinematic" else 25
         for _ in range(5):                          # warm: compiled kernels
-            env.step(np.zeros(2))
-        return 1e3 * best_of(lambda: [env.step(np.zeros(2)) for _ in range(steps)], repeat) / steps
+            env.step(CREEP)
+        return env
+
+    def without_people_path(env, engine: str) -> bool:
+        """The world of a scenario without people takes the path of before people existed: no crowd,
+        and in physics the compiled substep loop (the Python loop is what people need)."""
+        from wcnav.world import physics
+        if engine == "kinematic":
+            return env.crowd is None
+        return env.task.crowd is None and (env.physics.run_substeps is not None) == physics.COMPILED_SUBSTEPS
 
     out: dict = {}
+    cases = [(0, "scripted")] + [(n, b) for b in ("scripted", "social") for n in (2, 4, 8)]
     for engine in ("kinematic", "physics"):
-        base = step_ms(engine, 0, "scripted")
-        out[f"people_step_ms_{engine}_0"] = base
-        for behaviour in ("scripted", "social"):
-            for n in (2, 4, 8):
-                ms = step_ms(engine, n, behaviour)
-                out[f"people_step_ms_{engine}_{behaviour}_{n}"] = ms
-                out[f"people_cost_ratio_{engine}_{behaviour}_{n}"] = ms / base
+        envs = {case: world(engine, *case) for case in cases}
+        out[f"people_none_path_{engine}"] = without_people_path(envs[(0, "scripted")], engine)
+        steps = 20 if engine == "kinematic" else 5
+        times: dict = {case: [] for case in cases}
+        for _ in range(5 * repeat):                 # interleaved: each round every case over the same sim time
+            for case, env in envs.items():
+                times[case].append(best_of(lambda env=env, k=steps: [env.step(CREEP) for _ in range(k)], 1))
+        base = np.array(times[(0, "scripted")])
+        out[f"people_step_ms_{engine}_0"] = 1e3 * float(np.median(base)) / steps
+        for n, behaviour in cases[1:]:
+            t = np.array(times[(n, behaviour)])
+            out[f"people_step_ms_{engine}_{behaviour}_{n}"] = 1e3 * float(np.median(t)) / steps
+            out[f"people_cost_ratio_{engine}_{behaviour}_{n}"] = float(np.median(t / base))
     return out
 
 
