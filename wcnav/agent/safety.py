@@ -15,7 +15,10 @@ knows:
   ``memory_time``), for what the map does not hold.
 
 A sample of the sweep is a hit when its distance to an obstacle falls below ``margin`` (and, if
-the chair is already that close, when it gets closer still: moving away is always allowed). With
+the chair is already that close, when it gets closer still: moving away is always allowed). When
+the (inflated) footprint already overlaps the known map at the estimate — the estimate is wrong by
+at least that much, and the clearance would be 0 along every sweep — the largest footprint clear
+there (the nominal, then shrunk by ``SHRINK``) measures "closer" instead (issue 31). With
 t_c the first hit, the command is scaled by t_c / ``time_before_collision`` (capped at 1); below
 ``min_scale`` the chair stops and tries a turn on the spot whose own sweep is free over
 ``turn_angle`` (a pivot swings the front corners), preferring the direction the navigator wanted;
