@@ -15,7 +15,10 @@ knows:
   ``memory_time``), for what the map does not hold.
 
 A sample of the sweep is a hit when its distance to an obstacle falls below ``margin`` (and, if
-the chair is already that close, when it gets closer still: moving away is always allowed). With
+the chair is already that close, when it gets closer still: moving away is always allowed). When
+the (inflated) footprint already overlaps the known map at the estimate — the estimate is wrong by
+at least that much, and the clearance would be 0 along every sweep — the largest footprint clear
+there (the nominal, then shrunk by ``SHRINK``) measures "closer" instead (issue 31). With
 t_c the first hit, the command is scaled by t_c / ``time_before_collision`` (capped at 1); below
 ``min_scale`` the chair stops and tries a turn on the spot whose own sweep is free over
 ``turn_angle`` (a pivot swings the front corners), preferring the direction the navigator wanted;
@@ -39,6 +42,10 @@ from wcnav import geometry
 from wcnav.agent import echoes
 from wcnav.agent.protocol import LocalizerTelemetry
 from wcnav.geometry.kernels import sweep_first_hit
+
+# m by which the footprint is shrunk, in turn, when it overlaps the known map at the estimate
+# (CollisionMonitor.map_clearances); the last keeps the chair's 0.66 m width at 0.26 m
+SHRINK = (0.02, 0.05, 0.1, 0.2)
 
 # what the monitor did to a command (Decision.action; the navigator's "safety: ..." events)
 SafetyAction = Literal["pass", "slow", "stop", "turn left", "turn right", "reverse"]
@@ -187,9 +194,7 @@ class CollisionMonitor:
         hit = np.zeros(len(tau), bool)
 
         if len(self.map.rects) or len(self.map.circles):
-            x0, x1, y0, y1 = self.rect
-            poly = geometry.footprint_polygon((x0 - inflation, x1 + inflation, y0 - inflation, y1 + inflation))
-            d = self.map.clearances(poly, compose(np.asarray(estimate, float), rel))
+            d = self.map_clearances(compose(np.asarray(estimate, float), rel), inflation)
             hit |= (d < cfg.margin) & (d < d[0] - cfg.epsilon)
 
         if len(self.memory):
@@ -198,6 +203,23 @@ class CollisionMonitor:
 
         first = np.flatnonzero(hit)
         return float(tau[first[0]]) if len(first) else math.inf
+
+    def map_clearances(self, poses: np.ndarray, inflation: float) -> np.ndarray:
+        """Clearances (K,) to the known map along a sweep's ``poses`` of the footprint grown by
+        ``inflation`` — or, when that footprint already overlaps the map at the first pose (the
+        estimate or its inflation puts the chair in a wall: the clearance is 0 along the whole sweep,
+        no sample could come "closer still" and every command would pass), of the largest of the
+        nominal footprint and the nominal shrunk by ``SHRINK`` that is clear there. Its clearance
+        falls as the real footprint goes deeper, so the hit rule keeps its sense: moving away is
+        allowed, moving in is not."""
+        x0, x1, y0, y1 = self.rect
+        d = np.zeros(len(poses))
+        for grow in (inflation, *(g for g in (0.0, *(-s for s in SHRINK)) if g < inflation)):
+            poly = geometry.footprint_polygon((x0 - grow, x1 + grow, y0 - grow, y1 + grow))
+            d = self.map.clearances(poly, poses)
+            if d[0] > 0.0:
+                break
+        return d
 
     def inflation(self, position_std: float, heading_std: float) -> float:
         """Footprint inflation against the known map for an estimate this uncertain (m)."""
