@@ -46,6 +46,7 @@ from wcnav.geometry.kernels import sweep_first_hit
 # m by which the footprint is shrunk, in turn, when it overlaps the known map at the estimate
 # (CollisionMonitor.map_clearances); the last keeps the chair's 0.66 m width at 0.26 m
 SHRINK = (0.02, 0.05, 0.1, 0.2)
+_SHRINK = np.array(SHRINK)
 
 # what the monitor did to a command (Decision.action; the navigator's "safety: ..." events)
 SafetyAction = Literal["pass", "slow", "stop", "turn left", "turn right", "reverse"]
@@ -185,7 +186,7 @@ class CollisionMonitor:
             est = np.asarray(estimate, float)
             pts = self._chair_points(odom_pose) if len(self.memory) else _NO_POINTS
             return float(sweep_first_hit(float(u), float(r), float(horizon), n, float(est[0]), float(est[1]),
-                                         float(est[2]), self.rect, float(inflation),
+                                         float(est[2]), self.rect, float(inflation), _SHRINK,
                                           bool(len(self.map.rects) or len(self.map.circles)), self.map.rects,
                                           self.map.rect_polygons, self.map.circles, pts, float(cfg.margin),
                                           float(cfg.epsilon)))

@@ -572,8 +572,8 @@ def clearance_below(poly, rects, rect_polys, circles, cap):
 
 
 @numba.njit(cache=True)
-def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, use_map, rects, rect_polys, circles, pts,
-                     margin, epsilon):
+def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map, rects, rect_polys, circles,
+                    pts, margin, epsilon):
     """``wcnav.agent.safety.CollisionMonitor.time_to_collision``'s sweep of the footprint ``rect``
     (x0, x1, y0, y1, inflated by ``inflation`` against the map) along the arc of (u, r) from the
     pose (x, y, th), against the map and the points ``pts`` (the chair frame), compiled, sample by
@@ -585,22 +585,40 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, use_map, rects,
     (:func:`clearance_below`: a sample further away is no hit, and a start further away makes
     ``d < d_0 - epsilon`` true for every d below the margin either way); a remembered point whose
     offset from the footprint exceeds the margin along an axis is no hit without its hypot.
+    The footprint against the map is ``CollisionMonitor.map_clearances``'s: grown by ``inflation``
+    or, when that overlaps the map at the start, the first of the nominal and the nominal shrunk by
+    ``shrink`` (m, each below ``inflation``) that is clear there, else the last of them.
     Returns the first hit's time, inf when none."""
     x0, x1, y0, y1 = rect
-    local = np.empty((4, 2))
-    local[0, 0], local[0, 1] = x0 - inflation, y0 - inflation          # geometry.footprint_polygon's order
-    local[1, 0], local[1, 1] = x1 + inflation, y0 - inflation
-    local[2, 0], local[2, 1] = x1 + inflation, y1 + inflation
-    local[3, 0], local[3, 1] = x0 - inflation, y1 + inflation
     cap = 2.0 * (margin + epsilon) + 1.0
+    local = np.empty((4, 2))
+    poly = np.empty((4, 2))
+    c, s = math.cos(th), math.sin(th)
+    grow = inflation
+    for g in range(shrink.shape[0] + 2):
+        if g == 1:
+            grow = 0.0
+        elif g > 1:
+            grow = -shrink[g - 2]
+        if g > 0 and grow >= inflation:
+            continue
+        local[0, 0], local[0, 1] = x0 - grow, y0 - grow          # geometry.footprint_polygon's order
+        local[1, 0], local[1, 1] = x1 + grow, y0 - grow
+        local[2, 0], local[2, 1] = x1 + grow, y1 + grow
+        local[3, 0], local[3, 1] = x0 - grow, y1 + grow
+        if not use_map:
+            break
+        for v in range(4):
+            poly[v, 0] = x + c * local[v, 0] - s * local[v, 1]
+            poly[v, 1] = y + s * local[v, 0] + c * local[v, 1]
+        if clearance_below(poly, rects, rect_polys, circles, cap) > 0.0:
+            break
     lim = margin + 1e-9
     step = horizon / n
-    c, s = math.cos(th), math.sin(th)
     straight = abs(r) < 1e-9
     rad = 0.0 if straight else u / r
     npts = pts.shape[0]
     d0m = np.empty(npts)
-    poly = np.empty((4, 2))
     d0 = 0.0
     for k in range(n + 1):
         t = horizon if k == n else k * step + 0.0
