@@ -6,3 +6,5 @@ from typing import Literal, get_args
 Engine = Literal["physics", "kinematic"]
 ENGINES: tuple[str, ...] = get_args(Engine)
 PHYSICS, KINEMATIC = ENGINES
+# each world's sonar model when ``[sensors] model`` is not given: the paper's reference; a real sonar
+SONAR_DEFAULT: dict[str, str] = {KINEMATIC: "ideal", PHYSICS: "ultrasonic"}

@@ -17,8 +17,12 @@ centre line) the navigator passes it (wcnav.agent.navigator):
 - it steers for a point ``lookahead`` ahead on the door's centre line instead of its current goal
   (:func:`pursue`: yaw rate ``turn_gain`` × the bearing of that point, forward speed ``speed`` ×
   cos² of it, none beyond 0.5 rad: it turns on the spot to line up first);
-- when its front is ``gate`` before the plane and it is not lined up (:func:`lined_up`), it backs
-  up straight, at ``reverse_speed``, turning to the door's direction, to the approach and tries
+- when its front is ``gate`` before the plane and it is not lined up (:func:`lined_up`): if its
+  lateral offset alone fits in ``aligned`` of the slack (only its heading is off, the pursuit still
+  turning towards the centre line), it turns on the spot to the door's direction (``align``,
+  :func:`turn_to`) until it is lined up — the heading is what the pursuit
+  leaves off, and backing up to try the same pursuit again leaves it off again; else it backs up
+  straight, at ``reverse_speed``, turning to the door's direction, to the approach and tries
   again;
 - the DVZ's zone is cut to the opening: obstacle points farther from the centre line than the
   opening's half-width minus ``margin`` do not deform it (the jambs and the wall; an unknown
@@ -130,9 +134,18 @@ def pursue(pose, point, speed: float, gain: float, max_turn: float, track: float
 
 
 def lined_up(width: float, chair_width: float, margin: float, lateral: float, heading: float,
-             front: float) -> bool:
+             front: float, usable: float = 0.7) -> bool:
     """Will the chair's front corners pass the opening? Its slack on each side, (width - chair
     width) / 2 - margin, must hold the lateral offset plus the front corners' swing
-    (``front`` × |sin heading|), with 30 % of it to spare for what the pursuit does on the way."""
+    (``front`` × |sin heading|), with 1 - ``usable`` of it (30 %) to spare for what the pursuit
+    does on the way."""
     slack = 0.5 * (width - chair_width) - margin
-    return abs(lateral) + front * abs(math.sin(heading)) <= 0.7 * slack
+    return abs(lateral) + front * abs(math.sin(heading)) <= usable * slack
+
+
+def turn_to(heading: float, gain: float, least: float, most: float, track: float) -> tuple[float, float]:
+    """Rim speeds (V_L, V_R) of a turn on the spot that brings ``heading`` (rad, from the door's
+    direction) to 0: yaw rate ``gain`` × -heading, at least ``least`` (a slow turn a real chair's
+    casters and motors would not carry out) and at most ``most`` rad/s."""
+    r = -math.copysign(min(most, max(least, gain * abs(heading))), heading)
+    return -r * track / 2.0, r * track / 2.0

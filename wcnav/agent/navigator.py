@@ -100,6 +100,7 @@ class Navigator:
         self._memory = np.zeros((0, 4))           # x, y (odometry frame), time, explained by the map
         self.door: doors.Door | None = None
         self._realign = False
+        self._align = False
         self._replanned_at = -math.inf
         self._anchor: tuple[float, np.ndarray] | None = None
         self.goals = list(self._goals0)           # a re-plan changed them
@@ -202,7 +203,7 @@ class Navigator:
             self.events.append(f"door at ({door.centre[0]:.2f}, {door.centre[1]:.2f}), {door.width:.2f} m"
                                if door is not None else "door passed")
             self.door = door
-            self._realign = False
+            self._realign = self._align = False
         if self.monitor is not None:
             self.monitor.cfg = (self._door_safety if door is not None else self.cfg.safety)
             expected = self.sonar.read(self.known_map, self.estimate)[0]
@@ -392,14 +393,28 @@ class Navigator:
 
     def _through(self, d: doors.Door, goal: Point | Array) -> tuple[float, float]:
         """Rim speeds in a door: pursue its centre line; at the gate (the front ``gate`` before the
-        plane) not lined up within the opening's slack, back up straight along the door's direction
-        to ``approach`` - 0.05 m before the plane and try again (wcnav.agent.doors.lined_up)."""
+        plane) not lined up within the opening's slack (wcnav.agent.doors.lined_up): if the
+        lateral offset alone fits in ``aligned`` of it (only the heading is off), turn on the spot
+        to the door's direction until lined up (``align``); else back up straight along the door's direction to
+        ``approach`` - 0.05 m before the plane and try again."""
         dc = self.cfg.doors
         s_here, lat = d.frame(float(self.estimate[0]), float(self.estimate[1]))
         head = math.remainder(float(self.estimate[2]) - d.direction, 2.0 * math.pi)
         gate = -(self.front + dc.gate)
-        if (not self._realign and gate <= s_here < -self.front
-                and not doors.lined_up(d.width, 2.0 * self.half_width, dc.margin, lat, head, self.front)):
+        chair = 2.0 * self.half_width
+        at_gate = gate <= s_here < -self.front
+        if self._align:
+            if not at_gate or doors.lined_up(d.width, chair, dc.margin, lat, head, self.front):
+                self._align = False
+            else:
+                return doors.turn_to(head, dc.turn_gain, dc.align_rate, dc.max_turn_rate, self.track)
+        if (not self._realign and at_gate
+                and not doors.lined_up(d.width, chair, dc.margin, lat, head, self.front)):
+            if dc.align and doors.lined_up(d.width, chair, dc.margin, lat, 0.0, self.front, dc.aligned):
+                self._align = True
+                self.events.append(f"door: not lined up (lateral {lat:+.3f} m, heading {head:+.3f} rad), "
+                                   "turning to the door")
+                return doors.turn_to(head, dc.turn_gain, dc.align_rate, dc.max_turn_rate, self.track)
             self._realign = True
             self.events.append(f"door: not lined up (lateral {lat:+.3f} m, heading {head:+.3f} rad), backing up")
         if self._realign:

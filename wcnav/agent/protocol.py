@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Final, Literal, Protocol, runti
 import numpy as np
 from numpy.typing import NDArray
 
+from wcnav.engines import SONAR_DEFAULT
+
 if TYPE_CHECKING:                 # types only: the protocol imports nothing of the worlds
     import dm_env
 
@@ -107,7 +109,10 @@ class AgentSpec:
     the obstacles marked ``known``, ``start`` the believed start pose, ``target`` and
     ``waypoints`` the goals, ``control_period`` in s, ``agent`` the scenario's ``[agent]`` table
     (``kind``, ``params`` and the paper agent's parameters). Not in it: ``chair.errors`` (true
-    wheel radii, track, slip, start spread), ``physics``, the floor, unknown obstacles."""
+    wheel radii, track, slip, start spread), ``physics``, the floor, unknown obstacles. With the
+    ``engine`` the chair runs in, ``sensors.model`` is the sonar model it has there (the chair
+    knows its own sensors: ``[sensors] model``, else that world's default); without, it is the
+    scenario's (None: not known, the agent assumes the paper's ideal sonar)."""
     scenario: str
     chair: config.Chair                       # its ``errors`` is None
     encoder_ticks_per_rev: int
@@ -120,11 +125,14 @@ class AgentSpec:
     agent: config.AgentSettings
 
     @classmethod
-    def from_scenario(cls, scenario: config.Scenario) -> AgentSpec:
+    def from_scenario(cls, scenario: config.Scenario, engine: str | None = None) -> AgentSpec:
         chair = scenario.chair.model_copy(update={"errors": None})
+        sensors = scenario.sensors.model_copy(deep=True)
+        if engine is not None and sensors.model is None:
+            sensors = sensors.model_copy(update={"model": SONAR_DEFAULT[engine]})
         return cls(scenario=scenario.name, chair=chair,
                    encoder_ticks_per_rev=scenario.chair.errors.encoder_ticks_per_rev,
-                   sensors=scenario.sensors.model_copy(deep=True),
+                   sensors=sensors,
                    known_map=tuple(o.model_copy() for o in scenario.obstacles if o.known),
                    start=scenario.start.model_copy(), target=scenario.target.model_copy(),
                    waypoints=tuple((w[0], w[1]) for w in scenario.waypoints),

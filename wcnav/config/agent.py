@@ -94,6 +94,11 @@ class Localization(Strict):
         "mean", description="largest-weight particle (paper) or weighted mean")
     update_on: Literal["detections", "all"] = Field(
         "detections", description="use only echoes (paper) or also max-range readings")
+    expected: Literal["cone", "sensor"] = Field(
+        "sensor", description="the reading a particle expects (eq. 18): the exact cone's nearest obstacle point "
+                              "('cone', the paper's) or what the chair's sonar returns ('sensor': with an "
+                              "ultrasonic sonar its echo loss at oblique incidence and its beam pattern, "
+                              "docs/sensors.md; with an ideal sonar the cone)")
     resample_threshold: Annotated[float, Field(gt=0, le=1)] = Field(
         0.5, description="resample when N_eff < this * N (N_th)")
     motion_noise: tuple[NonNeg, NonNeg] = Field(
@@ -193,6 +198,12 @@ class Doors(Strict):
     reverse_speed: PosFloat = Field(0.1, description="m/s of that backing up")
     turn_gain: PosFloat = Field(1.5, description="1/s; yaw rate per rad of bearing to the centre-line point")
     max_turn_rate: PosFloat = Field(0.6, description="rad/s, most yaw rate in a door")
+    align: bool = Field(True, description="at the gate, a chair whose lateral offset fits but whose heading does "
+                                          "not turns on the spot to the door's direction (off: it backs up)")
+    align_rate: NonNeg = Field(0.15, description="rad/s, least yaw rate of that turn")
+    aligned: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.5, description="fraction of the slack the lateral offset alone must fit in for that turn (it ends "
+                         "when the chair is lined up)")
     margin: NonNeg = Field(0.02, description="m the monitor keeps to the known frame in a door (and its most "
                                              "inflation); the zone ignores points beyond the half-width minus this")
 

@@ -193,7 +193,7 @@ def run(path, overrides: dict | None = None, trust: bool = False) -> Replay:
             rp.notes.append("the fuzzy rule base differs from the current file: replaying with the logged one")
         rp.scenario = sc
         rp.agent = registry.info(sc.agent.kind).as_dict()
-        agent = isolation.make_agent(wcnav.AgentSpec.from_scenario(sc), seed)
+        agent = isolation.make_agent(wcnav.AgentSpec.from_scenario(sc, meta.get("engine")), seed)
         try:
             world = LogWorld(log)
             if world.steps:

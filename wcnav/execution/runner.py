@@ -51,7 +51,7 @@ def run_episode(scenario, seed: int = 0, engine: str = "physics", out=None, over
     sc = load_scenario(scenario, overrides, seed=seed)
     env = wcnav.load(sc, engine=engine, seed=seed)
     info = registry.info(sc.agent.kind)
-    agent = isolation.make_agent(wcnav.AgentSpec.from_scenario(sc), seed, agent_process, wall_budget)
+    agent = isolation.make_agent(wcnav.AgentSpec.from_scenario(sc, engine), seed, agent_process, wall_budget)
     try:
         return _run_built(sc, env, info, agent, seed, engine, out, overrides, log, log_particles, progress,
                           plot, criteria, wall_budget, run_id)

@@ -14,6 +14,8 @@ from wcnav.geometry.kernels import (
     EDGE_T,
     PARALLEL_MIN_POSES,
     cone,
+    cone_echo,
+    cone_echo_parallel,
     cone_parallel,
     cone_view,
     origin_groups,
@@ -71,6 +73,7 @@ class Sonar:
         self.first = origin_groups(self.ray_x, self.ray_y)
         self.n = len(layout)
         self._subsets: dict = {}
+        self.echo: tuple[np.ndarray, float, float] | None = None
 
     @classmethod
     def from_config(cls, sensors) -> Sonar:
@@ -84,6 +87,16 @@ class Sonar:
         other._subsets = {}
         return other
 
+    def with_echoes(self, critical, edge_range: float, blind: float) -> Sonar:
+        """The same sensors read as an ultrasonic sensor echoes (docs/sensors.md, rules 1-3,
+        without noise; :func:`wcnav.geometry.kernels.cone_echo`): ``critical`` the critical
+        angle (rad) of each shape of the map it will read, in the map's order (its rectangles,
+        then its circles), ``edge_range`` the beam pattern's range fraction at the cone's edge,
+        ``blind`` the blind zone (m). An exact cone only."""
+        other = self.with_cone("exact")
+        other.echo = (np.ascontiguousarray(critical, dtype=float), float(edge_range), float(blind))
+        return other
+
     def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
              out: np.ndarray | None = None, sensors: np.ndarray | None = None) -> np.ndarray:
         """Noise-free readings (P, S) of every sensor at every pose; with a boolean ``sensors``
@@ -93,6 +106,13 @@ class Sonar:
             use = np.ones(self.n, bool) if sensors is None else np.asarray(sensors, bool)
             n = int(use.sum())
             out = np.empty((poses.shape[0], n)) if out is None else out[:, :n]
+            if self.echo is not None:
+                crit, edge_range, blind = self.echo
+                echo = cone_echo_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else cone_echo
+                echo(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
+                     np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
+                     self.half_angle, world.rects, world.circles, crit, self.max_range, edge_range, blind, out)
+                return out
             kernel = cone_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else cone
             kernel(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
                    np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],

@@ -342,6 +342,78 @@ def cone_view(x, y, th, sx, sy, bearing, half, rects, circles, max_range, near, 
                 edge[j, e, EDGE_T2] = t2
 
 
+@numba.njit(cache=True, inline="always")
+def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, edge_range, blind):
+    """The noise-free reading of one ultrasonic sensor at (x0, y0), axis angle ``a``
+    (docs/sensors.md, rules 1-3): each shape's nearest point in the sector echoes (incidence 0)
+    if it lies within the beam pattern's range r_max(theta) = max_range * edge_range^((theta /
+    half)^2); each edge ray's first hit echoes if its incidence is at most that shape's
+    ``critical`` angle and it lies within r_max(half); the nearest echo, at least ``blind``,
+    else ``max_range``. What :func:`cone_view` and the world's UltrasonicSonar.echoes give
+    without multipath, crosstalk and noise."""
+    ca, sa = math.cos(a), math.sin(a)
+    n_r = rects.shape[0]
+    best = np.inf
+    for k in range(n_r + circles.shape[0]):
+        if k < n_r:
+            rc, rs = rects[k, 4], rects[k, 5]
+            rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
+            lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+            ex = min(max(lx, -rects[k, 2]), rects[k, 2]) - lx
+            ey = min(max(ly, -rects[k, 3]), rects[k, 3]) - ly
+            vx, vy = rc * ex - rs * ey, rs * ex + rc * ey
+            d = math.sqrt(vx * vx + vy * vy)
+        else:
+            q = k - n_r
+            fx, fy, r = circles[q, 0] - x0, circles[q, 1] - y0, circles[q, 2]
+            dc = math.sqrt(fx * fx + fy * fy)
+            d = max(dc - r, 0.0)
+            vx, vy = (fx * d / dc, fy * d / dc) if dc > 0.0 else (0.0, 0.0)
+        if d == 0.0:
+            best = 0.0
+            break
+        if d < best and d <= max_range and _in_sector(vx, vy, ca, sa, tan_half):
+            x = math.atan2(-vx * sa + vy * ca, vx * ca + vy * sa) / half
+            if d <= max_range * edge_range ** (x * x):
+                best = d
+    edge_beam = max_range * edge_range
+    for e in range(2):
+        ae = a + (half if e == 0 else -half)
+        dx, dy = math.cos(ae), math.sin(ae)
+        t, shape, nx, ny = _ray_hit(x0, y0, dx, dy, rects, circles, max_range, -1)
+        if shape < 0 or t >= best or t > edge_beam:
+            continue
+        inc = math.acos(min(1.0, max(0.0, -(dx * nx + dy * ny)))) if t > 0.0 else 0.0
+        if shape < critical.shape[0] and inc <= critical[shape]:
+            best = t
+    if best == np.inf:
+        return max_range
+    return min(max(best, blind), max_range)
+
+
+@numba.njit(cache=True)
+def cone_echo(px, py, pth, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range, blind, out):
+    """:func:`_echo_one` of every sensor (chair-frame position (sx, sy), bearing) at every pose."""
+    tan_half = math.tan(half)
+    for i in range(px.shape[0]):
+        c, s = math.cos(pth[i]), math.sin(pth[i])
+        for j in range(sx.shape[0]):
+            out[i, j] = _echo_one(px[i] + c * sx[j] - s * sy[j], py[i] + s * sx[j] + c * sy[j], pth[i] + bearing[j],
+                                  half, tan_half, rects, circles, critical, max_range, edge_range, blind)
+
+
+@numba.njit(cache=True, parallel=True)
+def cone_echo_parallel(px, py, pth, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range,
+                       blind, out):
+    """:func:`cone_echo` with the poses split over threads (the same arithmetic per reading)."""
+    tan_half = math.tan(half)
+    for i in numba.prange(px.shape[0]):
+        c, s = math.cos(pth[i]), math.sin(pth[i])
+        for j in range(sx.shape[0]):
+            out[i, j] = _echo_one(px[i] + c * sx[j] - s * sy[j], py[i] + s * sx[j] + c * sy[j], pth[i] + bearing[j],
+                                  half, tan_half, rects, circles, critical, max_range, edge_range, blind)
+
+
 @numba.njit(cache=True)
 def _seg_point_dist(ax, ay, bx, by, px, py):
     ex = bx - ax

@@ -30,6 +30,7 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
+from wcnav.engines import SONAR_DEFAULT
 from wcnav.geometry import EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y, ConeView
 
 
@@ -55,7 +56,7 @@ def model_of(sensors, world: str) -> str:
     return WORLD_DEFAULT[world]
 
 
-WORLD_DEFAULT = {"kinematic": "ideal", "physics": "ultrasonic"}   # the paper's reference; a real sonar
+WORLD_DEFAULT = SONAR_DEFAULT      # the paper's reference; a real sonar (wcnav.engines)
 
 
 class FiringSchedule:

@@ -14,6 +14,15 @@ from wcnav.agent.particle_filter import ParticleFilter
 from wcnav.agent.protocol import AgentSpec, Array, LocalizerTelemetry
 
 
+def sonar_echoes(sonar: geometry.Sonar, sensors, known_map) -> geometry.Sonar:
+    """The particles' expected readings (eq. 18) as the chair's ultrasonic sonar returns them
+    (``expected = "sensor"``): each known shape's critical angle by its ``surface``, the beam
+    pattern and the blind zone of ``[sensors.ultrasonic]`` (docs/sensors.md, rules 1-3)."""
+    u = sensors.ultrasonic
+    critical = [u.critical_angle[ob.surface] for ob in geometry.shape_obstacles(known_map)]
+    return sonar.with_echoes(critical, u.beam_edge_range, u.blind_zone)
+
+
 class ParticleLocalizer:
     """The particle filter on the known map, with the agent's sonar model."""
 
@@ -22,6 +31,8 @@ class ParticleLocalizer:
         self.track = spec.chair.track
         self.sonar = geometry.Sonar.from_config(spec.sensors)
         self.known_map = geometry.Map.from_obstacles(spec.known_map)
+        if self.cfg.expected == "sensor" and spec.sensors.model == "ultrasonic":
+            self.sonar = sonar_echoes(self.sonar, spec.sensors, spec.known_map)
         self._pf: ParticleFilter | None = None
         self._telemetry: LocalizerTelemetry | None = None
 
