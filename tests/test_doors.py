@@ -98,3 +98,48 @@ def test_the_route_is_re_planned_around_what_the_chair_has_seen():
     path = shapely.LineString([tuple(agent.start[:2])] + [tuple(g) for g in agent.goals])
     assert path.distance(shapely.MultiPoint([tuple(p) for p in wall])) >= agent.half_width + 0.15 - 0.05
     assert tuple(agent.goals[-1]) == pytest.approx((sc.target.x, sc.target.y))
+
+
+def test_turn_to_turns_the_heading_back_between_its_least_and_most_rate():
+    """A turn on the spot (V_L = -V_R) towards heading 0: right for a heading to the left, at
+    gain x heading, at least the least rate and at most the most. Bug caught: the sign reversed
+    (the chair turns away from the door's direction), the least rate ignored (a 0.02 rad/s
+    command the casters do not carry out)."""
+    track = 0.56
+    for heading, rate in ((0.1, 0.15), (0.2, 0.3), (-0.05, 0.15), (1.0, 0.6)):
+        vl, vr = doors.turn_to(heading, 1.5, 0.15, 0.6, track)
+        assert vl == pytest.approx(-vr)
+        assert (vr - vl) / track == pytest.approx(-math.copysign(rate, heading))
+
+
+def gate_case(lateral: float, heading: float, overrides: dict | None = None):
+    """A doorways navigator (0.85 m doors) believed at its first door's gate (the front 0.1 m
+    before the gate line), ``lateral`` off its centre line and ``heading`` off its direction:
+    (agent, door, rim speeds of the door behaviour)."""
+    sc = config.load_scenario("doorways", {"generator.door_width": 0.85, **(overrides or {})}, seed=61)
+    agent = wcnav.make_agent(sc, seed=61)
+    agent.reset()
+    d = agent.doors[0]
+    s = -(agent.front + agent.cfg.doors.gate) + 0.1
+    agent.estimate = np.array([*d.point(s, lateral), d.direction + heading])
+    agent.events = []
+    return agent, d, agent._through(d, d.point(s + 0.45))
+
+
+def test_at_the_gate_a_chair_off_only_in_heading_turns_to_the_door():
+    """0.85 m door, 7.5 cm of slack: 1 cm off the centre line and 0.08 rad off the door's
+    direction (the front's swing 6 cm: not lined up) the chair turns on the spot to the right
+    until lined up, then drives on; 5 cm off (more than half the slack) it backs up as before,
+    and with ``doors.align = false`` always. Bugs caught: the turn for any lateral offset (a
+    chair 5 cm off turned straight would still not fit), the turn never ended (it ends once
+    lined up), the setting ignored."""
+    agent, d, (vl, vr) = gate_case(0.01, 0.08)
+    assert vl == pytest.approx(-vr) and vr < 0
+    assert any("turning to the door" in e for e in agent.events)
+    agent.estimate[2] = d.direction + 0.01                    # turned: lined up, the pursuit again
+    vl, vr = agent._through(d, d.point(-0.5))
+    assert not agent._align and vl + vr > 0
+    agent, d, (vl, vr) = gate_case(0.05, 0.08)
+    assert vl + vr < 0 and any("backing up" in e for e in agent.events)
+    agent, d, (vl, vr) = gate_case(0.01, 0.08, {"agent.doors.align": False})
+    assert vl + vr < 0 and any("backing up" in e for e in agent.events)
