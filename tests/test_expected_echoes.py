@@ -28,6 +28,7 @@ def test_the_filter_expects_what_the_ultrasonic_sonar_returns():
         obstacles = random_map(rng, n_rect=6, n_circ=3)
         obstacles = [o.model_copy(update={"surface": str(s)})
                      for o, s in zip(obstacles, rng.choice(["smooth", "rough", "diffuse"], len(obstacles)))]
+        obstacles = [obstacles[i] for i in rng.permutation(len(obstacles))]      # cylinders among the rest
         world = geometry.Map.from_obstacles(obstacles)
         model = UltrasonicSonar(sc.sensors, [u.critical_angle[o.surface] for o in geometry.shape_obstacles(obstacles)],
                                 sc.sensors.cone_half_angle)
