@@ -143,3 +143,17 @@ def test_at_the_gate_a_chair_off_only_in_heading_turns_to_the_door():
     assert vl + vr < 0 and any("backing up" in e for e in agent.events)
     agent, d, (vl, vr) = gate_case(0.01, 0.08, {"agent.doors.align": False})
     assert vl + vr < 0 and any("backing up" in e for e in agent.events)
+
+
+@pytest.mark.parametrize("leave", [True, False])
+def test_a_door_beside_a_wall_is_left_with_the_doors_margin(leave):
+    """Doorways seed 101, 0.80 m doors: the third door's edge is 10 cm from the corridor's wall,
+    so on its centre line the chair leaves it 14.5 cm from that wall, which the monitor's own
+    margin and inflation (5 + 5 cm) leave no turn on the spot nor backing up: it stops for good
+    (the episode settles). Keeping the door's margin until a turn either way is free by the
+    monitor's own (``doors.leave``) it arrives. Bug caught: the door's margins dropped at its
+    exit (as before; every door beside a wall at 0.80 m settled, 8 of 8 such seeds)."""
+    res = wcnav.run("doorways", seed=101, engine="kinematic", log=False, plot=False,
+                    overrides={"generator.door_width": 0.8, "agent.doors.leave": leave})
+    assert res["metrics"]["collisions"] == 0
+    assert (res["stop"] == "arrived") if leave else (res["stop"] == "settled"), res["stop"]

@@ -29,7 +29,9 @@ centre line) the navigator passes it (wcnav.agent.navigator):
   obstacle *in* the opening still does), and the blocked test ignores readings the known map
   explains;
 - the collision monitor keeps ``margin`` (not its own, wider margin) to the known frame, whose
-  edges the sonar may not see at all.
+  edges the sonar may not see at all — and after the door (``leave``), until a turn on the spot
+  either way is free by its own margins: a door beside a wall leaves the chair nearer to the wall
+  than those allow any escape.
 
 The goals of the route inside a door's region are replaced by two: the start of the approach and
 the end of the exit, on the centre line.

@@ -101,6 +101,7 @@ class Navigator:
         self.door: doors.Door | None = None
         self._realign = False
         self._align = False
+        self._leaving: doors.Door | None = None
         self._replanned_at = -math.inf
         self._anchor: tuple[float, np.ndarray] | None = None
         self.goals = list(self._goals0)           # a re-plan changed them
@@ -202,10 +203,11 @@ class Navigator:
         if door is not self.door:
             self.events.append(f"door at ({door.centre[0]:.2f}, {door.centre[1]:.2f}), {door.width:.2f} m"
                                if door is not None else "door passed")
+            self._leaving = self.door if door is None else None
             self.door = door
             self._realign = self._align = False
         if self.monitor is not None:
-            self.monitor.cfg = (self._door_safety if door is not None else self.cfg.safety)
+            self.monitor.cfg = self._door_safety if door is not None or self._still_leaving() else self.cfg.safety
             expected = self.sonar.read(self.known_map, self.estimate)[0]
             # the map explains a reading if it explains the perceived one or the fresh raw one (the
             # median lags a reading's jump when the chair comes level with an opening)
@@ -424,6 +426,22 @@ class Navigator:
                 u, r = -dc.reverse_speed, max(-dc.max_turn_rate, min(dc.max_turn_rate, -dc.turn_gain * head))
                 return u - r * self.track / 2.0, u + r * self.track / 2.0
         return doors.pursue(self.estimate, goal, dc.speed, dc.turn_gain, dc.max_turn_rate, self.track)
+
+    def _still_leaving(self) -> bool:
+        """Does the monitor keep the door's margins after the door (``doors.leave``)? Until a turn
+        on the spot either way is free by the monitor's own margins, or the chair is ``approach``
+        beyond the door's exit: a door beside a wall leaves the chair nearer to it than the
+        monitor's margin and inflation allow every escape, and it would stop for good."""
+        d = self._leaving
+        if d is None or not self.cfg.doors.leave:
+            return False
+        s_here = d.frame(float(self.estimate[0]), float(self.estimate[1]))[0]
+        self.monitor.cfg = self.cfg.safety                       # type: ignore[union-attr]
+        if s_here > self.cfg.doors.exit + self.cfg.doors.approach or (self._pivot_free(1.0) and self._pivot_free(-1.0)):
+            self._leaving = None
+            self.events.append("door left: the monitor's own margins")
+            return False
+        return True
 
     def _in_region(self, d: doors.Door, x: float, y: float) -> bool:
         s, lat = d.frame(x, y)

@@ -200,6 +200,9 @@ class Doors(Strict):
     max_turn_rate: PosFloat = Field(0.6, description="rad/s, most yaw rate in a door")
     align: bool = Field(True, description="at the gate, a chair whose lateral offset fits but whose heading does "
                                           "not turns on the spot to the door's direction (off: it backs up)")
+    leave: bool = Field(True, description="after a door the monitor keeps the door's margin until a turn on the "
+                                          "spot either way is free by its own (or the chair is approach beyond "
+                                          "the exit)")
     align_rate: NonNeg = Field(0.15, description="rad/s, least yaw rate of that turn")
     aligned: Annotated[float, Field(gt=0, le=1)] = Field(
         0.5, description="fraction of the slack the lateral offset alone must fit in for that turn (it ends "
