@@ -45,12 +45,13 @@ def load(scenario, engine: str = "physics", seed: int = 0, overrides: dict[str, 
     return load_physics(sc, seed=seed)
 
 
-def make_agent(scenario, seed: int = 0, overrides: dict[str, Any] | None = None):
+def make_agent(scenario, seed: int = 0, overrides: dict[str, Any] | None = None, engine: str | None = None):
     """The scenario's agent (``[agent] kind``, default the paper's navigator) as a dm_control-style
-    policy ``agent(timestep) -> action``, built from the scenario's :class:`AgentSpec`."""
+    policy ``agent(timestep) -> action``, built from the scenario's :class:`AgentSpec` (for the
+    world ``engine`` it will run in: its sonar model, as ``wcnav run`` builds it)."""
     from wcnav.agent import registry
     from wcnav.config import load_scenario
-    return registry.build(AgentSpec.from_scenario(load_scenario(scenario, overrides, seed=seed)), seed)
+    return registry.build(AgentSpec.from_scenario(load_scenario(scenario, overrides, seed=seed), engine), seed)
 
 
 def run(scenario, seed: int = 0, engine: str = "physics", out=None,

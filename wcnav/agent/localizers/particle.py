@@ -6,15 +6,18 @@ interface. A localizer factory is ``factory(spec: AgentSpec) -> Localizer``; the
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-from wcnav import geometry
+from wcnav import config, geometry
 from wcnav.agent.particle_filter import ParticleFilter
 from wcnav.agent.protocol import AgentSpec, Array, LocalizerTelemetry
 
 
-def sonar_echoes(sonar: geometry.Sonar, sensors, known_map) -> geometry.Sonar:
+def sonar_echoes(sonar: geometry.Sonar, sensors: config.Sensors, known_map: Iterable[Any]) -> geometry.Sonar:
     """The particles' expected readings (eq. 18) as the chair's ultrasonic sonar returns them
     (``expected = "sensor"``): each known shape's critical angle by its ``surface``, the beam
     pattern and the blind zone of ``[sensors.ultrasonic]`` (docs/sensors.md, rules 1-3)."""
