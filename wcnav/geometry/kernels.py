@@ -343,6 +343,64 @@ def cone_view(x, y, th, sx, sy, bearing, half, rects, circles, max_range, near, 
 
 
 @numba.njit(cache=True, inline="always")
+def _ray_hit_within(x0, y0, dx, dy, rects, circles, max_range, below, at_most):
+    """:func:`_ray_hit` over the shapes whose nearest point is nearer than ``below`` and at most
+    ``at_most`` away: where the first hit over all shapes is nearer than ``below`` and at most
+    ``at_most``, the same (t, shape, nx, ny) — a hit is never nearer than its shape's nearest
+    point, and of equal hits the first shape is nearer than ``below`` too; elsewhere a hit that
+    fails one of the two bounds, or none."""
+    best, shape, bnx, bny = np.inf, -1, 0.0, 0.0
+    lim = min(below, at_most)
+    bound2 = lim * lim * (1.0 + 1e-12) if lim < np.inf else np.inf
+    for k in range(rects.shape[0]):
+        rc, rs = rects[k, 4], rects[k, 5]
+        hx, hy = rects[k, 2], rects[k, 3]
+        rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
+        lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+        ex = min(max(lx, -hx), hx) - lx
+        ey = min(max(ly, -hy), hy) - ly
+        dk2 = ex * ex + ey * ey
+        if dk2 >= bound2 or dk2 >= best * best * (1.0 + 1e-12):      # cheap bounds first (sqrt is monotone)
+            continue
+        dk = math.sqrt(dk2)
+        if dk >= below or dk > at_most or dk >= best:
+            continue
+        ldx, ldy = rc * dx + rs * dy, -rs * dx + rc * dy
+        t_in, t_out, nlx, nly = -np.inf, np.inf, 0.0, 0.0
+        ok = True
+        for axis in range(2):
+            lo, ld, h = (lx, ldx, hx) if axis == 0 else (ly, ldy, hy)
+            if ld == 0.0:
+                if lo < -h or lo > h:
+                    ok = False
+                continue
+            t1, t2 = (-h - lo) / ld, (h - lo) / ld
+            if t1 > t2:
+                t1, t2 = t2, t1
+            if t1 > t_in:
+                t_in = t1
+                nlx, nly = (-math.copysign(1.0, ld), 0.0) if axis == 0 else (0.0, -math.copysign(1.0, ld))
+            t_out = min(t_out, t2)
+        if not ok or t_in > t_out or t_out < 0.0:
+            continue
+        t = max(t_in, 0.0)
+        if t < best and t <= max_range:
+            best, shape = t, k
+            bnx, bny = rc * nlx - rs * nly, rs * nlx + rc * nly
+    n_r = rects.shape[0]
+    for k in range(circles.shape[0]):
+        fx, fy, r = x0 - circles[k, 0], y0 - circles[k, 1], circles[k, 2]
+        dk = max(math.sqrt(fx * fx + fy * fy) - r, 0.0)
+        if dk >= below or dk > at_most or dk >= best:
+            continue
+        t = _ray_circle(fx, fy, dx, dy, r, np.inf)
+        if t < best and t <= max_range:
+            best, shape = t, n_r + k
+            bnx, bny = (fx + t * dx) / r, (fy + t * dy) / r
+    return best, shape, bnx, bny
+
+
+@numba.njit(cache=True, inline="always")
 def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, edge_range, blind):
     """The noise-free reading of one ultrasonic sensor at (x0, y0), axis angle ``a``
     (docs/sensors.md, rules 1-3): each shape's nearest point in the sector echoes (incidence 0)
@@ -354,6 +412,7 @@ def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, ed
     ca, sa = math.cos(a), math.sin(a)
     n_r = rects.shape[0]
     best = np.inf
+    edge_beam = max_range * edge_range               # r_max at the cone's edge, the least in it
     for k in range(n_r + circles.shape[0]):
         if k < n_r:
             rc, rs = rects[k, 4], rects[k, 5]
@@ -361,6 +420,9 @@ def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, ed
             lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
             ex = min(max(lx, -rects[k, 2]), rects[k, 2]) - lx
             ey = min(max(ly, -rects[k, 3]), rects[k, 3]) - ly
+            d2 = ex * ex + ey * ey
+            if d2 > 0.0 and d2 >= best * best * (1.0 + 1e-12):
+                continue                                   # farther than an echo already found
             vx, vy = rc * ex - rs * ey, rs * ex + rc * ey
             d = math.sqrt(vx * vx + vy * vy)
         else:
@@ -373,14 +435,16 @@ def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, ed
             best = 0.0
             break
         if d < best and d <= max_range and _in_sector(vx, vy, ca, sa, tan_half):
+            if d <= edge_beam:
+                best = d
+                continue
             x = math.atan2(-vx * sa + vy * ca, vx * ca + vy * sa) / half
             if d <= max_range * edge_range ** (x * x):
                 best = d
-    edge_beam = max_range * edge_range
     for e in range(2):
         ae = a + (half if e == 0 else -half)
         dx, dy = math.cos(ae), math.sin(ae)
-        t, shape, nx, ny = _ray_hit(x0, y0, dx, dy, rects, circles, max_range, -1)
+        t, shape, nx, ny = _ray_hit_within(x0, y0, dx, dy, rects, circles, max_range, best, edge_beam)
         if shape < 0 or t >= best or t > edge_beam:
             continue
         inc = math.acos(min(1.0, max(0.0, -(dx * nx + dy * ny)))) if t > 0.0 else 0.0
