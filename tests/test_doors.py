@@ -157,3 +157,22 @@ def test_a_door_beside_a_wall_is_left_with_the_doors_margin(leave):
                     overrides={"generator.door_width": 0.8, "agent.doors.leave": leave})
     assert res["metrics"]["collisions"] == 0
     assert (res["stop"] == "arrived") if leave else (res["stop"] == "settled"), res["stop"]
+
+
+@pytest.mark.parametrize("expected", ["sensor", "cone"])
+def test_in_physics_the_first_door_is_passed(expected):
+    """MuJoCo, its ultrasonic sonar, doorways seed 62 with 0.85 m doors, up to the first door
+    passed (13 s): no collision when the filter expects the sonar's echoes; with the exact cone
+    (the filter's model before) the estimate is off by more than the door's slack and the chair
+    hits the frame (8.6 s). Bug caught: the physics world's chair not told its sonar's model,
+    or the filter's expected reading not the sonar's."""
+    sc = config.load_scenario("doorways", {"generator.door_width": 0.85,
+                                           "agent.localization.expected": expected}, seed=62)
+    env = wcnav.load(sc, engine="physics", seed=62)
+    nav = wcnav.make_agent(sc, seed=62, engine="physics")
+    ts, passed = env.reset(), False
+    while float(ts.observation["time"]) < 20.0 and not ts.last() and not passed:
+        ts = env.step(nav(ts))
+        passed = "door passed" in nav.events
+    collided = env.ground_truth().collisions > 0
+    assert (passed and not collided) if expected == "sensor" else collided
