@@ -128,7 +128,7 @@ def test_reimported_export_replays_to_the_log_replays_estimates(exported):
     for _, ts, _, _ in world.steps:
         ts.observation["ranges"] = ts.observation["ranges"].astype(np.float32).astype(float)
     est = []
-    agent = wcnav.agent.registry.build(wcnav.AgentSpec.from_scenario(rp.scenario), rp.seed)
+    agent = wcnav.agent.registry.build(wcnav.AgentSpec.from_scenario(rp.scenario, rp.log.run.get("engine")), rp.seed)
 
     class Keep:
         def step(self, ts, action, tel, gt):

@@ -26,7 +26,7 @@ step's simulation time (header stamp = the bag's record time, integer ns):
 ==============================  ===============================  ==========================================
 
 Beside ``metadata.yaml`` and the ``.mcap`` file the folder holds ``scenario.toml`` (the run's
-scenario) and ``topics.toml`` (the MAP.toml that reads this bag back: ``wcnav replay DIR
+scenario, its `[sensors] model` the run's world's sonar) and ``topics.toml`` (the MAP.toml that reads this bag back: ``wcnav replay DIR
 --topics DIR/topics.toml --scenario DIR/scenario.toml``).
 """
 from __future__ import annotations
@@ -40,6 +40,7 @@ import numpy as np
 
 from wcnav import logs as L
 from wcnav.config import ConfigError, to_toml
+from wcnav.engines import SONAR_DEFAULT
 from wcnav.logs import reader
 
 TOPICS = [L.OBSERVATION, L.AGENT_STATE, L.GROUND_TRUTH, L.PARTICLES]
@@ -154,6 +155,9 @@ def write(log, out: Path) -> list[Path]:
     except BaseException:
         shutil.rmtree(out, ignore_errors=True)          # no half-written bag left behind
         raise
+    engine = log.run.get("engine")
+    if sc.sensors.model is None and engine in SONAR_DEFAULT:     # the bag's sonar is the run's world's
+        sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"model": SONAR_DEFAULT[engine]})})
     (out / "scenario.toml").write_text(to_toml(sc))
     (out / "topics.toml").write_text(
         f"# MAP.toml for this bag (docs/ros2.md); the run's seed was {log.run.get('seed', 0)}:\n"
