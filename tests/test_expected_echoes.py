@@ -18,8 +18,9 @@ def test_the_filter_expects_what_the_ultrasonic_sonar_returns():
     agent's expected reading equals the world model's deterministic echo (rules 1-3, its numpy
     reference) where smooth shapes keep their critical angle and the others echo at any
     incidence (the agent's rule: sonar_echoes), at least the blind zone, max range for none; and
-    it is not the exact cone's (over 10 % of the readings differ). Bugs caught: the critical angle not applied (the cone), the beam
-    pattern left out, the critical angles in another order than the map's shapes (circles first)."""
+    it is not the exact cone's (over 10 % of the readings differ). Bugs caught: the critical
+    angle not applied (the cone), the beam pattern left out, the critical angles in another order
+    than the map's shapes (circles first)."""
     rng = np.random.default_rng(3)
     sc = config.load_scenario("paper-fig3", {"sensors.model": "ultrasonic"})
     u = sc.sensors.ultrasonic
