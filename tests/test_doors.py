@@ -98,3 +98,81 @@ def test_the_route_is_re_planned_around_what_the_chair_has_seen():
     path = shapely.LineString([tuple(agent.start[:2])] + [tuple(g) for g in agent.goals])
     assert path.distance(shapely.MultiPoint([tuple(p) for p in wall])) >= agent.half_width + 0.15 - 0.05
     assert tuple(agent.goals[-1]) == pytest.approx((sc.target.x, sc.target.y))
+
+
+def test_turn_to_turns_the_heading_back_between_its_least_and_most_rate():
+    """A turn on the spot (V_L = -V_R) towards heading 0: right for a heading to the left, at
+    gain x heading, at least the least rate and at most the most. Bug caught: the sign reversed
+    (the chair turns away from the door's direction), the least rate ignored (a 0.02 rad/s
+    command the casters do not carry out)."""
+    track = 0.56
+    for heading, rate in ((0.1, 0.15), (0.2, 0.3), (-0.05, 0.15), (1.0, 0.6)):
+        vl, vr = doors.turn_to(heading, 1.5, 0.15, 0.6, track)
+        assert vl == pytest.approx(-vr)
+        assert (vr - vl) / track == pytest.approx(-math.copysign(rate, heading))
+
+
+def gate_case(lateral: float, heading: float, overrides: dict | None = None):
+    """A doorways navigator (0.85 m doors) believed at its first door's gate (the front 0.1 m
+    before the gate line), ``lateral`` off its centre line and ``heading`` off its direction:
+    (agent, door, rim speeds of the door behaviour)."""
+    sc = config.load_scenario("doorways", {"generator.door_width": 0.85, **(overrides or {})}, seed=61)
+    agent = wcnav.make_agent(sc, seed=61)
+    agent.reset()
+    d = agent.doors[0]
+    s = -(agent.front + agent.cfg.doors.gate) + 0.1
+    agent.estimate = np.array([*d.point(s, lateral), d.direction + heading])
+    agent.events = []
+    return agent, d, agent._through(d, d.point(s + 0.45))
+
+
+def test_at_the_gate_a_chair_off_only_in_heading_turns_to_the_door():
+    """0.85 m door, 7.5 cm of slack: 1 cm off the centre line and 0.08 rad off the door's
+    direction (the front's swing 6 cm: not lined up) the chair turns on the spot to the right
+    until lined up, then drives on; 5 cm off (more than half the slack) it backs up as before,
+    and with ``doors.align = false`` always. Bugs caught: the turn for any lateral offset (a
+    chair 5 cm off turned straight would still not fit), the turn never ended (it ends once
+    lined up), the setting ignored."""
+    agent, d, (vl, vr) = gate_case(0.01, 0.08)
+    assert vl == pytest.approx(-vr) and vr < 0
+    assert any("turning to the door" in e for e in agent.events)
+    agent.estimate[2] = d.direction + 0.01                    # turned: lined up, the pursuit again
+    vl, vr = agent._through(d, d.point(-0.5))
+    assert not agent._align and vl + vr > 0
+    agent, d, (vl, vr) = gate_case(0.05, 0.08)
+    assert vl + vr < 0 and any("backing up" in e for e in agent.events)
+    agent, d, (vl, vr) = gate_case(0.01, 0.08, {"agent.doors.align": False})
+    assert vl + vr < 0 and any("backing up" in e for e in agent.events)
+
+
+@pytest.mark.parametrize("leave", [True, False])
+def test_a_door_beside_a_wall_is_left_with_the_doors_margin(leave):
+    """Doorways seed 101, 0.80 m doors: the third door's edge is 10 cm from the corridor's wall,
+    so on its centre line the chair leaves it 14.5 cm from that wall, which the monitor's own
+    margin and inflation (5 + 5 cm) leave no turn on the spot nor backing up: it stops for good
+    (the episode settles). Keeping the door's margin until a turn either way is free by the
+    monitor's own (``doors.leave``) it arrives. Bug caught: the door's margins dropped at its
+    exit (as before; every door beside a wall at 0.80 m settled, 8 of 8 such seeds)."""
+    res = wcnav.run("doorways", seed=101, engine="kinematic", log=False, plot=False,
+                    overrides={"generator.door_width": 0.8, "agent.doors.leave": leave})
+    assert res["metrics"]["collisions"] == 0
+    assert (res["stop"] == "arrived") if leave else (res["stop"] == "settled"), res["stop"]
+
+
+@pytest.mark.parametrize("expected", ["sensor", "cone"])
+def test_in_physics_the_first_door_is_passed(expected):
+    """MuJoCo, its ultrasonic sonar, doorways seed 62 with 0.85 m doors, up to the first door
+    passed (13 s): no collision when the filter expects the sonar's echoes; with the exact cone
+    (the filter's model before) the estimate is off by more than the door's slack and the chair
+    hits the frame (8.6 s). Bug caught: the physics world's chair not told its sonar's model,
+    or the filter's expected reading not the sonar's."""
+    sc = config.load_scenario("doorways", {"generator.door_width": 0.85,
+                                           "agent.localization.expected": expected}, seed=62)
+    env = wcnav.load(sc, engine="physics", seed=62)
+    nav = wcnav.make_agent(sc, seed=62, engine="physics")
+    ts, passed = env.reset(), False
+    while float(ts.observation["time"]) < 20.0 and not ts.last() and not passed:
+        ts = env.step(nav(ts))
+        passed = "door passed" in nav.events
+    collided = env.ground_truth().collisions > 0
+    assert (passed and not collided) if expected == "sensor" else collided

@@ -100,6 +100,8 @@ class Navigator:
         self._memory = np.zeros((0, 4))           # x, y (odometry frame), time, explained by the map
         self.door: doors.Door | None = None
         self._realign = False
+        self._align = False
+        self._leaving: doors.Door | None = None
         self._replanned_at = -math.inf
         self._anchor: tuple[float, np.ndarray] | None = None
         self.goals = list(self._goals0)           # a re-plan changed them
@@ -204,10 +206,11 @@ class Navigator:
         if door is not self.door:
             self.events.append(f"door at ({door.centre[0]:.2f}, {door.centre[1]:.2f}), {door.width:.2f} m"
                                if door is not None else "door passed")
+            self._leaving = self.door if door is None else None
             self.door = door
-            self._realign = False
+            self._realign = self._align = False
         if self.monitor is not None:
-            self.monitor.cfg = (self._door_safety if door is not None else self.cfg.safety)
+            self.monitor.cfg = self._door_safety if door is not None or self._still_leaving() else self.cfg.safety
             expected = self.sonar.read(self.known_map, self.estimate)[0]
             # the map explains a reading if it explains the perceived one or the fresh raw one (the
             # median lags a reading's jump when the chair comes level with an opening)
@@ -395,14 +398,28 @@ class Navigator:
 
     def _through(self, d: doors.Door, goal: Point | Array) -> tuple[float, float]:
         """Rim speeds in a door: pursue its centre line; at the gate (the front ``gate`` before the
-        plane) not lined up within the opening's slack, back up straight along the door's direction
-        to ``approach`` - 0.05 m before the plane and try again (wcnav.agent.doors.lined_up)."""
+        plane) not lined up within the opening's slack (wcnav.agent.doors.lined_up): if the
+        lateral offset alone fits in ``aligned`` of it (only the heading is off), turn on the spot
+        to the door's direction until lined up (``align``); else back up straight along the door's direction to
+        ``approach`` - 0.05 m before the plane and try again."""
         dc = self.cfg.doors
         s_here, lat = d.frame(float(self.estimate[0]), float(self.estimate[1]))
         head = math.remainder(float(self.estimate[2]) - d.direction, 2.0 * math.pi)
         gate = -(self.front + dc.gate)
-        if (not self._realign and gate <= s_here < -self.front
-                and not doors.lined_up(d.width, 2.0 * self.half_width, dc.margin, lat, head, self.front)):
+        chair = 2.0 * self.half_width
+        at_gate = gate <= s_here < -self.front
+        if self._align:
+            if not at_gate or doors.lined_up(d.width, chair, dc.margin, lat, head, self.front):
+                self._align = False
+            else:
+                return doors.turn_to(head, dc.turn_gain, dc.align_rate, dc.max_turn_rate, self.track)
+        if (not self._realign and at_gate
+                and not doors.lined_up(d.width, chair, dc.margin, lat, head, self.front)):
+            if dc.align and doors.lined_up(d.width, chair, dc.margin, lat, 0.0, self.front, dc.aligned):
+                self._align = True
+                self.events.append(f"door: not lined up (lateral {lat:+.3f} m, heading {head:+.3f} rad), "
+                                   "turning to the door")
+                return doors.turn_to(head, dc.turn_gain, dc.align_rate, dc.max_turn_rate, self.track)
             self._realign = True
             self.events.append(f"door: not lined up (lateral {lat:+.3f} m, heading {head:+.3f} rad), backing up")
         if self._realign:
@@ -412,6 +429,22 @@ class Navigator:
                 u, r = -dc.reverse_speed, max(-dc.max_turn_rate, min(dc.max_turn_rate, -dc.turn_gain * head))
                 return u - r * self.track / 2.0, u + r * self.track / 2.0
         return doors.pursue(self.estimate, goal, dc.speed, dc.turn_gain, dc.max_turn_rate, self.track)
+
+    def _still_leaving(self) -> bool:
+        """Does the monitor keep the door's margins after the door (``doors.leave``)? Until a turn
+        on the spot either way is free by the monitor's own margins, or the chair is ``approach``
+        beyond the door's exit: a door beside a wall leaves the chair nearer to it than the
+        monitor's margin and inflation allow every escape, and it would stop for good."""
+        d = self._leaving
+        if d is None or not self.cfg.doors.leave:
+            return False
+        s_here = d.frame(float(self.estimate[0]), float(self.estimate[1]))[0]
+        self.monitor.cfg = self.cfg.safety                       # type: ignore[union-attr]
+        if s_here > self.cfg.doors.exit + self.cfg.doors.approach or (self._pivot_free(1.0) and self._pivot_free(-1.0)):
+            self._leaving = None
+            self.events.append("door left: the monitor's own margins")
+            return False
+        return True
 
     def _in_region(self, d: doors.Door, x: float, y: float) -> bool:
         s, lat = d.frame(x, y)
