@@ -148,3 +148,53 @@ def test_beyond_the_blind_zone_the_noise_is_gaussian_and_the_far_end_is_clipped(
     assert r.max() == MAX_RANGE
     p = 1.0 - stats.norm.cdf(0.03 / STD)
     assert abs(np.mean(r == MAX_RANGE) - p) < 4 * math.sqrt(p * (1 - p) / len(r))
+
+
+def _hand_view(us, t_edge, incidence, near_shapes=1):
+    """A ConeView built by hand: every sensor's first edge ray hits shape 0 at ``t_edge`` with
+    ``incidence``, its second ray nothing; ``near_shapes`` shapes whose nearest points are outside
+    every cone (near = inf, off-axis NaN)."""
+    n = us.n
+    edge = np.full((n, 2, geometry.EDGE_COLS), np.inf)
+    edge[:, 0, geometry.EDGE_T] = t_edge
+    edge[:, 0, geometry.EDGE_SHAPE] = 0.0
+    edge[:, 0, geometry.EDGE_INCIDENCE] = incidence
+    edge[:, 0, geometry.EDGE_X], edge[:, 0, geometry.EDGE_Y] = 1.5, -0.25
+    edge[:, 1, geometry.EDGE_SHAPE] = -1.0
+    edge[:, 1, geometry.EDGE_INCIDENCE] = 0.0
+    return geometry.ConeView(np.full((n, near_shapes), np.inf), np.full((n, near_shapes), np.nan),
+                             np.zeros((n, near_shapes, 2)), edge, np.zeros((n, 2)), np.zeros(n))
+
+
+def _ultrasonic(surface="rough"):
+    sc = scene([wall(0.0, 1.0, surface)])
+    return sensors.UltrasonicSonar(sc.sensors, [math.radians(CRITICAL_DEG[surface])], sc.sensors.cone_half_angle)
+
+
+@pytest.mark.parametrize("which", ["echoes", "echoes_numpy"])
+def test_an_edge_hit_exactly_at_the_edge_beam_range_is_heard(which):
+    """Rule 2 says "detected *up to* r_max(theta)": an edge ray's hit at exactly
+    max_range * beam_edge_range (theta = alpha), at an incidence below the critical angle, is an
+    echo at that range; a hair beyond it is none. Mutant caught: ``t <= edge_beam`` -> ``t < edge_beam``
+    (in the numpy reference and in the compiled kernel)."""
+    us = _ultrasonic()
+    at = float(us.beam_range(us.half))
+    assert at == MAX_RANGE * EDGE                           # the defaults: 4 m * 0.5
+    r, point = getattr(us, which)(_hand_view(us, at, 0.1))
+    assert np.all(r == at) and np.all(point == [1.5, -0.25])
+    r, _ = getattr(us, which)(_hand_view(us, math.nextafter(at, math.inf), 0.1))
+    assert np.all(r == np.inf)
+    r, _ = getattr(us, which)(_hand_view(us, 1.0, math.radians(CRITICAL_DEG["rough"])))   # at the critical angle
+    assert np.all(r == 1.0)
+
+
+def test_in_a_world_without_shapes_the_compiled_echoes_are_the_numpy_echoes():
+    """A map with no shapes (K = 0: no near points) and no edge hit: no echo, and the compiled
+    kernel's point is the numpy reference's, bit for bit (its documented contract). Mutant caught:
+    the kernel's empty-map point ``0.0, 0.0`` -> ``1.0, 0.0``."""
+    us = _ultrasonic()
+    v = _hand_view(us, np.inf, 0.0, near_shapes=0)
+    v.edge[:, 0, geometry.EDGE_SHAPE] = -1.0
+    r1, p1 = us.echoes(v)
+    r2, p2 = us.echoes_numpy(v)
+    assert np.all(r1 == np.inf) and np.array_equal(r1, r2) and np.array_equal(p1, p2)
