@@ -54,7 +54,7 @@ MODULES: dict[str, dict] = {
                          numba=[], timeout=600),
     "arbiter": dict(paths=["wcnav/agent/arbiter.py"], tests=["tests/test_turns.py", "tests/test_oracles.py"],
                     numba=[], timeout=600),
-    "arrival": dict(paths=["wcnav/agent/arrival.py"], tests=["tests/test_turns.py", "tests/test_oracles.py"],
+    "arrival": dict(paths=["wcnav/agent/arrival.py"], tests=["tests/test_arrival_definitions.py", "tests/test_turns.py", "tests/test_oracles.py"],
                     numba=[], timeout=600),
     "kinematic_world": dict(paths=["wcnav/world/kinematic.py"],
                             tests=["tests/test_kinematic.py", "tests/test_ending_table.py", "tests/test_oracles.py"],

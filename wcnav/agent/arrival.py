@@ -51,7 +51,9 @@ class ArrivalCheck:
         return position_std <= self.tolerance
 
     def withhold(self, t: float, position_std: float, sonar, known, estimate) -> tuple[float, list[str]]:
-        """The yaw rate (rad/s, 0: hold still) while arrival is withheld at ``t``, and the events."""
+        """The yaw rate (rad/s) while arrival is withheld at ``t``, and the events: ``turn_rate``
+        towards the landmark heading the short way round, 0 (hold still) within 0.1 rad of it, with
+        no landmark, and from ``lost_time`` after the first withholding on (lost)."""
         events = []
         if self.since is None:
             self.since = t

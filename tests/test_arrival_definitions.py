@@ -1,0 +1,104 @@
+"""The arrival check (wcnav.agent.arrival) against its docstrings' definitions, worked by hand
+(issue 29's mutation audit): the landmark heading is the candidate nearest the estimate's heading,
+among ``candidates`` evenly spaced turns, at which some sonar reads the known map nearer than
+max_range - margin; while arrival is withheld the chair turns at ``turn_rate`` towards it the short
+way round (the sign of the wrapped error), holds still within 0.1 rad of it, and is lost (still,
+said once) ``lost_time`` after the first withholding."""
+import math
+
+import numpy as np
+import pytest
+
+from wcnav import config, geometry
+from wcnav.agent.arrival import ArrivalCheck, landmark_heading
+
+
+@pytest.fixture(scope="module")
+def sonar_map():
+    sc = config.load_scenario("hallway")
+    return geometry.Sonar.from_config(sc.sensors), geometry.Map.from_obstacles(sc.obstacles), sc
+
+
+def nearest_seen_turn(sonar, known, x, y, th, candidates=36, margin=0.5):
+    """|turn| of the nearest candidate heading th + 2 pi k / n at which some sensor, read alone at
+    that one pose, is nearer than max_range - margin; None if none is."""
+    best = None
+    for k in range(candidates):
+        turn = 2.0 * math.pi * k / candidates
+        dist = min(turn, 2.0 * math.pi - turn)
+        reading = sonar.read(known, np.array([[x, y, th + turn]]))[0]
+        if (reading < sonar.max_range - margin).any() and (best is None or dist < best):
+            best = dist
+    return best
+
+
+def test_the_landmark_heading_is_the_nearest_evenly_spaced_heading_that_sees_the_map(sonar_map):
+    """On 40 seeded poses of the clutter map (some 2-3.5 m from everything): the heading found is the
+    estimate's turned by a multiple of 10 degrees, some sensor there reads nearer than
+    max_range - margin, and no candidate with a smaller turn does (None exactly when none sees
+    anything). Mutants caught: the spacing 2 pi / n as 3 pi / n or 2 pi - n, the wrap's
+    ``turns - 2.0 * math.pi`` as ``2.0 - math.pi``, the range max_range - margin as max_range * margin,
+    the default margin 0.5 -> 1.5."""
+    sonar, known, sc = sonar_map
+    rng = np.random.default_rng(29)
+    found = none = 0
+    for _ in range(40):
+        x, y, th = rng.uniform(-5.0, 14.0), rng.uniform(-6.0, 12.0), rng.uniform(-math.pi, math.pi)
+        want = nearest_seen_turn(sonar, known, x, y, th)
+        h = landmark_heading(sonar, known, (x, y, th))
+        if want is None:
+            assert h is None
+            none += 1
+            continue
+        turn = math.remainder(h - th, 2.0 * math.pi)
+        steps = turn / (2.0 * math.pi / 36)
+        assert abs(steps - round(steps)) < 1e-9
+        assert (sonar.read(known, np.array([[x, y, h]]))[0] < sonar.max_range - 0.5).any()
+        assert abs(abs(turn) - want) < 1e-9
+        found += 1
+    assert found >= 10 and none >= 1
+
+
+def test_the_withheld_chair_turns_the_short_way_to_the_landmark_and_holds_within_a_tenth_of_a_radian(sonar_map):
+    """The yaw rate is copysign(turn_rate, remainder(heading - theta, 2 pi)), 0 when |error| < 0.1
+    rad: error +-0.5 rad, the same across +-pi (theta shifted by 2 pi), 0.05 and exactly 0.1 rad.
+    Mutants caught: ``heading - theta`` -> ``heading + theta``, ``abs(err) < 0.1`` -> ``<=``."""
+    sonar, known, _ = sonar_map
+    c = ArrivalCheck(tolerance=0.3, lost_time=5.0, turn_rate=0.25)
+    pose = np.array([2.0, 0.0, 3.0])
+    c.withhold(1.0, 0.5, sonar, known, pose)
+    h = c.heading
+    assert h is not None and h == landmark_heading(sonar, known, pose)
+    for theta, rate in ((h - 0.5, 0.25), (h + 0.5, -0.25), (h - 0.5 + 2 * math.pi, 0.25),
+                        (h + 0.5 - 2 * math.pi, -0.25), (h + 0.05, 0.0), (h - 0.05, 0.0)):
+        assert c.withhold(2.0, 0.5, sonar, known, np.array([2.0, 0.0, theta]))[0] == rate
+    c.heading = 0.1                                               # an error of exactly 0.1 rad: turning
+    assert c.withhold(2.0, 0.5, sonar, known, np.array([2.0, 0.0, 0.0]))[0] == 0.25
+    c.heading = 0.0999
+    assert c.withhold(2.0, 0.5, sonar, known, np.array([2.0, 0.0, 0.0]))[0] == 0.0
+
+
+def test_lost_exactly_lost_time_after_the_first_withholding_still_and_said_once(sonar_map):
+    """``t - since >= lost_time``: still turning just before, lost (0 rad/s, one event) at exactly
+    lost_time and after; certain means std <= tolerance (equal included); clear() starts the clock
+    again. Mutants caught: ``>=`` -> ``>``, the clock from t = 0, the event repeated, ``<=`` -> ``<``."""
+    sonar, known, _ = sonar_map
+    c = ArrivalCheck(tolerance=0.3, lost_time=4.0)
+    pose = np.array([2.0, 0.0, 3.0])
+    _, ev = c.withhold(10.0, 0.5, sonar, known, pose)
+    assert len(ev) == 1 and ev[0].startswith("arrival withheld") and not c.lost
+    h = c.heading
+    turning = np.array([2.0, 0.0, h - 1.0])
+    rate, ev = c.withhold(13.75, 0.5, sonar, known, turning)
+    assert rate == c.turn_rate and ev == [] and not c.lost
+    rate, ev = c.withhold(14.0, 0.5, sonar, known, turning)
+    assert rate == 0.0 and c.lost and len(ev) == 1 and ev[0].startswith("lost")
+    rate, ev = c.withhold(15.0, 0.5, sonar, known, turning)
+    assert rate == 0.0 and ev == []
+    c.clear()
+    c.lost = False
+    _, ev = c.withhold(20.0, 0.5, sonar, known, turning)
+    assert c.since == 20.0 and len(ev) == 1 and ev[0].startswith("arrival withheld")
+    _, ev = c.withhold(23.9, 0.5, sonar, known, turning)
+    assert not c.lost and ev == []
+    assert c.certain(0.3) and c.certain(0.0) and not c.certain(0.3000001)
