@@ -64,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--full", nargs="*", default=[], help="keys whose every mutant runs")
     ap.add_argument("--sample", type=int, default=15, help="mutants drawn per other module (default 15)")
     ap.add_argument("--seed", type=int, default=20)
+    ap.add_argument("--tag", default="", help="a second session of the same modules (another sample): "
+                    "its databases are .mutation/KEY-TAG.sqlite")
     ap.add_argument("--budget-min", type=float, default=60.0, help="stop scheduling after this many minutes")
     ap.add_argument("--fresh", action="store_true", help="drop the sessions and start again")
     ap.add_argument("--report", action="store_true", help="only summarize the sessions")
@@ -87,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {}
     for key in args.modules:
         spec = MODULES[key]
-        db_path = WORK / f"{key}.sqlite"
+        db_path = WORK / (f"{key}-{args.tag}.sqlite" if args.tag else f"{key}.sqlite")
         new = not db_path.exists()
         with use_db(str(db_path), WorkDB.Mode.create) as db:
             if new:
@@ -127,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"[{key}] {m.module_path}:{m.start_pos[0]} {m.operator_name}#{m.occurrence}: "
                       f"{outcome} ({time.monotonic() - t0:.0f} s)", flush=True)
             summary[key] = _summarize(key, db, judged)
-    out = WORK / "summary.json"
+    out = WORK / (f"summary-{args.tag}.json" if args.tag else "summary.json")
     out.write_text(json.dumps(summary, indent=1))
     _print(summary)
     return 0
