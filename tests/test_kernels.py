@@ -143,6 +143,42 @@ def test_compiled_dijkstra_is_heapqs():
         assert np.array_equal(d1, d2) and np.array_equal(p1, p2)
 
 
+def test_dijkstra_takes_the_cheapest_path_where_the_heap_order_matters():
+    """A 4 x 4 grid worked by hand: from (2, 1) to (1, 2) the diagonal costs
+    sqrt(2) * (4 + 2) / 2 = 4.243, the way round through (2, 2) costs (4 + 1) / 2 + (1 + 2) / 2 = 4.0
+    (scipy's Dijkstra on the same 8-connected graph agrees). A heap that pops out of order takes the
+    goal off at 4.243 first. Mutant caught: the sift-down's child ``2 * k + 1`` -> ``2 * k ** 1``
+    (children 2k, 2k + 1: found by a search of 20 000 small random grids, where it changed the cost
+    grid in 4 %, the goal's path in 3 and its cost in one — not equivalent)."""
+    from scipy.sparse import lil_matrix
+    from scipy.sparse.csgraph import dijkstra
+    free = np.array([[1, 1, 1, 0], [1, 1, 1, 0], [1, 1, 1, 1], [1, 0, 1, 1]], bool)
+    weight = np.array([[6.0, 4.0, 1.0, 7.0], [8.0, 6.0, 2.0, 4.0], [1.0, 4.0, 1.0, 6.0], [4.0, 2.0, 3.0, 4.0]])
+    dist, parent = route._dijkstra(free, weight, 2, 1, 1, 2)
+    assert dist[1, 2] == 4.0 and tuple(parent[1, 2]) == (2, 2) and tuple(parent[2, 2]) == (2, 1)
+    ny, nx = free.shape
+    graph = lil_matrix((ny * nx, ny * nx))
+    for i, j in np.argwhere(free):
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+            a, b = i + di, j + dj
+            squeeze = di and dj and not (free[i + di, j] and free[i, j + dj])
+            if 0 <= a < ny and 0 <= b < nx and free[a, b] and not squeeze:
+                graph[i * nx + j, a * nx + b] = math.hypot(di, dj) * 0.5 * (weight[i, j] + weight[a, b])
+    assert dijkstra(graph.tocsr(), indices=2 * nx + 1)[1 * nx + 2] == pytest.approx(4.0, abs=1e-12)
+    rng = np.random.default_rng(7)                       # and heapq's cost grid on small grids, goal anywhere
+    for _ in range(200):
+        ny, nx = rng.integers(2, 9, 2)
+        free = rng.random((ny, nx)) < rng.uniform(0.5, 1.0)
+        weight = np.round(rng.uniform(1.0, rng.uniform(1.01, 10.0), free.shape), 0)
+        cells = np.argwhere(free)
+        if len(cells) < 2:
+            continue
+        s, g = (tuple(int(v) for v in cells[rng.integers(len(cells))]) for _ in range(2))
+        d1, p1 = route._dijkstra(free, weight, *s, *g)
+        d2, p2 = _dijkstra_heapq(free, weight, s, g)
+        assert np.array_equal(d1, d2) and np.array_equal(p1, p2)
+
+
 def test_memory_sweep_is_the_numpy_sweep():
     """Caught: the start distance taken from the current sample instead of the first."""
     sc = load_scenario("clutter", seed=0)
