@@ -95,3 +95,18 @@ def test_total_turn_across_pi_is_the_sum_of_the_rotations_between_steps(seed):
         t = np.arange(len(r)) * 0.1
         got = navigation.comfort(t, np.full(len(r), 0.3), np.zeros(len(r)), r[:, 2], 0.05)["total_turn_deg"]
         assert got == pytest.approx(want, rel=1e-9)
+
+
+def test_the_metrics_are_the_names_listed_and_the_origin_one_only_when_asked():
+    """``metrics`` gives exactly the names ``names`` lists (the NEEDS table of wcnav.metrics.run is
+    built from them), with the origin-aligned APE only for ``origin=True``, and that one is evo's
+    align_origin APE. Mutant caught: ``metrics``' default ``origin=False`` -> ``True`` (the only
+    caller passes it, so only a call with the default sees it)."""
+    ref, est = tracks(3)
+    assert list(localization.metrics("est", est, ref)) == localization.names("est")
+    got = localization.metrics("odom", est, ref, origin=True)
+    assert list(got) == localization.names("odom", origin=True)
+    ape = evo_metrics.APE(PR.translation_part)
+    ape.process_data((evo_path(ref), evo_path(localization.align_origin(est, ref))))
+    assert got["odom_ape_trans_rmse_origin_m"] == pytest.approx(ape.get_statistic(evo_metrics.StatisticsType.rmse),
+                                                                rel=1e-9)
