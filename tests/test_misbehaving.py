@@ -155,13 +155,49 @@ def test_an_agent_that_exits_or_raises_gets_agent_crashed_naming_it(what, needle
     assert "agent_crashed" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("where, step", [("call", 2), ("reset", 0), ("factory", 0)])
-def test_a_blocking_agent_gets_agent_timeout(where, step, tmp_path):
-    """Before: `wcnav run` hung for ever (a blocking __call__, reset() or factory)."""
-    r = run(tmp_path, {"action": "block", "where": where, "at": 2}, process="own",
+def test_a_blocking_agent_gets_agent_timeout(tmp_path):
+    """Before: `wcnav run` hung for ever (a blocking factory). The factory is the first stage the
+    step timeout bounds (the child's own start has STARTUP), and it blocks: the 2 s run out
+    whatever the machine's load, so the verdict cannot depend on it (issue 29)."""
+    r = run(tmp_path, {"action": "block", "where": "factory", "at": 2}, process="own",
             overrides={"agent.step_timeout": 2.0})
     f = cause(r)
-    assert r["stop"] == "agent_timeout" and "no answer within 2 s" in f["value"] and f["step"] == step
+    assert r["stop"] == "agent_timeout" and "no answer within 2 s" in f["value"] and f["step"] == 0
+
+
+@pytest.mark.parametrize("where, step", [("call", 2), ("reset", 0)])
+def test_a_blocking_reset_or_step_is_timed_out_at_its_own_step(where, step):
+    """Before: `wcnav run` hung for ever (a blocking __call__ or reset()). The stages that answer
+    (import and factory, reset, the steps before the block) wait under a hang guard, only the one
+    that blocks under a 2 s step timeout (AgentProcess reads it per stage): the fault names that
+    stage and its step on any machine. Before (issue 29) the whole run had a 2 s step timeout,
+    which also bounded the stages that answer — on a busy two-core machine a test process at
+    nice 10 gets ~1 % of a core, and a 20 ms stage then takes more than 2 s, timed out at the
+    wrong stage."""
+    from sessions import HANG_GUARD
+
+    from wcnav import config
+    from wcnav.agent.fault import AGENT_TIMEOUT
+    from wcnav.agent.protocol import AgentSpec
+    from wcnav.execution.isolation import AgentProcess
+    from wcnav.world.kinematic import KinematicWorld
+    sc = config.load_scenario("paper-fig3", {"agent.kind": FAULTY, "agent.params": {"action": "block",
+                                                                                    "where": where, "at": 2}})
+    proc = AgentProcess(HANG_GUARD, None, "run")
+    try:
+        proc.build(AgentSpec.from_scenario(sc), 0)
+        ts = KinematicWorld(sc, seed=0).reset()
+        if where == "call":
+            proc.reset()
+            for k in range(step):                                  # steps 0 and 1 answer
+                proc.act_and_report(ts, k)
+        proc.step_timeout = 2.0
+        with pytest.raises(AgentFault) as e:
+            proc.reset() if where == "reset" else proc.act_and_report(ts, step)
+        f = e.value
+        assert f.stop == AGENT_TIMEOUT and "no answer within 2 s" in f.value and f.step == step
+    finally:
+        proc.close()
 
 
 @pytest.mark.parametrize("hard", ["", "1"])
