@@ -81,3 +81,72 @@ def test_collision_ends_the_episode():
         ts = env.step(np.array([4.0, 4.0]))      # straight into the cylinder
     gt = env.ground_truth()
     assert gt.termination == "collision" and gt.collisions == 1 and ts.discount == 0.0
+
+
+@pytest.mark.parametrize("wheels, turning", [((2.0, 2.0), 2), ((0.0, 2.0), 1), ((-2.0, 0.0), 1)])
+def test_wheel_slips_are_gaussian_and_the_largest_of_the_turning_wheels_is_reported(wheels, turning):
+    """Each substep each wheel's ground speed is off by a relative slip N(0, wheel_slip_std)
+    (docs: eq. 3 with slip), and ``max_wheel_slip`` is the largest |slip| of the wheels that turn
+    over the control step: with n substeps and m turning wheels its CDF is (2 Phi(s / std) - 1)^(n m)
+    (KS test over 600 steps).
+    Mutants caught: the slips ``standard_normal * std`` -> ``** std``, the right wheel's slip counted
+    only when it turns backwards (``w_r != 0`` -> ``w_r < 0``)."""
+    from scipy import stats
+    std = 0.05
+    env = wcnav.load("paper-fig3", engine="kinematic", seed=5,
+                     overrides={"chair.errors.wheel_slip_std": std, "obstacles": [],
+                                "target": {"x": 60.0, "y": 60.0}, "time_limit": 100.0})
+    env.reset()
+    n = env.n_sub
+    got = []
+    for _ in range(600):
+        env.step(np.array(wheels))
+        got.append(env.ground_truth().max_wheel_slip)
+    cdf = lambda s: (2.0 * stats.norm.cdf(np.asarray(s) / std) - 1.0) ** (n * turning)   # noqa: E731
+    assert stats.kstest(got, cdf).pvalue > 1e-3
+
+
+@pytest.mark.parametrize("yaw, settles", [(0.019, True), (0.021, False)])
+def test_a_chair_turning_on_the_spot_below_the_rest_yaw_rate_settles(yaw, settles):
+    """At rest means true |v| <= rest_speed and true |omega| <= rest_yaw_rate (0.02 rad/s), with
+    omega = (v_r - v_l) / track from the true radii and track: after driving 1 s, a turn on the
+    spot at 0.019 rad/s ends the episode ("settled") settle_time (2 s) later; at 0.021 rad/s it
+    does not in 5 s. Mutant caught: the yaw rate ``(v_r - v_l) / track`` -> ``** track``."""
+    env = wcnav.load("paper-fig3", engine="kinematic", seed=0,
+                     overrides={"obstacles": [], "time_limit": 30.0, "chair.errors.wheel_slip_std": 0.0})
+    env.reset()
+    for _ in range(10):
+        assert not env.step(np.array([2.0, 2.0])).last()
+    v = 0.5 * yaw * env.true_track                                  # each wheel's ground speed
+    pivot = np.array([-v / env.true_radius[0], v / env.true_radius[1]])
+    steps = [env.step(pivot) for _ in range(21)]                    # t0 at the first, t0 + 2 s at the 21st
+    assert not any(ts.last() for ts in steps[:-1])
+    if settles:
+        assert steps[-1].last() and env.ground_truth().termination == "settled"
+    else:
+        assert not steps[-1].last() and not any(env.step(pivot).last() for _ in range(29))
+
+
+def test_people_far_away_do_not_change_how_the_chair_moves():
+    """The world with people integrates eq. (3) substep by substep (the crowd moves between
+    substeps): a person walking back and forth 40 m away, beyond every sensor, leaves the chair's
+    true poses those of the same run without people, bit for bit, and both runs stop at the same
+    contact with the wall driven into. Mutant caught: the substep loop's ``stop and (contact)`` ->
+    ``stop or (contact)`` (with end_on_collision every control step ended after its first substep)."""
+    over = {"obstacles": [{"kind": "wall", "start": [3.0, -5.0], "end": [3.0, 45.0], "thickness": 0.1}],
+            "start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "target": {"x": 8.0, "y": 0.0}, "time_limit": 20.0,
+            "chair.errors.wheel_slip_std": 0.02}
+    poses = {}
+    for crowd in (False, True):
+        extra = {"people": [{"start": [-40.0, 40.0], "route": [[-30.0, 40.0]]}]} if crowd else {}
+        env = wcnav.load("paper-fig3", engine="kinematic", seed=2, overrides={**over, **extra})
+        env.reset()
+        track = []
+        for _ in range(200):
+            ts = env.step(np.array([3.0, 2.9]))
+            g = env.ground_truth()
+            track.append((g.x, g.y, g.theta, g.collisions))
+            if ts.last():
+                break
+        poses[crowd] = track
+    assert poses[True] == poses[False] and poses[False][-1][3] == 1 and len(poses[False]) < 200
