@@ -261,3 +261,71 @@ def test_particle_covariance_is_the_weighted_covariance_circular_in_theta():
         p[:, 2] = wrap(p[:, 2] - theta)    # unwrapped around 0
         want = np.cov(p.T, aweights=pf.weights, bias=True)
         np.testing.assert_allclose(pf.covariance(), want, rtol=1e-6, atol=1e-12)
+
+
+def test_each_face_of_each_rectangle_is_its_own_surface():
+    """RangeModel.surfaces: a point on a rectangle's face gets the id 4 k + face (face 0 the local
+    +x side, 1 -x, 2 +y, 3 -y) and that face's outward normal, a circle k the id 4 n_rects + k — by
+    hand for two rotated rectangles and a circle: nine distinct surfaces. Mutant caught: the +x
+    face's id 0 -> -1 (rectangle 1's +x face then shares rectangle 0's -y id 3, and rectangle 0's
+    is "no surface")."""
+    from wcnav.agent.range_model import RangeModel
+    rects = [{"kind": "box", "center": [2.0, 0.0], "size": [0.4, 0.6], "yaw": 0.3},
+             {"kind": "box", "center": [-2.0, 1.0], "size": [1.0, 0.2], "yaw": -1.1}]
+    _, sonar, world = scene(rects + [{"kind": "cylinder", "center": [0.0, 3.0], "radius": 0.25}])
+    model = RangeModel(sonar, world)
+    pts, want_ids, want_n = [], [], []
+    for k, r in enumerate(rects):
+        c, s = math.cos(r["yaw"]), math.sin(r["yaw"])
+        hx, hy = r["size"][0] / 2, r["size"][1] / 2
+        for face, (lx, ly, nx, ny) in enumerate([(hx, 0.3 * hy, 1, 0), (-hx, -0.2 * hy, -1, 0),
+                                                  (0.1 * hx, hy, 0, 1), (-0.4 * hx, -hy, 0, -1)]):
+            pts.append((r["center"][0] + c * lx - s * ly, r["center"][1] + s * lx + c * ly))
+            want_ids.append(4 * k + face)
+            want_n.append((c * nx - s * ny, s * nx + c * ny))
+    pts.append((0.0, 3.25))
+    want_ids.append(8)
+    want_n.append((0.0, 1.0))
+    n, ids = model.surfaces(np.array(pts))
+    assert ids.tolist() == want_ids and len(set(want_ids)) == 9
+    np.testing.assert_allclose(n, want_n, atol=1e-12)
+
+
+def test_the_documented_parameters_are_the_defaults():
+    """docs/estimators.md's table of ``[agent.params]`` gives each key's default: KalmanParams'
+    defaults are those. Mutant caught: ``lost_window`` 20 -> 19 (every other default too)."""
+    import re
+    from pathlib import Path
+
+    from wcnav.agent.localizers.kalman import KalmanParams
+    text = (Path(__file__).parent.parent / "docs" / "estimators.md").read_text()
+    text = text[text.index("Parameters go in `[agent.params]`"):]
+    text = text[:text.index("\n\n", text.index("| key |"))]
+    rows = re.findall(r"^\| ((?:`\w+`(?:, )?)+) \| ([^|]+) \|", text, re.M)
+    documented = {}
+    for keys, values in rows:
+        for key, value in zip(re.findall(r"`(\w+)`", keys), values.split(","), strict=True):
+            documented[key] = value.strip().strip("`\"")
+    defaults = KalmanParams()
+    assert set(documented) == set(KalmanParams.model_fields)
+    for key, value in documented.items():
+        got = getattr(defaults, key)
+        assert (got == value) if isinstance(got, str) else got == float(value), key
+
+
+def test_an_update_with_echoes_the_model_cannot_predict_is_silent():
+    """Echoes at sensors whose cone the known map does not reach are not modelled (gated out,
+    docs/estimators.md): the update then divides nothing by zero — no numpy warning, which a run
+    would print at every step. Mutant caught: the guard's ``np.where(modelled, S, 1.0)`` ->
+    ``0.0`` (``y**2 / 0``)."""
+    import warnings
+
+    for kind in ("ekf", "ukf"):
+        pose = (0.0, 0.0, 1.4)                 # some cones towards the wall, some not
+        loc, sonar, world = make(kind, pose0=pose)
+        z = np.full(sonar.n, 1.0)              # an echo everywhere, also where the known map is out of reach
+        assert (sonar.read(world, np.array(pose))[0] >= sonar.max_range).any()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loc.update(z)
+        assert loc.echoes == sonar.n and loc.gated >= 1
