@@ -203,3 +203,60 @@ def test_inside_the_target_disk_is_the_closed_disk():
     target = config.Target(x=1.0, y=2.0, tolerance=0.5)
     assert ending.inside_target(1.0, 2.5, target) and ending.inside_target(1.3, 2.4, target)
     assert not ending.inside_target(1.0, 2.5001, target) and not ending.inside_target(0.6, 1.6, target)
+
+
+class FaultyScriptAgent(ScriptAgent):
+    """Drives (0.1, 0.1) and says so in its telemetry's scalars; at step ``at`` it raises or
+    answers NaN."""
+
+    def __init__(self, world, at, how):
+        super().__init__(world)
+        self.at, self.how = at, how
+
+    def __call__(self, ts):
+        if self.world.k == self.at:
+            if self.how == "raise":
+                raise ZeroDivisionError("the agent's own bug")
+            return np.array([np.nan, 0.0])
+        return np.full(2, 0.1)
+
+    def telemetry(self):
+        return Telemetry(scalars={"k": float(self.world.k)})
+
+
+@pytest.mark.parametrize("how, stop", [("raise", "agent_crashed"), ("nan", "agent_error")])
+def test_an_agent_fault_ends_the_episode_at_its_step_with_a_zero_command(how, stop):
+    """docs/results.md: the agent's fault ends the episode (agent_crashed for what its code raised,
+    agent_error for an action that fails the boundary's checks, outranking the world's reasons);
+    the step it failed is recorded with a zero command and its last good telemetry, and the fault
+    names that step. Mutant caught: the rollout's ``except AgentFault`` -> another exception
+    (the fault then escapes the loop)."""
+    script = [Step()] * 5 + [Step(world="time_limit")]
+    world = ScriptWorld(script)
+    seen = []
+
+    class Recorder:
+        def step(self, ts, action, tel, gt):
+            seen.append((float(ts.observation["time"]), tuple(action), tel.scalars.get("k")))
+
+    ep = rollout(world, FaultyScriptAgent(world, 2, how), [Recorder()], ending=EPISODE)
+    assert ep.stop == stop and ep.final_truth.termination == stop and ep.steps == 3
+    assert ep.fault is not None and ep.fault.step == 2 and ep.fault.stop == stop
+    assert seen == [(0.0, (0.1, 0.1), 0.0), (DT, (0.1, 0.1), 1.0), (2 * DT, (0.0, 0.0), 1.0)]
+
+
+def test_the_budget_observer_stops_only_a_run_over_its_budget():
+    """BudgetObserver raises OverBudget once the wall time since ``start`` exceeds the budget
+    (not on the last step, nor after an arrival): a budget no run reaches never stops the
+    script, a budget of 0 s stops it at its first step. No clock is asserted: 0 s is always
+    exceeded and 10^9 s never is. Mutant caught: ``elapsed > budget`` -> ``<=``."""
+    from wcnav.execution.rollout import BudgetObserver, OverBudget
+    script = [Step()] * 5 + [Step(world="time_limit")]
+    world = ScriptWorld(script)
+    ep = rollout(world, ScriptAgent(world), [BudgetObserver(1e9, "t")], ending=EPISODE)
+    assert ep.stop == "time_limit" and ep.steps == 6
+    world = ScriptWorld(script)
+    with pytest.raises(OverBudget, match="over its wall-time budget of 0 s at t=0.0 s"):
+        rollout(world, ScriptAgent(world), [BudgetObserver(0.0, "t")], ending=EPISODE)
+    world = ScriptWorld([Step(arrived=True, rest=True), Step(world="time_limit")])
+    assert rollout(world, ScriptAgent(world), [BudgetObserver(0.0, "t")], ending=EPISODE).stop == "arrived"
