@@ -229,14 +229,16 @@ def test_an_agent_fault_ends_the_episode_at_its_step_with_a_zero_command(how, st
     """docs/results.md: the agent's fault ends the episode (agent_crashed for what its code raised,
     agent_error for an action that fails the boundary's checks, outranking the world's reasons);
     the step it failed is recorded with a zero command and its last good telemetry, and the fault
-    names that step. Mutant caught: the rollout's ``except AgentFault`` -> another exception
-    (the fault then escapes the loop)."""
+    names that step. Mutants caught: the rollout's ``except AgentFault`` -> another exception
+    (the fault then escapes the loop), the ``break`` after a fault -> ``continue`` (the faulted
+    step recorded again and again, never ending)."""
     script = [Step()] * 5 + [Step(world="time_limit")]
     world = ScriptWorld(script)
     seen = []
 
     class Recorder:
         def step(self, ts, action, tel, gt):
+            assert len(seen) < 3, "the rollout went on after the fault"
             seen.append((float(ts.observation["time"]), tuple(action), tel.scalars.get("k")))
 
     ep = rollout(world, FaultyScriptAgent(world, 2, how), [Recorder()], ending=EPISODE)
