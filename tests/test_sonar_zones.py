@@ -198,3 +198,42 @@ def test_in_a_world_without_shapes_the_compiled_echoes_are_the_numpy_echoes():
     r1, p1 = us.echoes(v)
     r2, p2 = us.echoes_numpy(v)
     assert np.all(r1 == np.inf) and np.array_equal(r1, r2) and np.array_equal(p1, p2)
+
+
+def test_a_firing_draws_seven_uniforms_and_one_normal_per_fired_sensor_whatever_it_sees():
+    """docs/sensors.md: every firing draws 7 uniforms and one normal per fired sensor from the
+    world's generator, always, so the stream does not depend on what the sensors see: after
+    firing k sensors at an echo or at nothing, the generator is where ``random((k, 7))`` then
+    ``standard_normal(k)`` leave a copy of it. Mutant caught: ``DRAWS = 7`` -> ``6``."""
+    us = _ultrasonic()
+    for t_edge, fired in ((1.0, [True]), (np.inf, [True])):
+        rng, ref = np.random.default_rng(8), np.random.default_rng(8)
+        view = _hand_view(us, t_edge, 0.1)
+        us.fire(view, np.array(fired), 0.0, rng)
+        k = int(np.sum(fired))
+        ref.random((k, 7))
+        ref.standard_normal(k)
+        assert rng.random() == ref.random()
+
+
+def test_the_two_edge_rays_bounce_independently():
+    """Rule 4: each lost edge echo returns after its bounce with probability multipath_rate, one
+    draw per edge ray. Both rays of a cone lost at oblique incidence (beyond the critical angle),
+    the first's bounce 2.0 m, the second's 2.5 m, rate 0.5: the reading is 2.0 with p = 0.5, 2.5
+    when only the second bounces (p(1 - p) = 0.25), max range otherwise (0.25) — over 4000
+    firings, each within 4 sigma. Mutant caught: the multipath draws ``u[:, 0:2]`` -> ``u[:, 1:2]``
+    (one draw for both rays: 2.5 never read)."""
+    sc = scene([wall(0.0, 1.0, "smooth")], **{"sensors.ultrasonic.multipath_rate": 0.5})
+    us = sensors.UltrasonicSonar(sc.sensors, [math.radians(CRITICAL_DEG["smooth"])], sc.sensors.cone_half_angle)
+    view = _hand_view(us, 1.0, 0.6)                          # 0.6 rad > 15 deg: lost
+    view.edge[:, 1, :] = view.edge[:, 0, :]
+    view.edge[:, 0, geometry.EDGE_T2], view.edge[:, 1, geometry.EDGE_T2] = 1.0, 1.5
+    rng = np.random.default_rng(11)
+    r = []
+    for _ in range(4000):
+        us.fire(view, np.array([True]), 0.0, rng)
+        r.append(float(us.ranges[0]))
+    r = np.array(r)
+    assert set(np.unique(r)) == {2.0, 2.5, MAX_RANGE}
+    for value, p in ((2.0, 0.5), (2.5, 0.25), (MAX_RANGE, 0.25)):
+        assert abs(np.mean(r == value) - p) < 4 * math.sqrt(p * (1 - p) / len(r)), value
