@@ -106,19 +106,22 @@ def test_wheel_slips_are_gaussian_and_the_largest_of_the_turning_wheels_is_repor
     assert stats.kstest(got, cdf).pvalue > 1e-3
 
 
-@pytest.mark.parametrize("yaw, settles", [(0.019, True), (0.021, False)])
-def test_a_chair_turning_on_the_spot_below_the_rest_yaw_rate_settles(yaw, settles):
-    """At rest means true |v| <= rest_speed and true |omega| <= rest_yaw_rate (0.02 rad/s), with
-    omega = (v_r - v_l) / track from the true radii and track: after driving 1 s, a turn on the
-    spot at 0.019 rad/s ends the episode ("settled") settle_time (2 s) later; at 0.021 rad/s it
-    does not in 5 s. Mutant caught: the yaw rate ``(v_r - v_l) / track`` -> ``** track``."""
+@pytest.mark.parametrize("speed, yaw, settles", [(0.0, 0.019, True), (0.0, 0.021, False), (0.009, 0.0, True),
+                                                 (0.011, 0.0, False)])
+def test_a_chair_creeping_or_turning_below_the_rest_thresholds_settles(speed, yaw, settles):
+    """At rest means true |v| <= rest_speed (0.01 m/s) and true |omega| <= rest_yaw_rate (0.02
+    rad/s), with v = (v_l + v_r) / 2 and omega = (v_r - v_l) / track from the true radii and
+    track: after driving 1 s, a turn on the spot at 0.019 rad/s or a creep at 0.009 m/s ends the
+    episode ("settled") settle_time (2 s) later; at 0.021 rad/s or 0.011 m/s it does not in 5 s.
+    Mutants caught: the yaw rate ``(v_r - v_l) / track`` -> ``** track``, the speed
+    ``(v_l + v_r) / 2`` -> ``** 2``."""
     env = wcnav.load("paper-fig3", engine="kinematic", seed=0,
                      overrides={"obstacles": [], "time_limit": 30.0, "chair.errors.wheel_slip_std": 0.0})
     env.reset()
     for _ in range(10):
         assert not env.step(np.array([2.0, 2.0])).last()
-    v = 0.5 * yaw * env.true_track                                  # each wheel's ground speed
-    pivot = np.array([-v / env.true_radius[0], v / env.true_radius[1]])
+    v = 0.5 * yaw * env.true_track                                  # each wheel's ground speed about the mean
+    pivot = np.array([(speed - v) / env.true_radius[0], (speed + v) / env.true_radius[1]])
     steps = [env.step(pivot) for _ in range(21)]                    # t0 at the first, t0 + 2 s at the 21st
     assert not any(ts.last() for ts in steps[:-1])
     if settles:
