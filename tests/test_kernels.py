@@ -161,8 +161,9 @@ def test_dijkstra_takes_the_cheapest_path_where_the_heap_order_matters():
     for i, j in np.argwhere(free):
         for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
             a, b = i + di, j + dj
-            squeeze = di and dj and not (free[i + di, j] and free[i, j + dj])
-            if 0 <= a < ny and 0 <= b < nx and free[a, b] and not squeeze:
+            if not (0 <= a < ny and 0 <= b < nx and free[a, b]):
+                continue
+            if not (di and dj) or (free[i + di, j] and free[i, j + dj]):      # no diagonal squeeze
                 graph[i * nx + j, a * nx + b] = math.hypot(di, dj) * 0.5 * (weight[i, j] + weight[a, b])
     assert dijkstra(graph.tocsr(), indices=2 * nx + 1)[1 * nx + 2] == pytest.approx(4.0, abs=1e-12)
     rng = np.random.default_rng(7)                       # and heapq's cost grid on small grids, goal anywhere
