@@ -102,3 +102,19 @@ def test_lost_exactly_lost_time_after_the_first_withholding_still_and_said_once(
     _, ev = c.withhold(23.9, 0.5, sonar, known, turning)
     assert not c.lost and ev == []
     assert c.certain(0.3) and c.certain(0.0) and not c.certain(0.3000001)
+
+
+def test_an_echo_exactly_at_max_range_minus_margin_is_not_a_landmark():
+    """"Nearer than max_range - margin" is strict: one sensor on the chair's axis 0.5 m ahead of
+    it, one box whose face is 4.0 m ahead of the axle (exact in binary): its echo at exactly
+    3.5 m = 4 - 0.5 is no landmark at any candidate heading, 1 cm nearer it is one, straight
+    ahead. Mutant caught: ``ranges < max_range - margin`` -> ``<=``."""
+    found = {}
+    for face in (4.0, 3.99):
+        sc = config.load_scenario("paper-fig3", {
+            "sensors.layout": [{"name": "f", "x": 0.5, "y": 0.0, "bearing": 0.0}], "sensors.cone_half_angle": 0.2,
+            "obstacles": [{"kind": "box", "center": [face + 0.25, 0.0], "size": [0.5, 0.5], "yaw": 0.0}]})
+        sonar, known = geometry.Sonar.from_config(sc.sensors), geometry.Map.from_obstacles(sc.obstacles)
+        assert sonar.read(known, np.zeros((1, 3)))[0, 0] == face - 0.5
+        found[face] = landmark_heading(sonar, known, (0.0, 0.0, 0.0))
+    assert found[4.0] is None and found[3.99] == 0.0
