@@ -262,3 +262,17 @@ def test_the_budget_observer_stops_only_a_run_over_its_budget():
         rollout(world, ScriptAgent(world), [BudgetObserver(0.0, "t")], ending=EPISODE)
     world = ScriptWorld([Step(arrived=True, rest=True), Step(world="time_limit")])
     assert rollout(world, ScriptAgent(world), [BudgetObserver(0.0, "t")], ending=EPISODE).stop == "arrived"
+
+
+def test_an_agent_fault_in_reset_ends_the_episode_at_step_zero():
+    """A fault in the agent's ``reset()`` ends the episode before its first action: agent_crashed,
+    one step recorded (with the zero command), the fault at step 0. Mutant caught: the reset's
+    ``except AgentFault`` -> another exception (the fault escapes the rollout)."""
+
+    class BadReset(ScriptAgent):
+        def reset(self):
+            raise ZeroDivisionError("the agent's own bug")
+
+    world = ScriptWorld([Step()] * 3 + [Step(world="time_limit")])
+    ep = rollout(world, BadReset(world), ending=EPISODE)
+    assert ep.stop == "agent_crashed" and ep.steps == 1 and ep.fault is not None and ep.fault.step == 0

@@ -153,3 +153,34 @@ def test_people_far_away_do_not_change_how_the_chair_moves():
                 break
         poses[crowd] = track
     assert poses[True] == poses[False] and poses[False][-1][3] == 1 and len(poses[False]) < 200
+
+
+def test_the_ultrasonic_sonar_reads_at_the_substeps_true_heading():
+    """The kinematic world's ultrasonic sensors fire at the poses of the substeps (x, y and
+    heading): a chair facing north 1.5 m from a wall, its front sensor reads the wall, not what
+    lies east. Mutant caught: the substep path's heading ``path[k, 2] = th`` written into
+    ``path[k, 1]``."""
+    over = {"sensors.model": "ultrasonic", "sensors.range_noise_std": 0.0, "sensors.ultrasonic.resolution": 0.0,
+            "sensors.ultrasonic.outlier_rate": 0.0, "sensors.ultrasonic.dropout_rate": 0.0,
+            "sensors.layout": [{"name": "f", "x": 0.5, "y": 0.0, "bearing": 0.0}],
+            "obstacles": [{"kind": "wall", "start": [-3.0, 2.05], "end": [3.0, 2.05], "thickness": 0.1}],
+            "start": {"x": 0.0, "y": 0.0, "theta": math.pi / 2}, "target": {"x": 0.0, "y": -3.0}}
+    env = wcnav.load("paper-fig3", engine="kinematic", seed=0, overrides=over)
+    env.reset()
+    for _ in range(5):
+        ts = env.step(np.zeros(2))
+    assert float(ts.observation["ranges"][0]) == pytest.approx(1.5, abs=1e-9)
+
+
+def test_a_scripted_person_is_where_its_speed_has_taken_it_at_each_step():
+    """With people the crowd moves to each substep's end before the chair's contact test: at the
+    end of control step n a scripted person walking at 1 m/s from (-8, 4) towards (8, 4) is at
+    x = -8 + n * period (ground truth's ``people``). Mutant caught: ``advance_to(t0 + (k + 1) * dt)``
+    -> ``t0 + k * dt`` (the crowd a substep behind)."""
+    env = wcnav.load("paper-fig3", engine="kinematic", seed=0, overrides={
+        "obstacles": [], "people": [{"start": [-8.0, 4.0], "route": [[8.0, 4.0]], "speed": 1.0}]})
+    env.reset()
+    for n in range(1, 11):
+        env.step(np.zeros(2))
+        x, y = env.ground_truth().people[0][:2]
+        assert x == pytest.approx(-8.0 + n * env.period, abs=1e-9) and y == pytest.approx(4.0, abs=1e-9)
