@@ -276,3 +276,14 @@ def test_an_agent_fault_in_reset_ends_the_episode_at_step_zero():
     world = ScriptWorld([Step()] * 3 + [Step(world="time_limit")])
     ep = rollout(world, BadReset(world), ending=EPISODE)
     assert ep.stop == "agent_crashed" and ep.steps == 1 and ep.fault is not None and ep.fault.step == 0
+
+
+def test_the_episodes_wall_time_lies_within_the_time_around_the_rollout():
+    """``Episode.wall_time`` is the wall time the rollout took: between 0 and the time measured
+    around the call (a bound that holds on any machine, however loaded: no speed is asserted).
+    Mutant caught: ``perf_counter() - wall0`` -> ``/ wall0`` (about 1 s whatever the run took)."""
+    import time
+    world = ScriptWorld([Step()] * 5 + [Step(world="time_limit")])
+    t0 = time.perf_counter()
+    ep = rollout(world, ScriptAgent(world), ending=EPISODE)
+    assert 0.0 <= ep.wall_time <= time.perf_counter() - t0
