@@ -148,3 +148,92 @@ def test_beyond_the_blind_zone_the_noise_is_gaussian_and_the_far_end_is_clipped(
     assert r.max() == MAX_RANGE
     p = 1.0 - stats.norm.cdf(0.03 / STD)
     assert abs(np.mean(r == MAX_RANGE) - p) < 4 * math.sqrt(p * (1 - p) / len(r))
+
+
+def _hand_view(us, t_edge, incidence, near_shapes=1):
+    """A ConeView built by hand: every sensor's first edge ray hits shape 0 at ``t_edge`` with
+    ``incidence``, its second ray nothing; ``near_shapes`` shapes whose nearest points are outside
+    every cone (near = inf, off-axis NaN)."""
+    n = us.n
+    edge = np.full((n, 2, geometry.EDGE_COLS), np.inf)
+    edge[:, 0, geometry.EDGE_T] = t_edge
+    edge[:, 0, geometry.EDGE_SHAPE] = 0.0
+    edge[:, 0, geometry.EDGE_INCIDENCE] = incidence
+    edge[:, 0, geometry.EDGE_X], edge[:, 0, geometry.EDGE_Y] = 1.5, -0.25
+    edge[:, 1, geometry.EDGE_SHAPE] = -1.0
+    edge[:, 1, geometry.EDGE_INCIDENCE] = 0.0
+    return geometry.ConeView(np.full((n, near_shapes), np.inf), np.full((n, near_shapes), np.nan),
+                             np.zeros((n, near_shapes, 2)), edge, np.zeros((n, 2)), np.zeros(n))
+
+
+def _ultrasonic(surface="rough"):
+    sc = scene([wall(0.0, 1.0, surface)])
+    return sensors.UltrasonicSonar(sc.sensors, [math.radians(CRITICAL_DEG[surface])], sc.sensors.cone_half_angle)
+
+
+@pytest.mark.parametrize("which", ["echoes", "echoes_numpy"])
+def test_an_edge_hit_exactly_at_the_edge_beam_range_is_heard(which):
+    """Rule 2 says "detected *up to* r_max(theta)": an edge ray's hit at exactly
+    max_range * beam_edge_range (theta = alpha), at an incidence below the critical angle, is an
+    echo at that range; a hair beyond it is none. Mutant caught: ``t <= edge_beam`` -> ``t < edge_beam``
+    (in the numpy reference and in the compiled kernel)."""
+    us = _ultrasonic()
+    at = float(us.beam_range(us.half))
+    assert at == MAX_RANGE * EDGE                           # the defaults: 4 m * 0.5
+    r, point = getattr(us, which)(_hand_view(us, at, 0.1))
+    assert np.all(r == at) and np.all(point == [1.5, -0.25])
+    r, _ = getattr(us, which)(_hand_view(us, math.nextafter(at, math.inf), 0.1))
+    assert np.all(r == np.inf)
+    r, _ = getattr(us, which)(_hand_view(us, 1.0, math.radians(CRITICAL_DEG["rough"])))   # at the critical angle
+    assert np.all(r == 1.0)
+
+
+def test_in_a_world_without_shapes_the_compiled_echoes_are_the_numpy_echoes():
+    """A map with no shapes (K = 0: no near points) and no edge hit: no echo, and the compiled
+    kernel's point is the numpy reference's, bit for bit (its documented contract). Mutant caught:
+    the kernel's empty-map point ``0.0, 0.0`` -> ``1.0, 0.0``."""
+    us = _ultrasonic()
+    v = _hand_view(us, np.inf, 0.0, near_shapes=0)
+    v.edge[:, 0, geometry.EDGE_SHAPE] = -1.0
+    r1, p1 = us.echoes(v)
+    r2, p2 = us.echoes_numpy(v)
+    assert np.all(r1 == np.inf) and np.array_equal(r1, r2) and np.array_equal(p1, p2)
+
+
+def test_a_firing_draws_seven_uniforms_and_one_normal_per_fired_sensor_whatever_it_sees():
+    """docs/sensors.md: every firing draws 7 uniforms and one normal per fired sensor from the
+    world's generator, always, so the stream does not depend on what the sensors see: after
+    firing k sensors at an echo or at nothing, the generator is where ``random((k, 7))`` then
+    ``standard_normal(k)`` leave a copy of it. Mutant caught: ``DRAWS = 7`` -> ``6``."""
+    us = _ultrasonic()
+    for t_edge, fired in ((1.0, [True]), (np.inf, [True])):
+        rng, ref = np.random.default_rng(8), np.random.default_rng(8)
+        view = _hand_view(us, t_edge, 0.1)
+        us.fire(view, np.array(fired), 0.0, rng)
+        k = int(np.sum(fired))
+        ref.random((k, 7))
+        ref.standard_normal(k)
+        assert rng.random() == ref.random()
+
+
+def test_the_two_edge_rays_bounce_independently():
+    """Rule 4: each lost edge echo returns after its bounce with probability multipath_rate, one
+    draw per edge ray. Both rays of a cone lost at oblique incidence (beyond the critical angle),
+    the first's bounce 2.0 m, the second's 2.5 m, rate 0.5: the reading is 2.0 with p = 0.5, 2.5
+    when only the second bounces (p(1 - p) = 0.25), max range otherwise (0.25) — over 4000
+    firings, each within 4 sigma. Mutant caught: the multipath draws ``u[:, 0:2]`` -> ``u[:, 1:2]``
+    (one draw for both rays: 2.5 never read)."""
+    sc = scene([wall(0.0, 1.0, "smooth")], **{"sensors.ultrasonic.multipath_rate": 0.5})
+    us = sensors.UltrasonicSonar(sc.sensors, [math.radians(CRITICAL_DEG["smooth"])], sc.sensors.cone_half_angle)
+    view = _hand_view(us, 1.0, 0.6)                          # 0.6 rad > 15 deg: lost
+    view.edge[:, 1, :] = view.edge[:, 0, :]
+    view.edge[:, 0, geometry.EDGE_T2], view.edge[:, 1, geometry.EDGE_T2] = 1.0, 1.5
+    rng = np.random.default_rng(11)
+    r = []
+    for _ in range(4000):
+        us.fire(view, np.array([True]), 0.0, rng)
+        r.append(float(us.ranges[0]))
+    r = np.array(r)
+    assert set(np.unique(r)) == {2.0, 2.5, MAX_RANGE}
+    for value, p in ((2.0, 0.5), (2.5, 0.25), (MAX_RANGE, 0.25)):
+        assert abs(np.mean(r == value) - p) < 4 * math.sqrt(p * (1 - p) / len(r)), value
