@@ -262,3 +262,64 @@ def test_the_map_prior_leaves_the_weights_when_every_particle_is_inside():
     ref.update(z)
     np.testing.assert_array_equal(pf.weights, ref.weights)
     assert pf.impossible == 0 and np.isfinite(pf.weights).all()
+
+
+def test_gate_fallback_uses_every_reading_when_the_gate_would_leave_out_most_recent_ones():
+    """The gate's fallback (ROS AMCL's beam_skip_error_threshold): the gate's decisions on the last
+    skip_window fresh readings are counted; when more than the threshold's fraction would be left
+    out, the update uses every reading — Table 6.1's product over all of them, computed here from
+    the public beam_density. Window = 2 updates' readings, threshold 0.5: a clean update then an
+    all-short one is exactly half (gate kept: the gate-only twin's weights, bit for bit); a second
+    all-short one is all (fallback). Caught (each planted once): only the current update counted
+    (the first all-short update falls back), the fallback flagged but the gated readings still left
+    out, the fraction compared with >= (half already falls back)."""
+    from wcnav.agent.particle_filter import beam_density
+    sc = config.load_scenario("paper-fig5")
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+    pose = np.array([2.2, 2.6, 0.785])
+    z = sonar.read(world, pose)[0].copy()
+    echo = np.flatnonzero(z < sonar.max_range)
+    assert len(echo) >= 2
+    z_all_short = z.copy()
+    z_all_short[echo] = 0.3 * z[echo]                # a person close by on every sonar that echoes
+    loc = sc.agent.localization.model_copy(update={"likelihood": "beam", "resample_threshold": 1e-9,
+                                                   "init_std": (0.05, 0.05, 0.02)})
+
+    def filt(skip):
+        beam = SHORT_BEAM.model_copy(update={"short_gate": 0.5, "skip_error_threshold": skip,
+                                             "skip_window": 2 * len(echo)})
+        return ParticleFilter(loc.model_copy(update={"beam": beam}), pose, sc.chair.track, sonar, world,
+                              np.random.default_rng(5))
+
+    skip, gate_only = filt(0.5), filt(None)
+    for pf in (skip, gate_only):
+        pf.update(z)
+        assert pf.gated == 0 and not pf.gate_skipped
+        pf.update(z_all_short)                       # half the window would be gated: not more than half
+    assert gate_only.gated == len(echo) and skip.gated == len(echo) and not skip.gate_skipped
+    np.testing.assert_array_equal(skip.log_w, gate_only.log_w)
+
+    before = skip.log_w.copy()
+    pred = sonar.read(world, skip.particles)[:, echo]
+    oracle = before + np.log(beam_density(np.broadcast_to(z_all_short[echo], pred.shape), pred, SHORT_BEAM,
+                                          sonar.max_range) + 1e-300).sum(axis=1)
+    oracle -= oracle.max()
+    oracle -= np.log(np.exp(oracle).sum())
+    skip.update(z_all_short)                         # the whole window would be gated: fall back
+    gate_only.update(z_all_short)
+    assert skip.gate_skipped and skip.gated == 0 and skip.updated
+    assert gate_only.gated == len(echo) and not gate_only.updated
+    np.testing.assert_allclose(skip.log_w, oracle, rtol=1e-9, atol=1e-9)
+    assert not np.allclose(skip.log_w, gate_only.log_w)
+
+
+def test_gate_fallback_is_in_the_config_hash_only_when_set():
+    """skip_error_threshold unset and skip_window at its default leave the hash as before the
+    fallback existed (checked by the golden files' hashes); set, they change it. Caught: the
+    fallback's fields always left out of the hash (two configs that run differently hash alike)."""
+    base = load_scenario("crossing")
+    on = load_scenario("crossing", {"agent.localization.beam.skip_error_threshold": 0.9})
+    window = load_scenario("crossing", {"agent.localization.beam.skip_window": 4})
+    hashes = {config.config_hash(s) for s in (base, on, window)}
+    assert len(hashes) == 3

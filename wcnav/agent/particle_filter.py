@@ -6,7 +6,9 @@ against ranges cast in the known map (eqs. 18-19): p(y^j | x^i) = exp(-e^2 / 2 s
 sensors are combined by the paper's sum (eq. 20) or by the product of standard Bayes; or, for real
 sonars, each reading's likelihood is Thrun's beam mixture (Probabilistic Robotics, Table 6.1:
 hit, short, max, rand), combined by product, optionally without the readings that are most
-probably short (an obstacle the map does not know: ``beam.short_gate``). With ``free_space`` set, the
+probably short (an obstacle the map does not know: ``beam.short_gate``), unless the gate would leave
+out most of the recent readings (``beam.skip_error_threshold``: then it is judged wrong and every
+reading is used, as ROS AMCL's beam skipping does). With ``free_space`` set, the
 map prior p(x | m) weighs each update too: a particle whose footprint overlaps the known map is
 impossible (weight 0; Probabilistic Robotics, sec. 5.6). Only readings taken
 since the last update are used (``range_age``: a sensor that did not fire leaves the weights
@@ -16,6 +18,7 @@ below N_th. Weights are kept as logarithms so that products do not underflow.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numba
 import numpy as np
@@ -113,20 +116,11 @@ def gate_on(beam) -> bool:
 
 
 @numba.njit(cache=True)
-def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, gate, log_w, w, gated):
-    """Table 6.1 per reading, product over the sensors, added to the log-weights (shifted to a
-    maximum of 0); on exit ``w = exp(log_w)``.
-
-    The short-reading gate (``gate`` < 1; ``w`` then holds the normalized prior weights on entry):
-    reading j is left out when P_short(j) (:func:`_beam_terms`) — the belief's probability that an
-    obstacle the map does not know caused it — exceeds ``gate`` (``gated[j]`` is then True): Fox,
-    Burgard & Thrun's distance filter (JAIR 11, 1999; Probabilistic Robotics, ch. 8, localization
-    in dynamic environments). With ``gate`` = 1 nothing is gated and P_short is not computed."""
+def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, gated, log_w, w):
+    """Table 6.1 per reading, product over the sensors, without the readings ``gated`` leaves out
+    (the short-reading gate's: :meth:`ParticleFilter.update`), added to the log-weights (shifted to
+    a maximum of 0); on exit ``w = exp(log_w)``."""
     n, k = pred.shape
-    if gate < 1.0:
-        p_short = _beam_terms(ranges, pred, w, z_hit, z_short, z_max, z_rand, sigma, lam, max_range)
-        for j in range(k):
-            gated[j] = p_short[j] > gate
     mx = -np.inf
     for i in range(n):
         acc = 0.0
@@ -236,6 +230,8 @@ class ParticleFilter:
         self.resampled = False
         self.updated = False
         self.gated = 0            # readings the short-reading gate left out of the last update
+        self.gate_skipped = False  # the gate's fallback used every reading at the last update
+        self._gate_history: deque[bool] = deque(maxlen=self.cfg.beam.skip_window)
         self.impossible = 0       # particles the map prior ruled out at the last update
 
     @property
@@ -261,6 +257,7 @@ class ParticleFilter:
         self.updated = bool(use.any())
         self.resampled = False
         self.gated = 0
+        self.gate_skipped = False
         self.impossible = 0
         if not self.updated:
             return False
@@ -270,12 +267,16 @@ class ParticleFilter:
         w = self._w
         if self.cfg.likelihood == "beam":
             b = self.cfg.beam
-            gate = gate_on(b)
-            if gate:
-                w[:] = self.weights                  # the prior the gate's P_short is taken over
             gated = np.zeros(pred.shape[1], bool)
+            if gate_on(b):
+                w[:] = self.weights                  # the prior the gate's P_short is taken over
+                p_short = _beam_terms(ranges[use], pred, w, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit,
+                                      b.lambda_short, self.sonar.max_range)
+                gated = p_short > b.short_gate       # Fox, Burgard & Thrun's distance filter (JAIR 11, 1999)
+                if b.skip_error_threshold is not None:
+                    gated = self._beam_skip(gated, b.skip_error_threshold)
             _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit, b.lambda_short,
-                        self.sonar.max_range, b.short_gate if gate else 1.0, self.log_w, w, gated)
+                        self.sonar.max_range, gated, self.log_w, w)
             self.gated = int(gated.sum())
             self.updated = self.gated < len(gated)
         else:
@@ -292,6 +293,19 @@ class ParticleFilter:
             self.best = int(first[0]) if len(first) else 0
             self.resampled = True
         return True
+
+    def _beam_skip(self, gated: np.ndarray, threshold: float) -> np.ndarray:
+        """The gate's fallback, after ROS AMCL's beam skipping (``beam_skip_error_threshold``: when
+        more than that fraction of the beams would be skipped, the filter is judged not converged and
+        every beam is used): the gate's decisions on the fresh readings join those of the readings
+        before (the last ``beam.skip_window``); when more than ``threshold`` of them would be left
+        out, the gate — and so the belief it is taken over — is judged wrong, and this update uses
+        every reading (the ones that would correct the belief among them). Returns what to leave out."""
+        self._gate_history.extend(bool(g) for g in gated)
+        if sum(self._gate_history) > threshold * len(self._gate_history):
+            self.gate_skipped = True
+            return np.zeros_like(gated)
+        return gated
 
     def _map_prior(self) -> None:
         """The map prior p(x | m) (Probabilistic Robotics, sec. 5.6: a pose is possible only where

@@ -71,6 +71,12 @@ class BeamModel(Strict):
         1.0, description="drop a reading from the update when the belief's probability that it is short (an "
                          "obstacle the map does not know: the short component's share of its likelihood, averaged "
                          "over the particles' weights) exceeds this (e.g. 0.5, with z_short > 0); 1 keeps every reading")
+    skip_error_threshold: Annotated[float, Field(gt=0, lt=1)] | None = Field(
+        None, description="the gate's fallback (ROS AMCL's beam_skip_error_threshold): when the gate would leave out "
+                          "more than this fraction of the last skip_window fresh readings, it is judged wrong (the "
+                          "belief is) and the update uses every reading; unset: off")
+    skip_window: Annotated[int, Field(ge=1, le=1000)] = Field(
+        8, description="fresh readings (the current update's and those before) the fallback's fraction is taken over")
 
     @model_validator(mode="after")
     def _weights(self):

@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from wcnav import paths
 from wcnav.config import families
-from wcnav.config.agent import AgentSettings
+from wcnav.config.agent import AgentSettings, BeamModel
 from wcnav.config.base import ConfigError, one_line
 from wcnav.config.scenario import NAVIGATION_CRITERIA, MetricsParams, Scenario
 from wcnav.config.suite import Suite
@@ -136,7 +136,8 @@ def config_hash(scenario: Scenario) -> str:
     scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
     defaults, the navigation ``[pass]`` criteria while unset, an empty ``floor.regions``, and
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
-    while empty or unset, and ``agent.localization.free_space`` while unset (they came later too)."""
+    while empty or unset, ``agent.localization.free_space`` and ``beam.skip_error_threshold``
+    while unset, and ``beam.skip_window`` at its default (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -151,6 +152,11 @@ def config_hash(scenario: Scenario) -> str:
         del data["people"]
     if data["agent"]["localization"]["free_space"] is None:   # the map prior came later too
         del data["agent"]["localization"]["free_space"]
+    beam = data["agent"]["localization"]["beam"]
+    if beam["skip_error_threshold"] is None:             # the gate's fallback came later too
+        del beam["skip_error_threshold"]
+    if beam["skip_window"] == BeamModel.model_fields["skip_window"].default:
+        del beam["skip_window"]
     for k in ("people", "behaviour"):
         if data.get("generator") and data["generator"].get(k) is None:
             data["generator"].pop(k, None)
