@@ -1,4 +1,6 @@
 """The particle filter: filterpy's residual resampling, normalized weights, convergence."""
+import math
+
 import numpy as np
 import pytest
 from filterpy.monte_carlo import residual_resample as filterpy_residual
@@ -314,12 +316,58 @@ def test_gate_fallback_uses_every_reading_when_the_gate_would_leave_out_most_rec
     assert not np.allclose(skip.log_w, gate_only.log_w)
 
 
-def test_gate_fallback_is_in_the_config_hash_only_when_set():
-    """skip_error_threshold unset and skip_window at its default leave the hash as before the
+def test_gate_fallback_and_recovery_are_in_the_config_hash_only_when_set():
+    """skip_error_threshold and recovery unset and skip_window at its default leave the hash as before the
     fallback existed (checked by the golden files' hashes); set, they change it. Caught: the
-    fallback's fields always left out of the hash (two configs that run differently hash alike)."""
+    fields always left out of the hash (two configs that run differently hash alike)."""
     base = load_scenario("crossing")
     on = load_scenario("crossing", {"agent.localization.beam.skip_error_threshold": 0.9})
     window = load_scenario("crossing", {"agent.localization.beam.skip_window": 4})
-    hashes = {config.config_hash(s) for s in (base, on, window)}
-    assert len(hashes) == 3
+    recovery = load_scenario("crossing", {"agent.localization.recovery": {}})
+    hashes = {config.config_hash(s) for s in (base, on, window, recovery)}
+    assert len(hashes) == 4
+
+
+def test_recovery_follows_table_8_3_and_redraws_around_the_estimate():
+    """Augmented MCL (Probabilistic Robotics, Table 8.3): w_avg = the prior-weighted mean of the
+    readings' likelihood (per reading: its geometric mean), from the public beam_density; the first
+    update starts w_slow = w_fast = w_avg, the second one's w_slow += a_slow (w_avg - w_slow),
+    w_fast += a_fast (...), and max(0, 1 - w_fast / w_slow) of the particles (binomially) are
+    re-drawn around the estimate after resampling; the averages then restart. Caught (each planted
+    once): a_slow and a_fast swapped, the likelihood not taken per reading, w_avg from the
+    normalized weights (always 1: no recovery), the re-drawn particles left where they were."""
+    from wcnav.agent.particle_filter import beam_density
+    sc = config.load_scenario("paper-fig5")
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+    pose = np.array([2.2, 2.6, 0.785])
+    z = sonar.read(world, pose)[0].copy()
+    echo = np.flatnonzero(z < sonar.max_range)
+    z_bad = z.copy()
+    z_bad[echo] = 0.3 * z[echo]
+    rec = config.agent.Recovery(alpha_slow=0.05, alpha_fast=0.5, spread=(0.4, 0.4, 0.6))
+    loc = sc.agent.localization.model_copy(update={"likelihood": "beam", "resample_threshold": 1e-9,
+                                                   "init_std": (0.02, 0.02, 0.01), "beam": SHORT_BEAM,
+                                                   "recovery": rec})
+    pf = ParticleFilter(loc, pose, sc.chair.track, sonar, world, np.random.default_rng(2))
+
+    def w_avg(readings):
+        pred = sonar.read(world, pf.particles)[:, echo]
+        p = beam_density(np.broadcast_to(readings[echo], pred.shape), pred, SHORT_BEAM, sonar.max_range)
+        return float(pf.weights @ np.prod(p, axis=1)) ** (1.0 / len(echo))
+
+    w1 = w_avg(z)
+    pf.update(z)
+    np.testing.assert_allclose([pf.w_slow, pf.w_fast], [w1, w1], rtol=1e-9)
+    assert pf.inject_rate == 0.0 and pf.injected == 0
+    w2 = w_avg(z_bad)
+    slow, fast = w1 + 0.05 * (w2 - w1), w1 + 0.5 * (w2 - w1)
+    rate = 1.0 - fast / slow
+    assert 0.05 < rate < 0.95, rate
+    pf.update(z_bad)
+    np.testing.assert_allclose(pf.inject_rate, rate, rtol=1e-9)
+    sd = math.sqrt(pf.n * rate * (1 - rate))
+    assert abs(pf.injected - pf.n * rate) < 5 * sd and pf.resampled
+    assert pf.w_slow == pf.w_fast == 0.0
+    far = np.hypot(pf.particles[:, 0] - pose[0], pf.particles[:, 1] - pose[1]) > 0.2   # > 10 sigma of init
+    assert abs(far.sum() - pf.injected * math.exp(-0.5 * (0.2 / 0.4) ** 2)) < 5 * math.sqrt(pf.injected)

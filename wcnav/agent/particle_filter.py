@@ -52,7 +52,7 @@ def residual_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarr
 @numba.njit(cache=True)
 def _weigh(ranges, pred, sigma, product, log_w, w):
     """Eqs. (18)-(20) added to the log-weights, which are then shifted to a maximum of 0;
-    ``w = exp(log_w)``. Sensors are summed in order (as numpy does for rows of < 8)."""
+    ``w = exp(log_w)``; returns the shift. Sensors are summed in order (as numpy does for rows of < 8)."""
     mx = -np.inf
     for i in range(pred.shape[0]):
         acc = 0.0
@@ -66,6 +66,7 @@ def _weigh(ranges, pred, sigma, product, log_w, w):
     for i in range(pred.shape[0]):
         log_w[i] -= mx
         w[i] = math.exp(log_w[i])
+    return mx
 
 
 @numba.njit(cache=True, inline="always")
@@ -119,7 +120,7 @@ def gate_on(beam) -> bool:
 def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, gated, log_w, w):
     """Table 6.1 per reading, product over the sensors, without the readings ``gated`` leaves out
     (the short-reading gate's: :meth:`ParticleFilter.update`), added to the log-weights (shifted to
-    a maximum of 0); on exit ``w = exp(log_w)``."""
+    a maximum of 0); on exit ``w = exp(log_w)``; returns the shift."""
     n, k = pred.shape
     mx = -np.inf
     for i in range(n):
@@ -133,6 +134,7 @@ def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_ran
     for i in range(n):
         log_w[i] -= mx
         w[i] = math.exp(log_w[i])
+    return mx
 
 
 def short_probability(z: np.ndarray, z_star: np.ndarray, weights: np.ndarray, beam, max_range: float) -> np.ndarray:
@@ -233,6 +235,9 @@ class ParticleFilter:
         self.gate_skipped = False  # the gate's fallback used every reading at the last update
         self._gate_history: deque[bool] = deque(maxlen=self.cfg.beam.skip_window)
         self.impossible = 0       # particles the map prior ruled out at the last update
+        self.injected = 0         # particles re-drawn by augmented MCL's recovery at the last update
+        self.inject_rate = 0.0    # its max(0, 1 - w_fast / w_slow) at the last update
+        self.w_slow = self.w_fast = 0.0   # its likelihood averages (Table 8.3; 0: not started)
 
     @property
     def weights(self) -> np.ndarray:
@@ -259,6 +264,8 @@ class ParticleFilter:
         self.gated = 0
         self.gate_skipped = False
         self.impossible = 0
+        self.injected = 0
+        self.inject_rate = 0.0
         if not self.updated:
             return False
         if self._free_poly is not None:
@@ -275,15 +282,21 @@ class ParticleFilter:
                 gated = p_short > b.short_gate       # Fox, Burgard & Thrun's distance filter (JAIR 11, 1999)
                 if b.skip_error_threshold is not None:
                     gated = self._beam_skip(gated, b.skip_error_threshold)
-            _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit, b.lambda_short,
-                        self.sonar.max_range, gated, self.log_w, w)
+            shift = _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit,
+                                b.lambda_short, self.sonar.max_range, gated, self.log_w, w)
             self.gated = int(gated.sum())
             self.updated = self.gated < len(gated)
+            k = len(gated) - self.gated
         else:
-            _weigh(ranges[use], pred, self.cfg.sigma, self.cfg.likelihood == "product", self.log_w, w)
-        self.best = _normalize(self.log_w, np.log(w.sum()), w)                # eq. (21)
+            shift = _weigh(ranges[use], pred, self.cfg.sigma, self.cfg.likelihood == "product", self.log_w, w)
+            k = pred.shape[1] if self.cfg.likelihood == "product" else 1
+        log_sum = np.log(w.sum())
+        inject = 0.0
+        if self.cfg.recovery is not None and k > 0:
+            inject = self.inject_rate = self._recovery_rate(float((log_sum + shift) / k))
+        self.best = _normalize(self.log_w, log_sum, w)                # eq. (21)
         self.n_eff = float(1.0 / np.sum(w * w))
-        if self.n_eff < self.cfg.resample_threshold * self.n:
+        if self.n_eff < self.cfg.resample_threshold * self.n or inject > 0.0:
             idx = residual_resample(w, self.rng)
             first = np.flatnonzero(idx == self.best)
             self.particles = self.particles[idx]
@@ -292,7 +305,42 @@ class ParticleFilter:
             self.log_w = np.full(self.n, -np.log(self.n))
             self.best = int(first[0]) if len(first) else 0
             self.resampled = True
+            if inject > 0.0:
+                self._inject(inject)
         return True
+
+    def _recovery_rate(self, log_w_avg: float) -> float:
+        """Augmented MCL (Probabilistic Robotics, Table 8.3): w_avg, the mean likelihood of the
+        update's readings under the prior weights (here per reading, the geometric mean, as an
+        update holds 1-4 of them), feeds w_slow += a_slow (w_avg - w_slow) and w_fast += a_fast
+        (w_avg - w_fast); returns max(0, 1 - w_fast / w_slow), the share of particles to re-draw. The
+        averages start at the first w_avg and restart after an injection (as ROS AMCL's pf.c does,
+        "to avoid spiraling off into complete randomness")."""
+        r = self.cfg.recovery
+        w_avg = math.exp(log_w_avg)
+        if self.w_slow == 0.0:
+            self.w_slow = self.w_fast = w_avg
+        else:
+            self.w_slow += r.alpha_slow * (w_avg - self.w_slow)
+            self.w_fast += r.alpha_fast * (w_avg - self.w_fast)
+        return max(0.0, 1.0 - self.w_fast / self.w_slow) if self.w_slow > 0.0 else 0.0
+
+    def _inject(self, rate: float) -> None:
+        """Table 8.3's random particles after resampling, each particle with probability ``rate``
+        — drawn not uniformly over the map but around the current estimate, with std
+        ``recovery.spread`` (x, y, theta): the chair's start is known and its belief is wrong by a
+        heading or a position near the estimate (a person's echo turned it), not kidnapped, and in
+        a symmetric hall or corridor uniform draws would fall at the symmetric wrong poses as often
+        as near the true one."""
+        pick = self.rng.random(self.n) < rate
+        m = int(pick.sum())
+        self.injected = m
+        if m:
+            est = self.estimate()
+            new = est[None, :] + self.rng.standard_normal((m, 3)) * np.asarray(self.cfg.recovery.spread, float)
+            new[:, 2] = wrap(new[:, 2])
+            self.particles[pick] = new
+        self.w_slow = self.w_fast = 0.0
 
     def _beam_skip(self, gated: np.ndarray, threshold: float) -> np.ndarray:
         """The gate's fallback, after ROS AMCL's beam skipping (``beam_skip_error_threshold``: when

@@ -86,6 +86,22 @@ class BeamModel(Strict):
         return self
 
 
+class Recovery(Strict):
+    """Augmented MCL's recovery (Probabilistic Robotics, Table 8.3; ROS AMCL's recovery_alpha_slow /
+    recovery_alpha_fast): when the short-term average of the readings' likelihood falls below the
+    long-term one, particles are re-drawn, here around the estimate."""
+    alpha_slow: Annotated[float, Field(gt=0, lt=1)] = Field(0.001, description="decay rate of the long-term average w_slow")
+    alpha_fast: Annotated[float, Field(gt=0, lt=1)] = Field(0.1, description="decay rate of the short-term average w_fast")
+    spread: tuple[PosFloat, PosFloat, PosFloat] = Field(
+        (0.2, 0.2, 0.5), description="m, m, rad: std of the re-drawn particles around the estimate")
+
+    @model_validator(mode="after")
+    def _rates(self):
+        if self.alpha_slow >= self.alpha_fast:
+            raise ValueError("alpha_slow must be smaller than alpha_fast (Table 8.3: 0 <= a_slow << a_fast)")
+        return self
+
+
 class Localization(Strict):
     """Particle filter (paper sec. 4)."""
     particles: Annotated[int, Field(ge=1, le=200000)] = Field(1000, description="N, eq. 16")
@@ -109,6 +125,9 @@ class Localization(Strict):
     free_space: NonNeg | None = Field(
         None, description="m; the map prior p(x | m): a particle whose footprint, shrunk by this on every side, "
                           "overlaps the known map is impossible (weight 0) at each update; unset: off")
+    recovery: Recovery | None = Field(
+        None, description="augmented MCL (Table 8.3): when w_fast / w_slow falls, re-draw max(0, 1 - w_fast / w_slow) "
+                          "of the particles around the estimate; unset: off")
 
 
 class DVZ(Strict):

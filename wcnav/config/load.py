@@ -136,8 +136,8 @@ def config_hash(scenario: Scenario) -> str:
     scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
     defaults, the navigation ``[pass]`` criteria while unset, an empty ``floor.regions``, and
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
-    while empty or unset, ``agent.localization.free_space`` and ``beam.skip_error_threshold``
-    while unset, and ``beam.skip_window`` at its default (they came later too)."""
+    while empty or unset, ``agent.localization.free_space``, ``.recovery`` and
+    ``.beam.skip_error_threshold`` while unset, and ``beam.skip_window`` at its default (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -152,6 +152,8 @@ def config_hash(scenario: Scenario) -> str:
         del data["people"]
     if data["agent"]["localization"]["free_space"] is None:   # the map prior came later too
         del data["agent"]["localization"]["free_space"]
+    if data["agent"]["localization"]["recovery"] is None:   # augmented MCL came later too
+        del data["agent"]["localization"]["recovery"]
     beam = data["agent"]["localization"]["beam"]
     if beam["skip_error_threshold"] is None:             # the gate's fallback came later too
         del beam["skip_error_threshold"]
