@@ -430,3 +430,15 @@ def test_the_suite_overlay_draws_each_runs_people_where_their_trace_puts_them(tm
             assert np.abs(xy - ref).max() < 0.1 / k + 1e-9         # 0.1 px, the SVG's resolution
             seen.add((rid, j))
     assert seen == {(rid, j) for rid, (_, p) in walked.items() for j in range(p.shape[1])}
+
+
+def test_a_table_valued_matrix_point_is_a_hashable_key_that_thaws_back():
+    """A suite matrix may set a table (``"agent.localization.recovery" = [{}]``); its results'
+    overrides then hold a dict. Caught: frozen() leaving dicts as they are (the suite's summary
+    failed with "unhashable type: 'dict'" after every run had been written)."""
+    from wcnav.report.html import matrix_point, thawed
+    r = {"overrides": {"agent.localization.recovery": {"spread": [0.1, 0.1, 0.3], "alpha_fast": 0.2},
+                       "generator.behaviour": "social"}}
+    key = matrix_point(r)
+    assert {key: 1}[matrix_point({"overrides": dict(reversed(list(r["overrides"].items())))})] == 1
+    assert {k: thawed(v) for k, v in key} == r["overrides"]

@@ -63,13 +63,22 @@ def _short(key: str) -> str:
     return key.split(".")[-1]
 
 
+class _Table(tuple):
+    """A frozen table value: its (key, frozen value) pairs, sorted."""
+
+
 def frozen(v):
-    """A matrix value as a hashable key: a list-valued one (a point, a list of waypoints) as tuples."""
+    """A matrix value as a hashable key: a list-valued one (a point, a list of waypoints) as tuples,
+    a table (e.g. ``agent.localization.recovery = [{}]``) as its sorted items."""
+    if isinstance(v, dict):
+        return _Table(sorted((k, frozen(x)) for k, x in v.items()))
     return tuple(frozen(x) for x in v) if isinstance(v, list | tuple) else v
 
 
 def thawed(v):
-    """The matrix value of a :func:`frozen` key, as written (lists)."""
+    """The matrix value of a :func:`frozen` key, as written (lists, tables)."""
+    if isinstance(v, _Table):
+        return {k: thawed(x) for k, x in v}
     return [thawed(x) for x in v] if isinstance(v, tuple) else v
 
 
