@@ -71,12 +71,34 @@ class BeamModel(Strict):
         1.0, description="drop a reading from the update when the belief's probability that it is short (an "
                          "obstacle the map does not know: the short component's share of its likelihood, averaged "
                          "over the particles' weights) exceeds this (e.g. 0.5, with z_short > 0); 1 keeps every reading")
+    skip_error_threshold: Annotated[float, Field(gt=0, lt=1)] | None = Field(
+        None, description="the gate's fallback (ROS AMCL's beam_skip_error_threshold): when the gate would leave out "
+                          "more than this fraction of the last skip_window fresh readings, it is judged wrong (the "
+                          "belief is) and the update uses every reading; unset: off")
+    skip_window: Annotated[int, Field(ge=1, le=1000)] = Field(
+        8, description="fresh readings (the current update's and those before) the fallback's fraction is taken over")
 
     @model_validator(mode="after")
     def _weights(self):
         total = self.z_hit + self.z_short + self.z_max + self.z_rand
         if abs(total - 1.0) > 1e-6:
             raise ValueError(f"z_hit + z_short + z_max + z_rand must be 1 (got {total:.6g})")
+        return self
+
+
+class Recovery(Strict):
+    """Augmented MCL's recovery (Probabilistic Robotics, Table 8.3; ROS AMCL's recovery_alpha_slow /
+    recovery_alpha_fast): when the short-term average of the readings' likelihood falls below the
+    long-term one, particles are re-drawn, here around the estimate."""
+    alpha_slow: Annotated[float, Field(gt=0, lt=1)] = Field(0.001, description="decay rate of the long-term average w_slow")
+    alpha_fast: Annotated[float, Field(gt=0, lt=1)] = Field(0.1, description="decay rate of the short-term average w_fast")
+    spread: tuple[PosFloat, PosFloat, PosFloat] = Field(
+        (0.2, 0.2, 0.5), description="m, m, rad: std of the re-drawn particles around the estimate")
+
+    @model_validator(mode="after")
+    def _rates(self):
+        if self.alpha_slow >= self.alpha_fast:
+            raise ValueError("alpha_slow must be smaller than alpha_fast (Table 8.3: 0 <= a_slow << a_fast)")
         return self
 
 
@@ -108,6 +130,9 @@ class Localization(Strict):
     free_space: NonNeg | None = Field(
         None, description="m; the map prior p(x | m): a particle whose footprint, shrunk by this on every side, "
                           "overlaps the known map is impossible (weight 0) at each update; unset: off")
+    recovery: Recovery | None = Field(
+        None, description="augmented MCL (Table 8.3): when w_fast / w_slow falls, re-draw max(0, 1 - w_fast / w_slow) "
+                          "of the particles around the estimate; unset: off")
 
 
 class DVZ(Strict):
