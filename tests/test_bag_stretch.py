@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import tomli_w
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as hs
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -30,8 +30,11 @@ DAY = 86_400 * NS
 
 @given(hs.lists(hs.integers(-2**62, 2**62), min_size=1, max_size=60), hs.integers(1, 10**12))
 @settings(max_examples=300, deadline=None)
+@example(stamps=[2**62, -2**62], gap=1)
 def test_the_stretch_is_the_longest_run_without_a_gap_over_the_bound(stamps, gap):
-    """Against a plain walk over the sorted distinct stamps."""
+    """Against a plain walk over the sorted distinct stamps. The example is what hypothesis found
+    once (23 Dec 2026): the gaps taken as an int64 difference, which wraps for stamps 2**63 apart
+    and read as no jump."""
     st = stretch(stamps, gap)
     s = sorted(set(stamps))
     runs, cur = [], [s[0]]

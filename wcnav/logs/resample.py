@@ -42,6 +42,13 @@ class Counts:
         return asdict(self)
 
 
+def _after(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """b - a (ns) for int64 stamps b >= a, as uint64: exact for any two int64 stamps, where an
+    int64 difference wraps (2**62 - (-2**62) reads negative). The sign bit flipped keeps the order."""
+    flip = np.uint64(1 << 63)
+    return (np.asarray(b, np.int64).view(np.uint64) ^ flip) - (np.asarray(a, np.int64).view(np.uint64) ^ flip)
+
+
 def clean(stamps) -> tuple[np.ndarray, Counts]:
     """The indexes of the readings kept, in stamp order, and the duplicate / out-of-order counts."""
     stamps = np.asarray(stamps, np.int64)
@@ -77,8 +84,8 @@ def resample(stamps, ticks, max_age_ns: int, counts: Counts | None = None) -> tu
         return np.full(len(ticks), -1, np.int64), c
     j = np.searchsorted(s, ticks, side="right") - 1           # latest at or before each tick
     have = j >= 0
-    age = np.where(have, ticks - s[np.maximum(j, 0)], 0)
-    fresh = have & (age <= max_age_ns)
+    age = np.where(have, _after(s[np.maximum(j, 0)], ticks), np.uint64(0))
+    fresh = have & (age <= np.uint64(max_age_ns))
     c.missing = int((~have).sum())
     c.late = int((have & ~fresh).sum())
     c.fresh = int(fresh.sum())
@@ -112,7 +119,7 @@ def stretch(stamps, max_gap_ns: int) -> Stretch:
     s = np.unique(np.asarray(stamps, np.int64))
     if not len(s):
         raise ValueError("no stamps")
-    gaps = np.flatnonzero(np.diff(s) > max_gap_ns)
+    gaps = np.flatnonzero(_after(s[:-1], s[1:]) > np.uint64(max_gap_ns))
     starts = np.concatenate([[0], gaps + 1])
     ends = np.concatenate([gaps, [len(s) - 1]])
     k = int(np.argmax(ends - starts))
