@@ -159,6 +159,19 @@ def test_beam_short_component_is_thruns_truncated_exponential():
         np.testing.assert_allclose(beam_density(z, zs, b, 4.0), hit + short + rand, rtol=1e-9)
 
 
+def fig5_readings():
+    """paper-fig5's scenario, sonar and known map, a pose among its obstacles (2.2, 2.6, 0.785),
+    the noise-free readings there and the sensors that echo (at least two)."""
+    sc = config.load_scenario("paper-fig5")
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
+    pose = np.array([2.2, 2.6, 0.785])
+    z = sonar.read(world, pose)[0].copy()
+    echo = np.flatnonzero(z < sonar.max_range)
+    assert len(echo) >= 2
+    return sc, sonar, world, pose, z, echo
+
+
 def test_short_gate_leaves_out_exactly_the_readings_the_belief_calls_short():
     """The gate (Fox, Burgard & Thrun's distance filter): P_short = sum_i w^i z_short p_short / p
     (scipy.stats' densities as the oracle, non-uniform prior weights); a reading from an obstacle
@@ -167,13 +180,7 @@ def test_short_gate_leaves_out_exactly_the_readings_the_belief_calls_short():
     comparison reversed (P_short < gate), P_short averaged without the weights (unweighted mean:
     the probabilities differ by > 1e-3), the gated reading still added to the weights."""
     from wcnav.agent.particle_filter import short_probability
-    sc = config.load_scenario("paper-fig5")
-    sonar = geometry.Sonar.from_config(sc.sensors)
-    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
-    pose = np.array([2.2, 2.6, 0.785])
-    z = sonar.read(world, pose)[0].copy()
-    echo = np.flatnonzero(z < sonar.max_range)
-    assert len(echo) >= 2
+    sc, sonar, world, pose, z, echo = fig5_readings()
     short_j = int(echo[np.argmax(z[echo])])          # 1.73 m expected
     z_short = z.copy()
     z_short[short_j] = 0.5
@@ -276,13 +283,7 @@ def test_gate_fallback_uses_every_reading_when_the_gate_would_leave_out_most_rec
     (the first all-short update falls back), the fallback flagged but the gated readings still left
     out, the fraction compared with >= (half already falls back)."""
     from wcnav.agent.particle_filter import beam_density
-    sc = config.load_scenario("paper-fig5")
-    sonar = geometry.Sonar.from_config(sc.sensors)
-    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
-    pose = np.array([2.2, 2.6, 0.785])
-    z = sonar.read(world, pose)[0].copy()
-    echo = np.flatnonzero(z < sonar.max_range)
-    assert len(echo) >= 2
+    sc, sonar, world, pose, z, echo = fig5_readings()
     z_all_short = z.copy()
     z_all_short[echo] = 0.3 * z[echo]                # a person close by on every sonar that echoes
     loc = sc.agent.localization.model_copy(update={"likelihood": "beam", "resample_threshold": 1e-9,
@@ -337,12 +338,7 @@ def test_recovery_follows_table_8_3_and_redraws_around_the_estimate():
     once): a_slow and a_fast swapped, the likelihood not taken per reading, w_avg from the
     normalized weights (always 1: no recovery), the re-drawn particles left where they were."""
     from wcnav.agent.particle_filter import beam_density
-    sc = config.load_scenario("paper-fig5")
-    sonar = geometry.Sonar.from_config(sc.sensors)
-    world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
-    pose = np.array([2.2, 2.6, 0.785])
-    z = sonar.read(world, pose)[0].copy()
-    echo = np.flatnonzero(z < sonar.max_range)
+    sc, sonar, world, pose, z, echo = fig5_readings()
     z_bad = z.copy()
     z_bad[echo] = 0.3 * z[echo]
     rec = config.agent.Recovery(alpha_slow=0.05, alpha_fast=0.5, spread=(0.4, 0.4, 0.6))

@@ -348,6 +348,30 @@ def cone_parallel(px, py, pth, sx, sy, bearing, half, rects, circles, max_range,
         _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out)
 
 
+@numba.njit(cache=True, inline="always")
+def _rect_hit(lx, ly, ldx, ldy, hx, hy, rc, rs):
+    """A ray's entry into a rectangle by the slab test, the ray (lx, ly) + t (ldx, ldy) in the
+    rectangle's frame (half sizes hx, hy; its rotation cos rc, sin rs): (t, nx, ny), the entry's
+    outward face normal in the world frame; t = 0 from inside, inf when missed."""
+    t_in, t_out, nlx, nly = -np.inf, np.inf, 0.0, 0.0
+    for axis in range(2):
+        lo, ld, h = (lx, ldx, hx) if axis == 0 else (ly, ldy, hy)
+        if ld == 0.0:
+            if lo < -h or lo > h:
+                return np.inf, 0.0, 0.0
+            continue
+        t1, t2 = (-h - lo) / ld, (h - lo) / ld
+        if t1 > t2:
+            t1, t2 = t2, t1
+        if t1 > t_in:
+            t_in = t1
+            nlx, nly = (-math.copysign(1.0, ld), 0.0) if axis == 0 else (0.0, -math.copysign(1.0, ld))
+        t_out = min(t_out, t2)
+    if t_in > t_out or t_out < 0.0:
+        return np.inf, 0.0, 0.0
+    return max(t_in, 0.0), rc * nlx - rs * nly, rs * nlx + rc * nly
+
+
 @numba.njit(cache=True)
 def _ray_hit(x0, y0, dx, dy, rects, circles, max_range, skip):
     """First hit of the unit ray (dx, dy) from (x0, y0) within ``max_range``, shape ``skip``
@@ -362,27 +386,9 @@ def _ray_hit(x0, y0, dx, dy, rects, circles, max_range, skip):
         rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
         lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
         ldx, ldy = rc * dx + rs * dy, -rs * dx + rc * dy
-        t_in, t_out, nlx, nly = -np.inf, np.inf, 0.0, 0.0
-        ok = True
-        for axis in range(2):
-            lo, ld, h = (lx, ldx, hx) if axis == 0 else (ly, ldy, hy)
-            if ld == 0.0:
-                if lo < -h or lo > h:
-                    ok = False
-                continue
-            t1, t2 = (-h - lo) / ld, (h - lo) / ld
-            if t1 > t2:
-                t1, t2 = t2, t1
-            if t1 > t_in:
-                t_in = t1
-                nlx, nly = (-math.copysign(1.0, ld), 0.0) if axis == 0 else (0.0, -math.copysign(1.0, ld))
-            t_out = min(t_out, t2)
-        if not ok or t_in > t_out or t_out < 0.0:
-            continue
-        t = max(t_in, 0.0)
+        t, nx, ny = _rect_hit(lx, ly, ldx, ldy, hx, hy, rc, rs)
         if t < best and t <= max_range:
-            best, shape = t, k
-            bnx, bny = rc * nlx - rs * nly, rs * nlx + rc * nly
+            best, shape, bnx, bny = t, k, nx, ny
     n_r = rects.shape[0]
     for k in range(circles.shape[0]):
         if n_r + k == skip:
@@ -399,6 +405,28 @@ def _ray_hit(x0, y0, dx, dy, rects, circles, max_range, skip):
 EDGE_T, EDGE_SHAPE, EDGE_INCIDENCE, EDGE_X, EDGE_Y, EDGE_T2, EDGE_COLS = 0, 1, 2, 3, 4, 5, 6
 
 
+@numba.njit(cache=True, inline="always")
+def _rect_offset(x0, y0, rects, k):
+    """(rc, rs, ex, ey): rectangle k's rotation and the offset from (x0, y0) to its nearest point,
+    in the rectangle's frame ((0, 0) from inside)."""
+    rc, rs = rects[k, 4], rects[k, 5]
+    rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
+    lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+    return rc, rs, min(max(lx, -rects[k, 2]), rects[k, 2]) - lx, min(max(ly, -rects[k, 3]), rects[k, 3]) - ly
+
+
+@numba.njit(cache=True, inline="always")
+def _circle_offset(x0, y0, cx, cy, r):
+    """(d, vx, vy): the distance from (x0, y0) to the nearest point of the circle (cx, cy, r) and
+    the offset to that point; (0, 0, 0) from inside."""
+    fx, fy = cx - x0, cy - y0
+    dc = math.sqrt(fx * fx + fy * fy)
+    d = max(dc - r, 0.0)
+    if dc > 0.0:
+        return d, fx * d / dc, fy * d / dc
+    return d, 0.0, 0.0
+
+
 @numba.njit(cache=True)
 def cone_view(x, y, th, sx, sy, bearing, half, rects, circles, max_range, near, near_off, near_pt, edge):
     """The parts of every sensor's exact cone at one pose (see :func:`cone_view`)."""
@@ -412,19 +440,12 @@ def cone_view(x, y, th, sx, sy, bearing, half, rects, circles, max_range, near, 
         ca, sa = math.cos(a), math.sin(a)
         for k in range(n_r + circles.shape[0]):
             if k < n_r:
-                rc, rs = rects[k, 4], rects[k, 5]
-                rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
-                lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
-                ex = min(max(lx, -rects[k, 2]), rects[k, 2]) - lx
-                ey = min(max(ly, -rects[k, 3]), rects[k, 3]) - ly
+                rc, rs, ex, ey = _rect_offset(x0, y0, rects, k)
                 vx, vy = rc * ex - rs * ey, rs * ex + rc * ey
                 d = math.sqrt(vx * vx + vy * vy)
             else:
                 q = k - n_r
-                fx, fy, r = circles[q, 0] - x0, circles[q, 1] - y0, circles[q, 2]
-                dc = math.sqrt(fx * fx + fy * fy)
-                d = max(dc - r, 0.0)
-                vx, vy = (fx * d / dc, fy * d / dc) if dc > 0.0 else (0.0, 0.0)
+                d, vx, vy = _circle_offset(x0, y0, circles[q, 0], circles[q, 1], circles[q, 2])
             near_pt[j, k, 0], near_pt[j, k, 1] = x0 + vx, y0 + vy
             if d == 0.0:
                 near[j, k], near_off[j, k] = 0.0, 0.0
@@ -476,27 +497,9 @@ def _ray_hit_within(x0, y0, dx, dy, rects, circles, max_range, below, at_most):
         if dk >= below or dk > at_most or dk >= best:
             continue
         ldx, ldy = rc * dx + rs * dy, -rs * dx + rc * dy
-        t_in, t_out, nlx, nly = -np.inf, np.inf, 0.0, 0.0
-        ok = True
-        for axis in range(2):
-            lo, ld, h = (lx, ldx, hx) if axis == 0 else (ly, ldy, hy)
-            if ld == 0.0:
-                if lo < -h or lo > h:
-                    ok = False
-                continue
-            t1, t2 = (-h - lo) / ld, (h - lo) / ld
-            if t1 > t2:
-                t1, t2 = t2, t1
-            if t1 > t_in:
-                t_in = t1
-                nlx, nly = (-math.copysign(1.0, ld), 0.0) if axis == 0 else (0.0, -math.copysign(1.0, ld))
-            t_out = min(t_out, t2)
-        if not ok or t_in > t_out or t_out < 0.0:
-            continue
-        t = max(t_in, 0.0)
+        t, nx, ny = _rect_hit(lx, ly, ldx, ldy, hx, hy, rc, rs)
         if t < best and t <= max_range:
-            best, shape = t, k
-            bnx, bny = rc * nlx - rs * nly, rs * nlx + rc * nly
+            best, shape, bnx, bny = t, k, nx, ny
     n_r = rects.shape[0]
     for k in range(circles.shape[0]):
         fx, fy, r = x0 - circles[k, 0], y0 - circles[k, 1], circles[k, 2]
@@ -525,11 +528,7 @@ def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, ed
     edge_beam = max_range * edge_range               # r_max at the cone's edge, the least in it
     for k in range(n_r + circles.shape[0]):
         if k < n_r:
-            rc, rs = rects[k, 4], rects[k, 5]
-            rx, ry = x0 - rects[k, 0], y0 - rects[k, 1]
-            lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
-            ex = min(max(lx, -rects[k, 2]), rects[k, 2]) - lx
-            ey = min(max(ly, -rects[k, 3]), rects[k, 3]) - ly
+            rc, rs, ex, ey = _rect_offset(x0, y0, rects, k)
             d2 = ex * ex + ey * ey
             if d2 > 0.0 and d2 >= best * best * (1.0 + 1e-12):
                 continue                                   # farther than an echo already found
@@ -537,10 +536,7 @@ def _echo_one(x0, y0, a, half, tan_half, rects, circles, critical, max_range, ed
             d = math.sqrt(vx * vx + vy * vy)
         else:
             q = k - n_r
-            fx, fy, r = circles[q, 0] - x0, circles[q, 1] - y0, circles[q, 2]
-            dc = math.sqrt(fx * fx + fy * fy)
-            d = max(dc - r, 0.0)
-            vx, vy = (fx * d / dc, fy * d / dc) if dc > 0.0 else (0.0, 0.0)
+            d, vx, vy = _circle_offset(x0, y0, circles[q, 0], circles[q, 1], circles[q, 2])
         if d == 0.0:
             best = 0.0
             break
