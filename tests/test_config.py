@@ -48,6 +48,9 @@ BAD = {
     "period not a multiple": (GOOD + "\n[agent]\ncontrol_period = 0.0031\n", "whole multiple of physics.timestep"),
     "start on a wall": (GOOD.replace("start = [-1.0, 1.5]", "start = [-1.0, 0.2]").replace("end = [6.0, 1.5]", "end = [6.0, 0.2]"),
                         "overlaps an obstacle"),
+    # was an internal error when the particle filter was built (23 Dec 2026)
+    "free space beyond the footprint": (GOOD + "\n[agent.localization]\nfree_space = 0.5\n",
+                                        "agent.localization.free_space: 0.5 m would shrink"),
 }
 
 

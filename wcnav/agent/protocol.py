@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Final, Literal, Protocol, runti
 import numpy as np
 from numpy.typing import NDArray
 
-from wcnav.engines import SONAR_DEFAULT
+from wcnav.engines import sonar_model
 
 if TYPE_CHECKING:                 # types only: the protocol imports nothing of the worlds
     import dm_env
@@ -128,8 +128,8 @@ class AgentSpec:
     def from_scenario(cls, scenario: config.Scenario, engine: str | None = None) -> AgentSpec:
         chair = scenario.chair.model_copy(update={"errors": None})
         sensors = scenario.sensors.model_copy(deep=True)
-        if engine is not None and sensors.model is None:
-            sensors = sensors.model_copy(update={"model": SONAR_DEFAULT[engine]})
+        if engine is not None:
+            sensors = sensors.model_copy(update={"model": sonar_model(sensors, engine)})
         return cls(scenario=scenario.name, chair=chair,
                    encoder_ticks_per_rev=scenario.chair.errors.encoder_ticks_per_rev,
                    sensors=sensors,

@@ -161,6 +161,11 @@ class Scenario(Strict):
                              "overlaps an obstacle or wall")
         if self.people:
             walking.check_chair(self.people, fp, (self.start.x, self.start.y, self.start.theta))
+        free = self.agent.localization.free_space
+        x0, x1, y0, y1 = self.chair.footprint
+        if free is not None and (x1 - x0 <= 2.0 * free or y1 - y0 <= 2.0 * free):
+            raise ValueError(f"agent.localization.free_space: {free:g} m would shrink the chair's footprint "
+                             f"{x1 - x0:g} m x {y1 - y0:g} m to nothing")
         return self
 
     @field_validator("people")

@@ -38,6 +38,7 @@ from dm_env import specs
 
 from wcnav import geometry
 from wcnav.config import Scenario
+from wcnav.engines import sonar_model
 from wcnav.stops import WorldStop
 from wcnav.world import ending, people, sensors
 from wcnav.world.truth import GroundTruth
@@ -125,7 +126,7 @@ class KinematicWorld(dm_env.Environment):
         self._no_slip = np.zeros((self.n_sub, 2))
         self._settling = ending.Settling(scenario.episode)
         self._path = np.zeros((self.n_sub, 3))
-        self.sonar_model = sensors.model_of(scenario.sensors, "kinematic")
+        self.sonar_model = sonar_model(scenario.sensors, "kinematic")
         self._ultrasonic = None
         crit = scenario.sensors.ultrasonic.critical_angle
         if self.sonar_model == "ultrasonic":

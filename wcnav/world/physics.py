@@ -44,6 +44,7 @@ from dm_env import specs
 
 from wcnav import geometry
 from wcnav.config import ConfigError, Scenario, load_scenario
+from wcnav.engines import sonar_model
 from wcnav.geometry import EDGE_COLS, EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y
 from wcnav.stops import WorldStop
 from wcnav.world import arena, ending, kinematic, mjc, people, sensors, terrain
@@ -559,7 +560,7 @@ class Navigate(base.Task):
         v = c.max_wheel_speed * c.wheel_radius * max(c.errors.left_radius_scale, c.errors.right_radius_scale)
         reach = float(np.hypot(self.footprint[:, 0], self.footprint[:, 1]).max())
         self._speed_bound = SPEED_SAFETY * (v + 2 * v / (c.track * c.errors.track_scale) * reach)
-        self.sonar_model = sensors.model_of(scenario.sensors, "physics")
+        self.sonar_model = sonar_model(scenario.sensors, "physics")
         self._ultrasonic = None
         if self.sonar_model == "ultrasonic":
             crit = scenario.sensors.ultrasonic.critical_angle

@@ -30,7 +30,6 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from wcnav.engines import SONAR_DEFAULT
 from wcnav.geometry import EDGE_INCIDENCE, EDGE_SHAPE, EDGE_T, EDGE_T2, EDGE_X, EDGE_Y, ConeView
 
 
@@ -48,15 +47,6 @@ def noisy_ranges(true: np.ndarray, rng: np.random.Generator, std: float, max_ran
     echo = true < max_range
     return np.where(echo, np.clip(true + noise, 0.0, max_range), max_range)
 
-
-def model_of(sensors, world: str) -> str:
-    """The sonar model of ``[sensors] model`` in ``world`` ("kinematic" or "physics")."""
-    if sensors.model is not None:
-        return sensors.model
-    return WORLD_DEFAULT[world]
-
-
-WORLD_DEFAULT = SONAR_DEFAULT      # the paper's reference; a real sonar (wcnav.engines)
 
 
 class FiringSchedule:

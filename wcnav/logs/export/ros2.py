@@ -40,7 +40,7 @@ import numpy as np
 
 from wcnav import logs as L
 from wcnav.config import ConfigError, to_toml
-from wcnav.engines import SONAR_DEFAULT
+from wcnav.engines import ENGINES, sonar_model
 from wcnav.logs import reader
 
 TOPICS = [L.OBSERVATION, L.AGENT_STATE, L.GROUND_TRUTH, L.PARTICLES]
@@ -156,8 +156,8 @@ def write(log, out: Path) -> list[Path]:
         shutil.rmtree(out, ignore_errors=True)          # no half-written bag left behind
         raise
     engine = log.run.get("engine")
-    if sc.sensors.model is None and engine in SONAR_DEFAULT:     # the bag's sonar is the run's world's
-        sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"model": SONAR_DEFAULT[engine]})})
+    if engine in ENGINES:                                       # the bag's sonar is the run's world's
+        sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"model": sonar_model(sc.sensors, engine)})})
     (out / "scenario.toml").write_text(to_toml(sc))
     (out / "topics.toml").write_text(
         f"# MAP.toml for this bag (docs/ros2.md); the run's seed was {log.run.get('seed', 0)}:\n"
