@@ -727,6 +727,7 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
     poly = np.empty((4, 2))
     c, s = math.cos(th), math.sin(th)
     grow = inflation
+    d0 = 0.0                                    # the chosen footprint's clearance at the start (sample 0)
     for g in range(shrink.shape[0] + 2):
         if g == 1:
             grow = 0.0
@@ -743,7 +744,8 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
         for v in range(4):
             poly[v, 0] = x + c * local[v, 0] - s * local[v, 1]
             poly[v, 1] = y + s * local[v, 0] + c * local[v, 1]
-        if clearance_below(poly, rects, rect_polys, circles, cap) > 0.0:
+        d0 = clearance_below(poly, rects, rect_polys, circles, cap)
+        if d0 > 0.0:
             break
     lim = margin + 1e-9
     step = horizon / n
@@ -751,7 +753,6 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
     rad = 0.0 if straight else u / r
     npts = pts.shape[0]
     d0m = np.empty(npts)
-    d0 = 0.0
     for k in range(n + 1):
         t = horizon if k == n else k * step + 0.0
         a = r * t
@@ -759,7 +760,7 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
             r0, r1 = u * t, 0.0
         else:
             r0, r1 = rad * math.sin(a), rad * (1.0 - math.cos(a))
-        if use_map:
+        if use_map and k > 0:                   # sample 0 is the start: d0, never a hit
             px = x + c * r0 - s * r1
             py = y + s * r0 + c * r1
             pth = th + a
@@ -768,8 +769,6 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
                 poly[v, 0] = px + cp * local[v, 0] - sp * local[v, 1]
                 poly[v, 1] = py + sp * local[v, 0] + cp * local[v, 1]
             d = clearance_below(poly, rects, rect_polys, circles, cap)
-            if k == 0:
-                d0 = d
             if d < margin and d < d0 - epsilon:
                 return t
         if npts:
