@@ -42,6 +42,15 @@ def arc_offsets(sonar: geometry.Sonar) -> np.ndarray:
     return sonar.half_angle * (2.0 * np.arange(k) + 1.0 - k) / k
 
 
+def axis_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
+    """The readings that ``keep`` (booleans, one per sensor) selects, as points on their cones'
+    axes in the chair frame (N, 2)."""
+    r = np.asarray(ranges, float)
+    keep = np.asarray(keep, bool)
+    return np.column_stack([sonar.x[keep] + r[keep] * np.cos(sonar.bearing[keep]),
+                            sonar.y[keep] + r[keep] * np.sin(sonar.bearing[keep])])
+
+
 def arc_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
     """The arcs (chair frame, (M, 2)) of the readings ``ranges`` of the sensors where ``keep``."""
     ranges = np.asarray(ranges, float)

@@ -467,9 +467,7 @@ class Navigator:
     def _echo_points(self, ranges: Array) -> Array:
         """The current echoes on their cones' axes, in the chair frame (N, 2)."""
         ranges = np.asarray(ranges, float)
-        echo = ranges < self.sonar.max_range
-        return np.column_stack([self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo]),
-                                self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])])
+        return echoes.axis_points(self.sonar, ranges, ranges < self.sonar.max_range)
 
     def _unexplained_echoes(self, ranges: Array, fresh: NDArray[np.bool_] | None = None) -> Array:
         """The echoes that the known map, seen from the estimate, does not explain — nearer than
@@ -523,8 +521,7 @@ class Navigator:
                 off_map = self._memory[:, 3] == 0.0
                 return lx[off_map], ly[off_map]
             return lx, ly
-        cx = self.sonar.x[echo] + ranges[echo] * np.cos(self.sonar.bearing[echo])
-        cy = self.sonar.y[echo] + ranges[echo] * np.sin(self.sonar.bearing[echo])
+        cx, cy = echoes.axis_points(self.sonar, ranges, echo).T
         known = self._explained[echo]
         if self.door is not None:
             return cx[~known], cy[~known]

@@ -52,8 +52,7 @@ class Sightings:
             mem = mem[~echoes.seen_through(sonar, local, ranges, fresh, carve_margin, carve_edge_range)]
         r = np.asarray(ranges, float)
         keep = np.asarray(seen, bool) & (r <= self.reach) & (r < sonar.max_range)
-        arc = np.column_stack([sonar.x[keep] + r[keep] * np.cos(sonar.bearing[keep]),
-                               sonar.y[keep] + r[keep] * np.sin(sonar.bearing[keep])])
+        arc = echoes.axis_points(sonar, r, keep)
         if len(arc):
             new = np.column_stack([x + c * arc[:, 0] - s * arc[:, 1], y + s * arc[:, 0] + c * arc[:, 1],
                                    np.full(len(arc), float(t))])
