@@ -7,8 +7,10 @@ import re
 # Numba modules (file stems) whose cached kernels inline or call its kernels, and a per-mutant timeout (s).
 MODULES: dict[str, dict] = {
     "geometry": dict(paths=["wcnav/geometry/kernels.py", "wcnav/geometry/map.py", "wcnav/geometry/cone.py"],
-                     tests=["tests/test_geometry.py", "tests/test_kinematic.py", "tests/test_generators.py",
-                            "tests/test_oracles.py", "tests/test_sonar_model.py"],
+                     tests=["tests/test_geometry_definitions.py", "tests/test_geometry.py", "tests/test_cone.py",
+                            "tests/test_kernels.py", "tests/test_expected_echoes.py", "tests/test_agent_kernels.py",
+                            "tests/test_kinematic.py", "tests/test_generators.py", "tests/test_oracles.py",
+                            "tests/test_sonar_model.py"],
                      numba=["kernels", "map", "cone", "kinematic", "physics", "navigation"], timeout=600),
     "sensors": dict(paths=["wcnav/world/sensors.py"],
                     tests=["tests/test_sonar_zones.py", "tests/test_sonar_model.py", "tests/test_oracles.py",
@@ -30,13 +32,14 @@ MODULES: dict[str, dict] = {
     "fuzzy": dict(paths=["wcnav/agent/fuzzy.py"], tests=["tests/test_fuzzy.py", "tests/test_oracles.py"],
                   numba=[], timeout=600),
     "navigator": dict(paths=["wcnav/agent/navigator.py", "wcnav/agent/localizers/particle.py"],
-                      tests=["tests/test_navigation.py", "tests/test_oracles.py", "tests/test_agents.py"],
+                      tests=["tests/test_navigator_definitions.py", "tests/test_navigation.py", "tests/test_oracles.py",
+                             "tests/test_agents.py"],
                       numba=[], timeout=900),
     "kalman": dict(paths=["wcnav/agent/localizers/kalman.py", "wcnav/agent/range_model.py",
                          "wcnav/agent/localizers/dead_reckoning.py"],
                    tests=["tests/test_kalman_wrap.py", "tests/test_kalman.py", "tests/test_oracles.py"], numba=[],
                    timeout=600),
-    "agent_api": dict(paths=["wcnav/agent/protocol.py", "wcnav/agent/registry.py"],
+    "agent_api": dict(paths=["wcnav/agent/protocol.py", "wcnav/agent/registry.py", "wcnav/agent/stacks.py"],
                       tests=["tests/test_agents.py"], numba=[], timeout=900),
     # issue 29's modules: each judged by its own tests (the fastest, most specific first: pytest -x stops at the
     # first failure) and the oracle tests

@@ -1,0 +1,160 @@
+"""The navigator's own arithmetic from its docstrings (wcnav.agent.navigator), each part worked by
+hand here: the command's wheel-speed limit (one common scale), the blocked-ahead test (the whole arc
+of some cone inside the swept corridor and within stop_clearance of the front), eq. (14)'s
+integration over a period with the chair's limits, and the hysteresis switch (sec. 3.4).
+Written against the mutation audit's survivors of ``navigator`` (docs/testing.md); each test names
+the mutants it was seen to kill."""
+import math
+
+import numpy as np
+import pytest
+
+from wcnav import AgentSpec
+from wcnav.agent import dvz
+from wcnav.agent.navigator import Navigator
+from wcnav.config import load_scenario
+
+OPEN = {"obstacles": [], "sensors.range_noise_std": 0.0}
+
+
+def navigator(**over) -> Navigator:
+    sc = load_scenario("paper-fig3", {**OPEN, **over})
+    return Navigator(AgentSpec.from_scenario(sc), seed=0)
+
+
+@pytest.mark.parametrize("limit", [None, 1.5, 100.0])
+def test_a_command_is_the_rim_speeds_over_the_radius_scaled_once_to_the_limit(limit):
+    """w = (V_L, V_R) / radius; if its larger magnitude exceeds min(max_wheel_speed, limit) both are
+    scaled by the same factor (the turn's ratio kept); u, r are the kinematics of the scaled rims."""
+    nav = navigator(**{"agent.safety.enabled": False})
+    rng = np.random.default_rng(7)
+    lim = min(nav.max_wheel, limit) if limit is not None else nav.max_wheel
+    for _ in range(200):
+        vl, vr = rng.uniform(-1.5, 1.5, 2)
+        w = nav._command(vl, vr, limit=limit, prefer_turn=0.3)
+        want = np.array([vl, vr]) / nav.radius
+        peak = max(abs(want[0]), abs(want[1]))
+        if peak > lim:
+            want = want * (lim / peak)
+        np.testing.assert_allclose(w, want, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(nav.wheels, want * nav.radius, rtol=1e-12, atol=1e-15)
+        rim_l, rim_r = want * nav.radius
+        assert nav.u == pytest.approx(0.5 * (rim_l + rim_r), rel=1e-12, abs=1e-15)
+        assert nav.r == pytest.approx((rim_r - rim_l) / nav.track, rel=1e-12, abs=1e-15)
+
+
+def blocked_by_hand(nav: Navigator, ranges: np.ndarray) -> bool:
+    """The definition with the sensors' layout read from the scenario, not the Sonar's ray arrays."""
+    p, sensors = nav.cfg.dvz, nav.spec.sensors
+    k = sensors.rays_per_cone
+    offsets = np.linspace(-sensors.cone_half_angle, sensors.cone_half_angle, k) if k > 1 else np.zeros(1)
+    for s, r in zip(sensors.layout, ranges):
+        a = s.bearing + offsets
+        x, y = s.x + r * np.cos(a), s.y + r * np.sin(a)
+        in_corridor = all(abs(yy) < nav.half_width + p.path_margin for yy in y)
+        near = any(xx - nav.front < p.stop_clearance for xx in x) and r < sensors.max_range
+        if in_corridor and near:
+            return True
+    return False
+
+
+def test_blocked_ahead_is_a_whole_arc_in_the_corridor_near_the_front():
+    """Random readings, some at max range (no echo): the navigator's test equals the definition
+    worked sensor by sensor. Kills mutants of _blocked's corridor (``<`` of |y|, ``+ path_margin``),
+    its nearness (``x - front``, ``< stop_clearance``, ``r < max_range``) and the all/any
+    reductions."""
+    nav = navigator()
+    rng = np.random.default_rng(3)
+    n, mx = nav.sonar.n, nav.sonar.max_range
+    seen = {True: 0, False: 0}
+    for _ in range(3000):
+        ranges = rng.uniform(0.05, 1.2, n)
+        ranges[rng.random(n) < 0.3] = mx
+        want = blocked_by_hand(nav, ranges)
+        assert nav._blocked(ranges) == want, ranges
+        seen[want] += 1
+    assert min(seen.values()) > 100           # both answers exercised
+
+
+def test_no_echo_never_blocks_even_inside_the_corridor():
+    """A reading at max range is no echo: it blocks nothing even if a short max range puts its arc
+    in the corridor, near the front (``r < max_range`` -> ``<=``)."""
+    nav = navigator(**{"sensors.max_range": 0.15})
+    ranges = np.full(nav.sonar.n, nav.sonar.max_range)
+    assert not blocked_by_hand(nav, ranges)
+    assert not nav._blocked(ranges)
+    assert blocked_by_hand(nav, ranges - 1e-9)      # the same arcs as echoes would block
+    assert nav._blocked(ranges - 1e-9)
+
+
+def deformation(nav: Navigator, px, py, u: float) -> dvz.Deformation:
+    rho, beta = dvz.polar_bins(np.asarray(px, float), np.asarray(py, float), nav.cfg.dvz.sectors)
+    return dvz.deformation(rho, beta, u, nav.cfg.dvz)
+
+
+@pytest.mark.parametrize("u_meas", [0.0, 0.2, 0.45])
+def test_avoidance_integrates_eq_14_over_the_period_within_the_limits(u_meas):
+    """Not blocked: u = max(creep, clip(u_meas + dt * du/dt, 0, max_speed)), r = clip(r_dvz +
+    max(0, 1 - I / goal_fade) * r_goal, +-max_yaw_rate), with (du/dt, r_dvz) eq. (14)'s
+    (wcnav.agent.dvz.control_law). Obstacles to the side, so that nothing blocks."""
+    nav = navigator(**{"agent.safety.enabled": False})
+    p = nav.cfg.dvz
+    rng = np.random.default_rng(11)
+    done = 0
+    for _ in range(300):
+        n = rng.integers(1, 6)
+        ang = rng.uniform(0.6, 2.2, n) * rng.choice([-1.0, 1.0], n)
+        dist = rng.uniform(0.4, 1.5, n)
+        px, py = dist * np.cos(ang), dist * np.sin(ang)
+        df = deformation(nav, px, py, u_meas)
+        dt, phi, r_goal = 0.1, rng.uniform(-1, 1), rng.uniform(-1.5, 1.5)
+        nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
+        nav._turn = 0.0
+        u, r = nav._avoid(df, u_meas, dt, phi, r_goal, np.zeros(0), np.zeros(0))
+        u_dot, r_dvz = dvz.control_law(df, u_meas, p)
+        want_u = max(p.creep_speed, min(max(u_meas + dt * u_dot, 0.0), p.max_speed))
+        want_r = min(max(r_dvz + max(0.0, 1.0 - df.I / p.goal_fade) * r_goal, -p.max_yaw_rate), p.max_yaw_rate)
+        assert u == pytest.approx(want_u, rel=1e-12, abs=1e-15)
+        assert r == pytest.approx(want_r, rel=1e-12, abs=1e-15)
+        done += df.I > 0
+    assert done > 100                           # the zone was intruded in most draws
+
+
+def test_blocked_the_chair_turns_on_the_spot_one_way_until_clear():
+    """Blocked (arbiter off): u = 0 and r = side * max(|r_dvz|, min_turn_rate), the side chosen once —
+    the DVZ's yaw-rate sign, else the target's, else left — and kept while blocked, dropped when
+    clear. Kills the side's choice (``abs(r_dvz) > 1e-3``, ``phi != 0``, the ``1.0`` default),
+    ``max`` of the turn rate, and the latch (``_turn == 0.0``)."""
+    nav = navigator(**{"agent.safety.arbiter": False})
+    p = nav.cfg.dvz
+    n, mx = nav.sonar.n, nav.sonar.max_range
+    ahead = np.full(n, mx)
+    front = int(np.argmin(np.abs([s.bearing for s in nav.spec.sensors.layout])))
+    ahead[front] = 0.1
+    assert nav._blocked(ahead)
+    nav._ranges, nav._turn = ahead, 0.0
+    none = deformation(nav, [], [], 0.0)          # nothing in the zone: r_dvz = 0
+    assert dvz.control_law(none, 0.0, p)[1] == 0.0
+    # no DVZ turn, no target turn: left, at the least turn rate
+    u, r = nav._avoid(none, 0.0, 0.1, 0.0, 0.0, np.zeros(0), np.zeros(0))
+    assert (u, r) == (0.0, p.min_turn_rate)
+    # no DVZ turn: the target's side, kept while blocked even when the target's side flips
+    nav._turn = 0.0
+    assert nav._avoid(none, 0.0, 0.1, -0.4, 0.0, np.zeros(0), np.zeros(0)) == (0.0, -p.min_turn_rate)
+    assert nav._avoid(none, 0.0, 0.1, +0.4, 0.0, np.zeros(0), np.zeros(0)) == (0.0, -p.min_turn_rate)
+    # clear: the side is dropped, and the next block chooses again
+    nav._ranges = np.full(n, mx)
+    u, r = nav._avoid(none, 0.0, 0.1, +0.4, 0.0, np.zeros(0), np.zeros(0))
+    assert nav._turn == 0.0 and u == p.creep_speed
+    nav._ranges = ahead
+    assert nav._avoid(none, 0.0, 0.1, +0.4, 0.0, np.zeros(0), np.zeros(0)) == (0.0, p.min_turn_rate)
+    # a DVZ turn: its side and magnitude, over the target's
+    for side in (1.0, -1.0):
+        df = deformation(nav, [0.6], [side * 0.25], 0.3)
+        r_dvz = dvz.control_law(df, 0.0, p)[1]
+        assert abs(r_dvz) > 1e-3
+        nav._turn = 0.0
+        u, r = nav._avoid(df, 0.0, 0.1, -math.copysign(0.4, r_dvz), 0.0, np.zeros(0), np.zeros(0))
+        want = math.copysign(max(abs(r_dvz), p.min_turn_rate), r_dvz)
+        assert u == 0.0
+        assert r == pytest.approx(min(max(want, -p.max_yaw_rate), p.max_yaw_rate), rel=1e-12)
