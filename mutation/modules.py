@@ -40,7 +40,7 @@ MODULES: dict[str, dict] = {
                    tests=["tests/test_kalman_wrap.py", "tests/test_kalman.py", "tests/test_oracles.py"], numba=[],
                    timeout=600),
     "agent_api": dict(paths=["wcnav/agent/protocol.py", "wcnav/agent/registry.py", "wcnav/agent/stacks.py"],
-                      tests=["tests/test_agents.py"], numba=[], timeout=900),
+                      tests=["tests/test_agent_api_definitions.py", "tests/test_agents.py"], numba=[], timeout=900),
     # issue 29's modules: each judged by its own tests (the fastest, most specific first: pytest -x stops at the
     # first failure) and the oracle tests
     "safety": dict(paths=["wcnav/agent/safety.py"],
