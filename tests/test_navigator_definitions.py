@@ -158,3 +158,22 @@ def test_blocked_the_chair_turns_on_the_spot_one_way_until_clear():
         want = math.copysign(max(abs(r_dvz), p.min_turn_rate), r_dvz)
         assert u == 0.0
         assert r == pytest.approx(min(max(want, -p.max_yaw_rate), p.max_yaw_rate), rel=1e-12)
+
+
+def test_the_uncertainty_the_monitor_and_arrival_read_is_this_steps_localizer_spread():
+    """Every step, the navigator's (position std, heading std) is wcnav.agent.safety.uncertainty of
+    the localizer's telemetry after that step's predict and update — not a stale one. Kills the cache's
+    ``tel is not self._uncertainty_of`` -> ``not (...)`` (the (0, 0) of the reset for ever)."""
+    from wcnav.agent.safety import uncertainty
+    from wcnav.world.kinematic import KinematicWorld
+    sc = load_scenario("paper-fig3", {**OPEN, "chair.errors.initial_pose_std": [0.05, 0.05, 0.02]})
+    env, nav = KinematicWorld(sc, seed=0), Navigator(AgentSpec.from_scenario(sc), seed=0)
+    ts = env.reset()
+    stds = []
+    for _ in range(8):
+        action = nav(ts)
+        want = uncertainty(nav.localizer.telemetry())
+        assert nav._uncertainty() == want and nav._uncertainty() == want
+        stds.append(want)
+        ts = env.step(action)
+    assert all(p > 0.0 and h > 0.0 for p, h in stds) and len(set(stds)) > 1
