@@ -81,7 +81,8 @@ MODULES: dict[str, dict] = {
     "odometry_check": dict(paths=["wcnav/calibration/odometry/analysis.py", "wcnav/calibration/odometry/config.py",
                                   "wcnav/calibration/odometry/experiments.py", "wcnav/calibration/umbmark.py",
                                   "wcnav/calibration/error_model.py"],
-                           tests=["tests/test_odometry.py"], numba=[], timeout=900),
+                           tests=["tests/test_error_model_definitions.py", "tests/test_odometry.py"], numba=[],
+                           timeout=900),
 }
 
 _ARITH = "Add|Sub|Mul|Div|Pow"
