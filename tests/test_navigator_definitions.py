@@ -177,3 +177,28 @@ def test_the_uncertainty_the_monitor_and_arrival_read_is_this_steps_localizer_sp
         stds.append(want)
         ts = env.step(action)
     assert all(p > 0.0 and h > 0.0 for p, h in stds) and len(set(stds)) > 1
+
+
+@pytest.mark.parametrize("lookahead", [0.45, 1.0])
+def test_in_a_door_the_chair_pursues_the_centre_line_point_lookahead_ahead_capped_past_the_exit(lookahead):
+    """In a door (hallway.toml's), the go-to point is the centre line's point ``lookahead`` beyond the
+    chair's own, at most ``exit`` + 0.5 m past the door's plane. With a lookahead of 1 m the cap binds.
+    Kills ``exit + 0.5`` -> ``exit / 0.5`` (the cap never binds at the default lookahead)."""
+    from wcnav.world.kinematic import KinematicWorld
+    sc = load_scenario("hallway", {"start": {"x": 3.2, "y": 0.05, "theta": 0.0}, "sensors.range_noise_std": 0.0,
+                                   "agent.doors.lookahead": lookahead})
+    env, nav = KinematicWorld(sc, seed=0), Navigator(AgentSpec.from_scenario(sc), seed=0)
+    dc = nav.cfg.doors
+    asked = []
+    fuzzy = nav.fuzzy
+    nav.fuzzy = lambda est, goal: (asked.append((np.array(est), nav.door, np.array(goal))), fuzzy(est, goal))[1]
+    ts = env.reset()
+    for _ in range(80):
+        ts = env.step(nav(ts))
+    in_door = [(est, d, goal) for est, d, goal in asked if d is not None]
+    capped = 0
+    for est, d, goal in in_door:
+        s = d.frame(est[0], est[1])[0]
+        np.testing.assert_allclose(goal, d.point(min(s + lookahead, dc.exit + 0.5)), atol=1e-12)
+        capped += s + lookahead > dc.exit + 0.5
+    assert len(in_door) > 20 and (capped > 0) == (lookahead > 0.5)
