@@ -202,3 +202,26 @@ def test_in_a_door_the_chair_pursues_the_centre_line_point_lookahead_ahead_cappe
         np.testing.assert_allclose(goal, d.point(min(s + lookahead, dc.exit + 0.5)), atol=1e-12)
         capped += s + lookahead > dc.exit + 0.5
     assert len(in_door) > 20 and (capped > 0) == (lookahead > 0.5)
+
+
+@pytest.mark.parametrize("heading", [0.3, -0.3, 1.2])
+def test_at_a_doors_gate_not_lined_up_the_chair_backs_up_straight_along_the_door(heading):
+    """At the gate with a lateral offset too large to fix by a turn (docs of Navigator._through): the
+    rims of u = -reverse_speed, r = clip(-turn_gain * heading, +-max_turn_rate), i.e.
+    V_L,R = u -+ r L / 2, until ``approach`` - 0.05 m before the plane. Kills ``r * track / 2.0`` ->
+    ``** 2.0`` and the clip's sign."""
+    sc = load_scenario("hallway", {"sensors.range_noise_std": 0.0})
+    nav = Navigator(AgentSpec.from_scenario(sc), seed=0)
+    d, dc = nav.doors[0], nav.cfg.doors
+    s = -(nav.front + 0.5 * dc.gate)                    # within the gate
+    x, y = d.point(s, 0.3)                              # 0.3 m off the centre line: more than a turn can fix
+    nav.estimate = np.array([x, y, d.direction + heading])
+    nav._realign = nav._align = False
+    nav.events = []
+    vl, vr = nav._through(d, d.point(0.0))
+    u, r = -dc.reverse_speed, min(max(-dc.turn_gain * heading, -dc.max_turn_rate), dc.max_turn_rate)
+    assert (vl, vr) == pytest.approx((u - r * nav.track / 2, u + r * nav.track / 2), rel=1e-12)
+    assert nav._realign and nav.events[-1].endswith("backing up")
+    nav.estimate = np.array([*d.point(-dc.approach + 0.04, 0.3), d.direction + heading])
+    nav._through(d, d.point(0.0))
+    assert not nav._realign                             # far enough back: try again
