@@ -225,3 +225,20 @@ def test_at_a_doors_gate_not_lined_up_the_chair_backs_up_straight_along_the_door
     nav.estimate = np.array([*d.point(-dc.approach + 0.04, 0.3), d.direction + heading])
     nav._through(d, d.point(0.0))
     assert not nav._realign                             # far enough back: try again
+
+
+@pytest.mark.parametrize("r_dvz", [5e-4, -5e-4, 0.0])
+def test_a_dvz_turn_below_a_milliradian_per_second_leaves_the_side_to_the_target(r_dvz, monkeypatch):
+    """Blocked, with eq. (14)'s yaw rate below 1e-3 rad/s (no side of its own): the chair turns towards
+    the target (phi's sign), at the least turn rate. Kills ``abs(r_dvz) > 1e-3`` -> ``!= 1e-3`` (a
+    tiny DVZ turn taking the side)."""
+    nav = navigator(**{"agent.safety.arbiter": False})
+    p = nav.cfg.dvz
+    monkeypatch.setattr(dvz, "control_law", lambda df, u, params: (0.0, r_dvz))
+    ahead = np.full(nav.sonar.n, nav.sonar.max_range)
+    ahead[int(np.argmin(np.abs([s.bearing for s in nav.spec.sensors.layout])))] = 0.1
+    none = deformation(nav, [], [], 0.0)
+    for phi in (-0.4, 0.4):
+        nav._ranges, nav._turn = ahead, 0.0
+        u, r = nav._avoid(none, 0.0, 0.1, phi, 0.0, np.zeros(0), np.zeros(0))
+        assert (u, r) == (0.0, math.copysign(p.min_turn_rate, phi))
