@@ -242,3 +242,43 @@ def test_a_dvz_turn_below_a_milliradian_per_second_leaves_the_side_to_the_target
         nav._ranges, nav._turn = ahead, 0.0
         u, r = nav._avoid(none, 0.0, 0.1, phi, 0.0, np.zeros(0), np.zeros(0))
         assert (u, r) == (0.0, math.copysign(p.min_turn_rate, phi))
+
+
+@pytest.mark.parametrize("kind", ["axis", "arc"])
+def test_the_monitor_remembers_unexplained_echoes_as_axis_points_or_as_arcs(kind):
+    """safety.echoes: "axis" remembers each unexplained echo as the one point on its cone's axis at
+    its range; "arc" as points of its cone's arc at that range, across the cone. One step beside an
+    unknown cylinder (the known map empty: every echo is unexplained), the memory in the world frame
+    at the start pose, worked from the sensor layout. Kills ``sc.echoes == "axis"`` -> ``not (...)``."""
+    from wcnav.world.kinematic import KinematicWorld
+    sc = load_scenario("paper-fig3", {"obstacles": [{"kind": "cylinder", "center": [0.9, 0.8], "radius": 0.25,
+                                                     "known": False}],
+                                      "sensors.range_noise_std": 0.0, "agent.safety.echoes": kind,
+                                      "agent.safety.memory_cell": 0.0})
+    env, nav = KinematicWorld(sc, seed=0), Navigator(AgentSpec.from_scenario(sc), seed=0)
+    ts = env.reset()
+    raw = np.asarray(ts.observation["ranges"], float)
+    nav(ts)
+    x0, y0, th0 = sc.start.x, sc.start.y, sc.start.theta
+    mem = nav.monitor.memory[:, :2]
+    echo = [(s, r) for s, r in zip(sc.sensors.layout, raw) if r < sc.sensors.max_range - nav.cfg.safety.explained]
+    assert echo
+    origins = [(x0 + math.cos(th0) * s.x - math.sin(th0) * s.y, y0 + math.sin(th0) * s.x + math.cos(th0) * s.y)
+               for s, _ in echo]
+    if kind == "axis":
+        want = [(ox + r * math.cos(th0 + s.bearing), oy + r * math.sin(th0 + s.bearing))
+                for (s, r), (ox, oy) in zip(echo, origins)]
+        np.testing.assert_allclose(mem, want, atol=1e-9)
+        return
+    assert len(mem) > len(echo)
+    off_axis = []
+    for px, py in mem:                  # each point on some echoing sensor's arc, at its range, in its cone
+        fits = [abs(math.hypot(px - ox, py - oy) - r) < 1e-9
+                and abs(math.remainder(math.atan2(py - oy, px - ox) - th0 - s.bearing, 2 * math.pi))
+                <= sc.sensors.cone_half_angle + 1e-9
+                for (s, r), (ox, oy) in zip(echo, origins)]
+        assert any(fits)
+        k = fits.index(True)
+        (s, _), (ox, oy) = echo[k], origins[k]
+        off_axis.append(abs(math.remainder(math.atan2(py - oy, px - ox) - th0 - s.bearing, 2 * math.pi)))
+    assert max(off_axis) > 0.5 * sc.sensors.cone_half_angle
