@@ -124,3 +124,25 @@ def test_a_known_only_map_keeps_the_known_obstacles_rectangles_first():
     np.testing.assert_allclose(m.rects[:, 2:4], [[1.5, 0.05], [0.25, 0.25]])
     every = geometry.Map.from_obstacles(obs)
     assert every.rects.shape[0] == 3 and every.circles.shape[0] == 2
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_grid_distances_among_many_small_shapes_are_shapelys(seed):
+    """kernels.grid_distance (the route's and the SPL's grid) skips a rectangle whose lower bound
+    (centre distance less circumradius) exceeds the nearest so far: among many small boxes, close
+    to each other and to the grid points (offsets below 1 m, where a wrong bound bites), every value
+    is shapely's distance to the union. Kills the bound's ``(py - cy) ** 2`` -> ``** 1``."""
+    rng = np.random.default_rng(seed)
+    obs = [config.Box(center=tuple(rng.uniform(0, 3, 2)), size=tuple(rng.uniform(0.05, 0.3, 2)),
+                      yaw=float(rng.uniform(-math.pi, math.pi))) for _ in range(25)]
+    obs += [config.Cylinder(center=tuple(rng.uniform(0, 3, 2)), radius=float(rng.uniform(0.05, 0.2)))
+            for _ in range(3)]
+    world = geometry.Map.from_obstacles(obs)
+    union = shapely.union_all([shapely_obstacle(o) for o in obs])
+    cell, nx, ny = 0.05, 61, 61
+    got = kernels.grid_distance(0.0, 0.0, cell, nx, ny, world.rect_polygons, world.circles)
+    gx, gy = np.meshgrid(cell * np.arange(nx), cell * np.arange(ny))
+    want = shapely.distance(union, shapely.points(gx.ravel(), gy.ravel())).reshape(ny, nx)
+    np.testing.assert_allclose(got, want, atol=2e-5)      # the circles' buffer: 256 segments a quarter
+    np.testing.assert_array_equal(got, world.points_distance(np.column_stack([gx.ravel(), gy.ravel()]))
+                                  .reshape(ny, nx))
