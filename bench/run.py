@@ -4,7 +4,9 @@ pf_update_ms            one measurement update (exact cones, likelihood, normali
                         particles, default sonar, the paper-fig5 map; pf_update_rays_ms the same
                         with the 7-ray cones (sensors.cone = "rays"), against the same rays cast
                         with mujoco.mj_multiRay (one call per particle and sensor: the sensors
-                        have different origins) on the same map compiled in MuJoCo
+                        have different origins) on the same map compiled in MuJoCo;
+                        pf_update_echo_ms the same update expecting the ultrasonic sonar's echoes
+                        (the physics default), pf_update_echo_unculled_ms through every shape
 physics_overhead        closed-loop paper-fig5 physics run (1000 particles) over a bare mj_step
                         loop for the same model and number of physics steps; with and without logs
 kinematic_rtf           simulated seconds per wall second, kinematic world, full agent
@@ -112,6 +114,7 @@ def bench_pf(repeat: int) -> dict:
     pf = ParticleFilter(sc.agent.localization, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
     pf.update(ranges)                                        # compile
     t_pf_rays = best_of(lambda: [pf.update(ranges) for _ in range(n)], repeat) / n
+    echo = _pf_echo(sc, pose, world, n, repeat)
 
     env = wcnav.load(sc, engine="physics", seed=0)
     env.reset()
@@ -148,7 +151,42 @@ def bench_pf(repeat: int) -> dict:
     agree = float(np.max(np.abs(mujoco_rays() - ours)[outside]))
     return {"pf_update_ms": t_pf * 1e3, "pf_update_rays_ms": t_pf_rays * 1e3, "mujoco_multiray_ms": t_mj * 1e3,
             "pf_vs_mujoco_rays": t_mj / t_pf_rays, "pf_vs_mujoco_max_range_diff_m": agree,
-            "rays_per_update": int(len(parts) * len(sonar.ray_x))}
+            "rays_per_update": int(len(parts) * len(sonar.ray_x)), **echo}
+
+
+def _pf_echo(sc, pose, world, n: int, repeat: int) -> dict:
+    """pf_update_echo_ms: the update of bench_pf with the ultrasonic sonar's expected echoes
+    (``agent.localization.expected = "sensor"``, the physics world's default); where the tree culls
+    a cloud's shapes (wcnav.geometry.cone.CULLED), also pf_update_echo_unculled_ms, the same updates
+    through the loop over every shape (its reference), measured in turn."""
+    from wcnav import config, geometry
+    from wcnav.agent.localizers.particle import sonar_echoes
+    from wcnav.agent.particle_filter import ParticleFilter
+
+    sensors = config.load_scenario(sc, {"sensors.model": "ultrasonic"}).sensors
+    sonar = sonar_echoes(geometry.Sonar.from_config(sensors), sensors, [ob for ob in sc.obstacles if ob.known])
+    pf = ParticleFilter(sc.agent.localization, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
+    ranges = sonar.read(world, pose)[0]
+    cone = geometry.cone
+    flags = [True, False] if hasattr(cone, "CULLED") else [None]
+    best = {flag: float("inf") for flag in flags}
+    try:
+        for flag in flags:                                   # compile
+            if flag is not None:
+                cone.CULLED = flag
+            pf.update(ranges)
+        for _ in range(3 * repeat):                         # in turn, block by block: a loaded machine
+            for flag in flags:
+                if flag is not None:
+                    cone.CULLED = flag
+                best[flag] = min(best[flag], best_of(lambda: [pf.update(ranges) for _ in range(n)], 1) / n)
+    finally:
+        if flags[0] is not None:
+            cone.CULLED = True
+    out = {"pf_update_echo_ms": best[flags[0]] * 1e3}
+    if flags[0] is not None:
+        out["pf_update_echo_unculled_ms"] = best[False] * 1e3
+    return out
 
 
 def bench_physics(tmp: Path) -> dict:

@@ -259,3 +259,62 @@ def test_culled_cone_is_the_cone(name, seed):
         kernels.cone_culled(*cols, *args, got)
         assert np.array_equal(got, want)
     assert sonar.read(world, poses).tolist() == want.tolist()                # the filter's path
+
+
+def _filter_clouds(name: str, seed: int, steps: int, every: int):
+    """The particle filter's clouds of a kinematic closed loop with the ultrasonic sonar (the filter
+    expects its echoes, as in physics), every ``every`` steps; with the filter's echo sonar and map."""
+    sc = load_scenario(name, {"sensors.model": "ultrasonic"}, seed=seed)
+    env, agent = wcnav.load(sc, engine="kinematic", seed=seed), wcnav.make_agent(sc, seed=seed)
+    loc = agent.localizer
+    assert loc.sonar.echo is not None
+    ts, clouds = env.reset(), []
+    for k in range(steps):
+        ts = env.step(agent(ts))
+        if k % every == 0:
+            clouds.append(loc.pf.particles.copy())
+        if ts.last():
+            break
+    return loc.sonar, loc.known_map, clouds
+
+
+@pytest.mark.parametrize("name, seed", [("clutter", 0), ("doorways", 7), ("paper-fig3", 1)])
+def test_culled_echo_is_the_echo(name, seed):
+    """The filter's expected echoes with each sensor's shapes culled to those the cloud can echo
+    (kernels.cone_echo_culled, the default from CULL_MIN_POSES poses) read what the loop over every
+    shape (kernels.cone_echo) reads, bit for bit: the filter's own clouds of a closed loop, wider
+    clouds around them and around random poses, some inside obstacles, every sensor or some.
+    Caught (each planted once): the critical angles of the whole map passed with the culled shapes
+    (a shape's index is no longer its angle's); the range cull without the origins' spread radius;
+    the behind test without the cone's half-angle (every axis within 90 deg of the mean axis)."""
+    sonar, world, clouds = _filter_clouds(name, seed, 160, 8)
+    crit, edge_range, blind = sonar.echo
+    x0, x1, y0, y1 = world.bounds()
+    rng = np.random.default_rng(9)
+    cases = [(c, None) for c in clouds]
+    for k in range(160):
+        spread = (0.02, 0.1, 0.5, 2.0)[k % 4]
+        if k % 2:
+            centre = clouds[k % len(clouds)].mean(axis=0)
+        else:
+            centre = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-4, 4)])
+        n = int(rng.choice([32, 200, 1000]))
+        sensors = rng.random(sonar.n) < 0.7 if k % 3 == 0 else None
+        cases.append((centre + rng.normal(0.0, [spread, spread, (0.05, 0.3, 1.0, 3.0)[k % 4]], (n, 3)), sensors))
+        turn = rng.uniform(1.0, 1.5)                      # headings up to 57-86 deg either side: the behind test's edge
+        cases.append((centre + np.column_stack([rng.normal(0.0, 0.05, (n, 2)), rng.uniform(-turn, turn, n)]), None))
+    differ = 0
+    for poses, sensors in cases:
+        use = np.ones(sonar.n, bool) if sensors is None else sensors
+        cols = [np.ascontiguousarray(poses[:, i]) for i in range(3)]
+        args = (sonar.x[use], sonar.y[use], sonar.bearing[use], sonar.half_angle, world.rects, world.circles, crit,
+                sonar.max_range, edge_range, blind)
+        want, got = np.empty((len(poses), int(use.sum()))), np.empty((len(poses), int(use.sum())))
+        kernels.cone_echo(*cols, *args, want)
+        kernels.cone_echo_culled(*cols, *args, got)
+        assert np.array_equal(got, want)
+        assert np.array_equal(sonar.read(world, poses, sensors=sensors), want)      # the filter's path
+        cone = sonar.with_cone("exact")
+        cone.echo = None
+        differ += int((np.abs(cone.read(world, poses, sensors=sensors) - want) > 1e-9).sum())
+    assert differ > 0                                     # the echoes are not the plain cone's

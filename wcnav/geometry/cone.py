@@ -17,6 +17,7 @@ from wcnav.geometry.kernels import (
     cone,
     cone_culled,
     cone_echo,
+    cone_echo_culled,
     cone_echo_parallel,
     cone_parallel,
     cone_view,
@@ -24,6 +25,10 @@ from wcnav.geometry.kernels import (
     reduce_min,
 )
 from wcnav.geometry.map import Map
+
+# A cloud's cast (from kernels.CULL_MIN_POSES poses) reads each sensor's shapes culled to those the
+# cloud can read (False: every shape, kernels.cone / cone_echo, their reference; the same readings).
+CULLED = True
 
 
 class ConeView:
@@ -107,16 +112,18 @@ class Sonar:
         if self.cone == "exact":
             use = np.ones(self.n, bool) if sensors is None else np.asarray(sensors, bool)
             n = int(use.sum())
-            out = np.empty((poses.shape[0], n)) if out is None else out[:, :n]
+            p = poses.shape[0]
+            out = np.empty((p, n)) if out is None else out[:, :n]
             if self.echo is not None:
                 crit, edge_range, blind = self.echo
-                echo = cone_echo_parallel if poses.shape[0] >= PARALLEL_MIN_POSES else cone_echo
+                echo = (cone_echo_parallel if p >= PARALLEL_MIN_POSES
+                        else cone_echo_culled if p >= CULL_MIN_POSES and CULLED else cone_echo)
                 echo(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
                      np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
                      self.half_angle, world.rects, world.circles, crit, self.max_range, edge_range, blind, out)
                 return out
-            p = poses.shape[0]
-            kernel = cone_parallel if p >= PARALLEL_MIN_POSES else cone_culled if p >= CULL_MIN_POSES else cone
+            kernel = (cone_parallel if p >= PARALLEL_MIN_POSES
+                      else cone_culled if p >= CULL_MIN_POSES and CULLED else cone)
             kernel(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
                    np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
                    self.half_angle, world.rects, world.circles, self.max_range, out)

@@ -251,10 +251,11 @@ CULL_MARGIN = 1e-6     # m: a culled shape is this much beyond what any reading 
 
 
 @numba.njit(cache=True)
-def _visible_shapes(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_range):
-    """The shapes one sensor can read from any pose of a cloud (a conservative superset, in map
-    order): a shape is left out when it is beyond the maximum range of every sensor origin of the
-    cloud (its distance from the origins' centroid, less their spread radius), or behind every
+def _visible(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_range):
+    """Which shapes one sensor can read from any pose of a cloud (a conservative superset; masks of
+    the rectangles and of the circles): a shape is left out when it is beyond the maximum range of
+    every sensor origin of the cloud (its distance from the origins' centroid, less their spread
+    radius), or behind every
     cone (all its points behind the plane, at the origins' spread radius behind their centroid,
     perpendicular to the cloud's mean axis, when every cone's edge is within 90 deg of that axis),
     each by ``CULL_MARGIN``. Such a shape is one :func:`_cone_one` leaves out too: every
@@ -273,21 +274,19 @@ def _visible_shapes(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_
         as_ += s[i] * cbj + c[i] * sbj
     gx /= n
     gy /= n
-    rho = 0.0
+    rho2 = 0.0
     for i in range(n):
-        rho = max(rho, math.hypot(ox[i] - gx, oy[i] - gy))
-    rho = rho * (1.0 + 1e-9) + CULL_MARGIN
+        rho2 = max(rho2, (ox[i] - gx) ** 2 + (oy[i] - gy) ** 2)
+    rho = math.sqrt(rho2) * (1.0 + 1e-9) + CULL_MARGIN
     norm = math.hypot(ac, as_)
-    behind = norm > 0.0
+    behind = norm > 0.0 and half < 0.5 * math.pi - 1e-6
     if behind:
         ac /= norm
         as_ /= norm
-        spread = 0.0                                      # the largest angle of an axis from the mean axis
+        least = 1.0                                       # the least cosine of an axis to the mean axis
         for i in range(n):
-            a = c[i] * cbj - s[i] * sbj
-            b = s[i] * cbj + c[i] * sbj
-            spread = max(spread, abs(math.atan2(a * as_ - b * ac, a * ac + b * as_)))
-        behind = spread + half < 0.5 * math.pi - 1e-6
+            least = min(least, (c[i] * cbj - s[i] * sbj) * ac + (s[i] * cbj + c[i] * sbj) * as_)
+        behind = least > math.sin(half + 1e-6)            # every axis within 90 deg - half - 1e-6 of it
     reach = max_range + rho + CULL_MARGIN
     keep_r = np.zeros(rects.shape[0], np.bool_)
     for k in range(rects.shape[0]):
@@ -311,6 +310,13 @@ def _visible_shapes(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_
         if behind and dx * ac + dy * as_ + r < -rho - CULL_MARGIN:
             continue
         keep_c[k] = True
+    return keep_r, keep_c
+
+
+@numba.njit(cache=True)
+def _visible_shapes(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_range):
+    """The shapes of :func:`_visible`, in map order."""
+    keep_r, keep_c = _visible(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_range)
     return rects[keep_r], circles[keep_c]
 
 
@@ -570,6 +576,35 @@ def cone_echo(px, py, pth, sx, sy, bearing, half, rects, circles, critical, max_
         for j in range(sx.shape[0]):
             out[i, j] = _echo_one(px[i] + c * sx[j] - s * sy[j], py[i] + s * sx[j] + c * sy[j], pth[i] + bearing[j],
                                   half, tan_half, rects, circles, critical, max_range, edge_range, blind)
+
+
+@numba.njit(cache=True)
+def cone_echo_culled(px, py, pth, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range, blind,
+                     out):
+    """:func:`cone_echo` for a cloud of poses (the particle filter's): per sensor, only the shapes
+    it can echo from some pose of the cloud (:func:`_visible`: a shape beyond the maximum range
+    or behind the cone has no nearest point in the sector and no edge-ray hit within range), in
+    map order and with their critical angles, through the same :func:`_echo_one` — the same
+    readings, bit for bit (tests/test_agent_kernels.py)."""
+    tan_half = math.tan(half)
+    cb, sb = _trig(bearing)
+    c = np.empty(px.shape[0])
+    s = np.empty(px.shape[0])
+    for i in range(px.shape[0]):
+        c[i] = math.cos(pth[i])
+        s[i] = math.sin(pth[i])
+    n_r = rects.shape[0]
+    crit = np.full(n_r + circles.shape[0], -np.inf)      # a shape without a critical angle: no edge echo
+    m = min(crit.shape[0], critical.shape[0])
+    crit[:m] = critical[:m]
+    for j in range(sx.shape[0]):
+        keep_r, keep_c = _visible(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
+        crit_j = np.concatenate((crit[:n_r][keep_r], crit[n_r:][keep_c]))
+        r_j, c_j = rects[keep_r], circles[keep_c]
+        for i in range(px.shape[0]):
+            out[i, j] = _echo_one(px[i] + c[i] * sx[j] - s[i] * sy[j], py[i] + s[i] * sx[j] + c[i] * sy[j],
+                                  pth[i] + bearing[j], half, tan_half, r_j, c_j, crit_j, max_range, edge_range,
+                                  blind)
 
 
 @numba.njit(cache=True, parallel=True)
