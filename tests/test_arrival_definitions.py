@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from wcnav import config, geometry
-from wcnav.agent.arrival import ArrivalCheck, landmark_heading
+from wcnav.agent.arrival import ArrivalCheck, MapAgreement, landmark_heading
 
 
 @pytest.fixture(scope="module")
@@ -118,3 +118,43 @@ def test_an_echo_exactly_at_max_range_minus_margin_is_not_a_landmark():
         assert sonar.read(known, np.zeros((1, 3)))[0, 0] == face - 0.5
         found[face] = landmark_heading(sonar, known, (0.0, 0.0, 0.0))
     assert found[4.0] is None and found[3.99] == 0.0
+
+
+def one_sensor_box(face):
+    """One sensor on the chair's axis 0.5 m ahead of it, one box whose face is ``face`` m ahead of
+    the axle: at pose (x, 0, 0) the exact cone reads face - 0.5 - x (the geometry, by hand)."""
+    sc = config.load_scenario("paper-fig3", {
+        "sensors.layout": [{"name": "f", "x": 0.5, "y": 0.0, "bearing": 0.0}], "sensors.cone_half_angle": 0.2,
+        "obstacles": [{"kind": "box", "center": [face + 0.25, 0.0], "size": [0.5, 0.5], "yaw": 0.0}]})
+    return geometry.Sonar.from_config(sc.sensors), geometry.Map.from_obstacles(sc.obstacles)
+
+
+def test_the_map_agreement_is_the_share_of_the_windows_echoes_within_tolerance_at_their_estimates():
+    """Box face 3 m ahead: the map expects 2.5 m at (0, 0, 0) and 2.1 m at (0.4, 0, 0). Six
+    echoes of 2.5 m at the right estimate agree, four at the estimate 0.4 m off do not (0.4 > 0.3
+    m), a person's echo at 1.5 m (1 m short) does not, one of 2.2 m at the estimate 0.4 m off
+    does (0.1 m); a max-range reading and a sensor that did not fire are not counted: 7 of 12.
+    The window keeps the last ``window`` steps; fewer echoes than ``fewest``: not judged (1).
+    Bugs caught (planted): only the echoes that read farther than expected counted as
+    disagreeing (the person's short echo agrees: 8 of 12), the estimate of the last step used for
+    the whole window (every echo compared at (0.4, 0, 0))."""
+    sonar, known = one_sensor_box(3.0)
+    a = MapAgreement(sonar, known, window=20, tolerance=0.3, fewest=8)
+    right, off = np.array([0.0, 0.0, 0.0]), np.array([0.4, 0.0, 0.0])
+    for _ in range(6):
+        a.add([2.5], [True], right)
+    for _ in range(4):
+        a.add([2.5], [True], off)
+    a.add([1.5], [True], right)
+    a.add([2.2], [True], off)
+    a.add([sonar.max_range], [True], right)
+    a.add([1.0], [False], off)
+    assert a.share() == (7 / 12, 12)
+    b = MapAgreement(sonar, known, window=3, tolerance=0.3, fewest=2)
+    for pose in (off, off, right, right, right):
+        b.add([2.5], [True], pose)
+    assert b.share() == (1.0, 3)
+    c = MapAgreement(sonar, known, window=20, tolerance=0.3, fewest=8)
+    for _ in range(7):
+        c.add([1.0], [True], right)
+    assert c.share() == (1.0, 7)

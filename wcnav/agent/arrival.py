@@ -11,10 +11,21 @@ spot towards the nearest heading at which its sonars should see the known map (a
 it while the filter updates, and drives on if the corrected estimate is no longer at the target.
 If it is still uncertain after ``lost_time`` seconds it stops without declaring arrival, and says
 so (``lost: ...``).
+
+A belief can also be sure and wrong (among people the filter may follow a person's echo: the
+spread stays small while the heading is tens of degrees off). :class:`MapAgreement` is a
+consistency test of the estimate against the readings (an innovation test): of the echoes of
+the last ``agreement_window`` seconds, the share that the known map explains at that step's
+estimate — within ``agreement_tolerance`` of the range it expects there (the filter's expected
+reading). Below ``agreement`` arrival is withheld as for the spread, and said so. Counting only
+the echoes that read *farther* than the map expects (which no unknown obstacle can cause) was
+tried first and missed the traced crossing seeds: a belief that followed a person explains the
+person's echo by a wall and the true walls' echoes as short ones (docs/people.md).
 """
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -35,6 +46,36 @@ def landmark_heading(sonar: geometry.Sonar, known: geometry.Map, pose, candidate
     return None if not len(seen) else float(th + turns[order][seen[0]])
 
 
+class MapAgreement:
+    """The share of the recent echoes the known map explains at the estimate (module docstring).
+    Each step's fresh echoes and estimate are kept; the expected ranges are cast only
+    when asked (at the believed target)."""
+
+    def __init__(self, sonar: geometry.Sonar, known: geometry.Map, window: int, tolerance: float, fewest: int):
+        self.sonar, self.known, self.tolerance, self.fewest = sonar, known, float(tolerance), int(fewest)
+        self._steps: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=max(int(window), 1))
+
+    def reset(self) -> None:
+        self._steps.clear()
+
+    def add(self, ranges, fresh, estimate) -> None:
+        """One step's readings (``fresh``: the sensors that fired) at its estimate."""
+        echo = np.asarray(fresh, bool) & (np.asarray(ranges, float) < self.sonar.max_range)
+        if echo.any():
+            self._steps.append((np.asarray(ranges, float)[echo], echo, np.asarray(estimate, float).copy()))
+
+    def share(self) -> tuple[float, int]:
+        """(share of the window's echoes that agree, number of echoes); (1, n) below ``fewest``."""
+        n = sum(len(z) for z, _, _ in self._steps)
+        if n < self.fewest:
+            return 1.0, n
+        poses = np.array([p for _, _, p in self._steps])
+        expected = self.sonar.read(self.known, poses)
+        agree = sum(int(np.sum(np.abs(z - expected[i, echo]) <= self.tolerance))
+                    for i, (z, echo, _) in enumerate(self._steps))
+        return agree / n, n
+
+
 class ArrivalCheck:
     """Withhold arrival while the estimate is more uncertain than the tolerance (module docstring)."""
 
@@ -50,22 +91,23 @@ class ArrivalCheck:
     def certain(self, position_std: float) -> bool:
         return position_std <= self.tolerance
 
-    def withhold(self, t: float, position_std: float, sonar, known, estimate) -> tuple[float, list[str]]:
+    def withhold(self, t: float, position_std: float, sonar, known, estimate,
+                 reason: str | None = None) -> tuple[float, list[str]]:
         """The yaw rate (rad/s) while arrival is withheld at ``t``, and the events: ``turn_rate``
         towards the landmark heading the short way round, 0 (hold still) within 0.1 rad of it, with
-        no landmark, and from ``lost_time`` after the first withholding on (lost)."""
+        no landmark, and from ``lost_time`` after the first withholding on (lost). ``reason``: why,
+        if not the spread (the map agreement's)."""
         events = []
+        why = reason or f"position std {position_std:.2f} m > tolerance {self.tolerance:.2f} m"
         if self.since is None:
             self.since = t
             self.heading = landmark_heading(sonar, known, estimate)
-            events.append(f"arrival withheld: position std {position_std:.2f} m > tolerance "
-                          f"{self.tolerance:.2f} m" + (", turning to a landmark" if self.heading is not None
+            events.append(f"arrival withheld: {why}" + (", turning to a landmark" if self.heading is not None
                                                        else ", no landmark in sonar range"))
         if t - self.since >= self.lost_time:
             if not self.lost:
                 self.lost = True
-                events.append(f"lost: position std {position_std:.2f} m after {self.lost_time:g} s; "
-                              "arrival not declared")
+                events.append(f"lost: {why} after {self.lost_time:g} s; arrival not declared")
             return 0.0, events
         if self.heading is None:
             return 0.0, events

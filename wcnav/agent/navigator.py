@@ -20,10 +20,10 @@ from numpy.typing import NDArray
 from wcnav import config, geometry
 from wcnav.agent import doors, dvz, echoes, route
 from wcnav.agent.arbiter import TurnArbiter
-from wcnav.agent.arrival import ArrivalCheck
+from wcnav.agent.arrival import ArrivalCheck, MapAgreement
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
-from wcnav.agent.localizers.particle import ParticleLocalizer
+from wcnav.agent.localizers.particle import ParticleLocalizer, sonar_echoes
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
 from wcnav.agent.perception import RangePerception, recent_echoes
@@ -72,6 +72,11 @@ class Navigator:
                         if self.monitor is not None and self.cfg.safety.arbiter else None)
         self.arrival = (ArrivalCheck(spec.target.tolerance, self.cfg.safety.lost_time)
                         if self.cfg.safety.enabled and self.cfg.safety.arrival_check else None)
+        sc = self.cfg.safety
+        self.agreement = (MapAgreement(self._expected_sonar(spec), self.known_map,
+                                       round(sc.agreement_window / self.cfg.control_period), sc.agreement_tolerance,
+                                       sc.agreement_echoes)
+                          if self.arrival is not None and sc.agreement > 0.0 else None)
         self.sightings = (Sightings(self.cfg.replan_memory, self.cfg.replan_cell, self.cfg.replan_reach)
                           if self.cfg.route and self.monitor is not None and self.cfg.replan
                           and self.cfg.replan_memory > 0 else None)
@@ -120,6 +125,8 @@ class Navigator:
             self.arbiter.reset()
         if self.arrival is not None:
             self.arrival.reset()
+        if self.agreement is not None:
+            self.agreement.reset()
         if self.sightings is not None:
             self.sightings.reset()
         self._t = 0.0
@@ -244,11 +251,15 @@ class Navigator:
             self.goal_index += 1
         d_goal = float(np.hypot(*(self.target - self.estimate[:2]))) if self.final_goal else np.inf
         at_target = d_goal <= self.cfg.stop_radius
+        if self.agreement is not None:
+            self.agreement.add(obs["ranges"], fresh, self.estimate)
         if self.arrival is not None and not self.done:
             if at_target:
                 pos_std = self._uncertainty()[0]
-                if not self.arrival.certain(pos_std):          # at the target only if it knows it
-                    r, events = self.arrival.withhold(t, pos_std, self.sonar, self.known_map, self.estimate)
+                reason = self._disagreement()
+                if not self.arrival.certain(pos_std) or reason is not None:   # at the target only if it knows it
+                    r, events = self.arrival.withhold(t, pos_std, self.sonar, self.known_map, self.estimate,
+                                                      reason if self.arrival.certain(pos_std) else None)
                     self.events += events
                     self._set_mode(LOCALIZE)
                     if timestep.last():
@@ -576,6 +587,22 @@ class Navigator:
         pos_std, heading_std = self._uncertainty()
         return self.monitor.pivot_free(side, self.estimate, self.odometry.pose,  # type: ignore[union-attr]
                                        pos_std, heading_std)
+
+    def _expected_sonar(self, spec: AgentSpec) -> geometry.Sonar:
+        """The readings the map agreement expects: the filter's (the ultrasonic echo with
+        ``localization.expected = "sensor"``), else the exact cone."""
+        if self.cfg.localization.expected == "sensor" and spec.sensors.model == "ultrasonic":
+            return sonar_echoes(self.sonar, spec.sensors, spec.known_map)
+        return self.sonar
+
+    def _disagreement(self) -> str | None:
+        """Why the readings do not agree with the map at the estimate (:class:`MapAgreement`), or None."""
+        if self.agreement is None:
+            return None
+        share, n = self.agreement.share()
+        if share >= self.cfg.safety.agreement:
+            return None
+        return f"{share:.0%} of {n} echoes agree with the map at the estimate < {self.cfg.safety.agreement:.0%}"
 
     def _uncertainty(self) -> tuple[float, float]:
         """:func:`wcnav.agent.safety.uncertainty` of the localizer's telemetry, once per step and

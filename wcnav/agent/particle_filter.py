@@ -17,6 +17,7 @@ below N_th. Weights are kept as logarithms so that products do not underflow.
 """
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 
@@ -137,6 +138,43 @@ def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_ran
     return mx
 
 
+@numba.njit(cache=True)
+def _weigh_beam_blur(ranges, narrow, wide, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, gated, log_w, w):
+    """:func:`_weigh_beam` with each reading's likelihood the mean of Table 6.1 at the expected
+    ranges of the narrowed and the widened cone, (p(z | z*_narrow) + p(z | z*_wide)) / 2: the
+    cone's half-angle uncertain by +-edge_blur, integrated by a two-point rule
+    (:meth:`ParticleFilter.update`)."""
+    n, k = narrow.shape
+    mx = -np.inf
+    for i in range(n):
+        acc = 0.0
+        for j in range(k):
+            if not gated[j]:
+                p = _beam_p(ranges[j], narrow[i, j], z_hit, z_short, z_max, z_rand, sigma, lam, max_range)
+                if wide[i, j] != narrow[i, j]:
+                    p = 0.5 * (p + _beam_p(ranges[j], wide[i, j], z_hit, z_short, z_max, z_rand, sigma, lam,
+                                           max_range))
+                acc += math.log(p + 1e-300)
+        log_w[i] += acc
+        mx = max(mx, log_w[i])
+    for i in range(n):
+        log_w[i] -= mx
+        w[i] = math.exp(log_w[i])
+    return mx
+
+
+def blurred_cones(sonar, blur: float):
+    """The sonar's cone narrowed and widened by ``blur`` (rad): the two cones of the soft edge
+    (``beam.edge_blur``), or None when it is off (0) or the sonar is not the ultrasonic echo model
+    (an ideal cone's edge is sharp)."""
+    if blur <= 0.0 or getattr(sonar, "echo", None) is None:
+        return None
+    narrow, wide = copy.copy(sonar), copy.copy(sonar)
+    narrow.half_angle = max(sonar.half_angle - blur, 1e-6)
+    wide.half_angle = min(sonar.half_angle + blur, 0.5 * math.pi - 1e-6)
+    return narrow, wide
+
+
 def short_probability(z: np.ndarray, z_star: np.ndarray, weights: np.ndarray, beam, max_range: float) -> np.ndarray:
     """The gate's P_short of each reading (:func:`_beam_terms`, the filter's kernel): ``z`` (k,),
     ``z_star`` (P, k) the expected ranges of P particles of normalized ``weights`` (P,)."""
@@ -219,6 +257,8 @@ class ParticleFilter:
         if free is not None and footprint is None:
             raise ValueError("agent.localization.free_space: the particle filter needs the chair's footprint")
         self._free_poly = None if free is None else free_space_polygon(footprint, free)
+        self._blur = blurred_cones(sonar, cfg.beam.edge_blur) if cfg.likelihood == "beam" else None
+        self._wide = None if self._blur is None else np.empty((self.n, sonar.n))
         self.reset(pose0)
 
     def reset(self, pose0):
@@ -270,7 +310,11 @@ class ParticleFilter:
             return False
         if self._free_poly is not None:
             self._map_prior()
-        pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
+        if self._blur is None:
+            pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
+        else:                                        # the soft edge: the narrowed and the widened cone
+            pred = self._blur[0].read(self.map, self.particles, self._rays, self._pred, sensors=use)
+            wide = self._blur[1].read(self.map, self.particles, self._rays, self._wide, sensors=use)
         w = self._w
         if self.cfg.likelihood == "beam":
             b = self.cfg.beam
@@ -279,11 +323,19 @@ class ParticleFilter:
                 w[:] = self.weights                  # the prior the gate's P_short is taken over
                 p_short = _beam_terms(ranges[use], pred, w, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit,
                                       b.lambda_short, self.sonar.max_range)
+                if self._blur is not None:           # over both cones
+                    p_short = 0.5 * (p_short + _beam_terms(ranges[use], wide, w, b.z_hit, b.z_short, b.z_max,
+                                                           b.z_rand, b.sigma_hit, b.lambda_short,
+                                                           self.sonar.max_range))
                 gated = p_short > b.short_gate       # Fox, Burgard & Thrun's distance filter (JAIR 11, 1999)
                 if b.skip_error_threshold is not None:
                     gated = self._beam_skip(gated, b.skip_error_threshold)
-            shift = _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit,
-                                b.lambda_short, self.sonar.max_range, gated, self.log_w, w)
+            if self._blur is None:
+                shift = _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit,
+                                    b.lambda_short, self.sonar.max_range, gated, self.log_w, w)
+            else:
+                shift = _weigh_beam_blur(ranges[use], pred, wide, b.z_hit, b.z_short, b.z_max, b.z_rand,
+                                         b.sigma_hit, b.lambda_short, self.sonar.max_range, gated, self.log_w, w)
             self.gated = int(gated.sum())
             self.updated = self.gated < len(gated)
             k = len(gated) - self.gated

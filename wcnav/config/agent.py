@@ -77,6 +77,10 @@ class BeamModel(Strict):
                           "belief is) and the update uses every reading; unset: off")
     skip_window: Annotated[int, Field(ge=1, le=1000)] = Field(
         8, description="fresh readings (the current update's and those before) the fallback's fraction is taken over")
+    edge_blur: Annotated[float, Field(ge=0, lt=0.5)] = Field(
+        0.1, description="rad; with the ultrasonic expected echo (expected = sensor), a reading's likelihood is the "
+                          "mean of those with the cone's half-angle narrowed and widened by this (its edge is not "
+                          "sharp: an echo at the edge is expected or not within the particles' spread); 0: one sharp cone")
 
     @model_validator(mode="after")
     def _weights(self):
@@ -210,6 +214,15 @@ class Safety(Strict):
     memory_cell: NonNeg = Field(0.05, description="m; echoes = arc: one remembered point per cell of this size")
     lost_time: PosFloat = Field(20.0, description="s arrival may stay withheld (looking for a landmark) before "
                                                   "the chair stops, lost, without declaring it")
+    agreement: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.0, description="declare arrival only while at least this share of the recent echoes agree with the known "
+                          "map at the estimate (within agreement_tolerance of its expected reading: a confidently "
+                          "wrong belief, wcnav.agent.arrival); 0: off")
+    agreement_window: PosFloat = Field(3.0, description="s of fresh readings the agreement is taken over")
+    agreement_tolerance: PosFloat = Field(0.3, description="m an echo may differ from the map's range at the estimate "
+                                                           "and still agree")
+    agreement_echoes: Annotated[int, Field(ge=1, le=10_000)] = Field(
+        8, description="fewest echoes in the window to judge the agreement by (fewer: not judged)")
 
 
 class Doors(Strict):

@@ -14,10 +14,12 @@ from pydantic import ValidationError
 
 from wcnav import paths
 from wcnav.config import families
-from wcnav.config.agent import AgentSettings, BeamModel
+from wcnav.config.agent import AgentSettings, BeamModel, Safety
 from wcnav.config.base import ConfigError, one_line
 from wcnav.config.scenario import NAVIGATION_CRITERIA, MetricsParams, Scenario
 from wcnav.config.suite import Suite
+
+AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_echoes")
 
 
 def parse_value(text: str) -> Any:
@@ -137,7 +139,8 @@ def config_hash(scenario: Scenario) -> str:
     defaults, the navigation ``[pass]`` criteria while unset, an empty ``floor.regions``, and
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
     while empty or unset, ``agent.localization.free_space``, ``.recovery`` and
-    ``.beam.skip_error_threshold`` while unset, and ``beam.skip_window`` at its default (they came later too)."""
+    ``.beam.skip_error_threshold`` while unset, ``beam.skip_window``, ``beam.edge_blur`` and
+    ``safety.agreement*`` at their defaults (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -159,6 +162,12 @@ def config_hash(scenario: Scenario) -> str:
         del beam["skip_error_threshold"]
     if beam["skip_window"] == BeamModel.model_fields["skip_window"].default:
         del beam["skip_window"]
+    if beam["edge_blur"] == BeamModel.model_fields["edge_blur"].default:   # the soft edge came later too
+        del beam["edge_blur"]
+    safety = data["agent"]["safety"]
+    for k in AGREEMENT:                                  # the arrival's map agreement came later too
+        if safety[k] == Safety.model_fields[k].default:
+            del safety[k]
     for k in ("people", "behaviour"):
         if data.get("generator") and data["generator"].get(k) is None:
             data["generator"].pop(k, None)
