@@ -78,9 +78,10 @@ class BeamModel(Strict):
     skip_window: Annotated[int, Field(ge=1, le=1000)] = Field(
         8, description="fresh readings (the current update's and those before) the fallback's fraction is taken over")
     edge_blur: Annotated[float, Field(ge=0, lt=0.5)] = Field(
-        0.1, description="rad; with the ultrasonic expected echo (expected = sensor), a reading's likelihood is the "
+        0.0, description="rad; with the ultrasonic expected echo (expected = sensor), a reading's likelihood is the "
                           "mean of those with the cone's half-angle narrowed and widened by this (its edge is not "
-                          "sharp: an echo at the edge is expected or not within the particles' spread); 0: one sharp cone")
+                          "sharp: an echo at the edge is expected or not within the particles' spread); 0: one sharp "
+                          "cone (0.1 tried: docs/sensors.md)")
 
     @model_validator(mode="after")
     def _weights(self):
