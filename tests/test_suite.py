@@ -387,3 +387,25 @@ def test_ctrl_c_stops_the_suite_keeps_what_finished_and_leaves_no_process(tmp_pa
     while (left := session_processes(proc.pid)) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert left == []
+
+
+def test_dask_workers_fork_from_the_warm_server():
+    """A LocalCluster's workers are forked from the suite's warm server, as the local backend's
+    processes are (wcnav.execution.warm imported: the world, the agent and their compiled kernels
+    loaded before the first run), not spawned cold to import them again at their first run. In a
+    fresh process, so that no earlier suite's server is already up. Caught (each planted once): the
+    warm preload set before Dask's own (Dask replaces it); Dask's default start method (spawn)."""
+    pytest.importorskip("dask.distributed")
+    probe = textwrap.dedent("""
+        import sys
+        from wcnav.execution.executors import make_executor
+        if __name__ == "__main__":
+            ex, close = make_executor("dask", 1, None)
+            try:
+                print(ex.submit(lambda: "wcnav.execution.warm" in sys.modules).result(timeout=300))
+            finally:
+                close()
+    """)
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == "True"

@@ -84,6 +84,15 @@ def _child(conn, fn, args):
         conn.close()
 
 
+def warm_server(first: tuple[str, ...] = ()):
+    """The ``forkserver`` context whose server (started at its first process, one per suite's
+    process) imports ``first`` and then ``wcnav.execution.warm``: a process forked from it starts
+    with the world, the agent and their compiled kernels loaded."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload([*first, "wcnav.execution.warm"])
+    return ctx
+
+
 class Processes(cf.Executor):
     """A process per run, forked from a warm server, at most ``jobs`` at once.
 
@@ -94,8 +103,7 @@ class Processes(cf.Executor):
 
     def __init__(self, jobs: int, timeout: float | None = None):
         self._timeout = timeout
-        self._ctx = multiprocessing.get_context("forkserver")
-        self._ctx.set_forkserver_preload(["wcnav.execution.warm"])
+        self._ctx = warm_server()
         self._threads = cf.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="wcnav-run")
         self._live: set = set()
         self._lock = threading.Lock()
@@ -191,9 +199,16 @@ def make_executor(backend: str, jobs: int, scheduler: str | None, tls: dict | No
                                          f"({type(e).__name__}: {e})") from None
             return client.get_executor(pure=False), client.close
         # a lost worker is a KilledWorker at once (our retries count the attempts), and a worker
-        # holds only the run it carries out (so that a death takes no other run with it)
+        # holds only the run it carries out (so that a death takes no other run with it); workers
+        # fork from the warm server, as the local backend's runs do, instead of each spawning an
+        # interpreter that imports Dask, then the world and the agent, and loads every compiled
+        # kernel again at its first run (docs/performance.md, round 4)
         with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                              "distributed.scheduler.worker-saturation": 1.0}):
+                              "distributed.scheduler.worker-saturation": 1.0,
+                              "distributed.worker.multiprocessing-method": "forkserver"}):
+            from distributed.utils import get_mp_context
+            get_mp_context()                             # Dask's own preload first, then the warm one
+            warm_server(("distributed",))
             cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                    dashboard_address=None)
         client = Client(cluster)
