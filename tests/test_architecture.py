@@ -122,6 +122,8 @@ def test_no_import_cycle_among_modules():
 DEFERRED = {
     "wcnav": "the package root is the public API (load, make_agent, run): importing any wcnav module must not "
              "import MuJoCo, which must first see MUJOCO_GL",
+    "wcnav.agent.stacks": "the Kalman agents' filters (agent.localizers.kalman) import filterpy and scipy.stats, 67 MB "
+                          "of a run's memory: imported when such an agent is built, not by the other agents' runs",
 }
 
 

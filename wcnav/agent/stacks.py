@@ -5,7 +5,7 @@ switch) on each localizer — the paper's particle filter (``paper``), filterpy'
 from __future__ import annotations
 
 from wcnav.agent.localizers.dead_reckoning import DeadReckoning
-from wcnav.agent.localizers.kalman import EKFLocalizer, KalmanParams, UKFLocalizer
+from wcnav.agent.localizers.kalman_params import KalmanParams
 from wcnav.agent.navigator import Navigator
 from wcnav.agent.protocol import AgentSpec
 from wcnav.agent.registry import NoParams, validate_params
@@ -18,20 +18,24 @@ def paper(spec: AgentSpec, seed: int = 0) -> Navigator:
     return Navigator(spec, seed=seed)
 
 
-def _on_kalman(spec: AgentSpec, seed: int, cls: type[EKFLocalizer] | type[UKFLocalizer]) -> Navigator:
+def _on_kalman(spec: AgentSpec, seed: int, name: str) -> Navigator:
+    # filterpy and scipy.stats imported here: the other agents' runs do without them (67 MB)
+    from wcnav.agent.localizers import kalman
+
     params = validate_params(KalmanParams, spec)
+    cls: type[kalman.EKFLocalizer] | type[kalman.UKFLocalizer] = getattr(kalman, name)
     return Navigator(spec, seed=seed, localizer=lambda s: cls.from_spec(s, params))
 
 
 def paper_ekf(spec: AgentSpec, seed: int = 0) -> Navigator:
     """Agent ``paper-ekf``: the paper's controllers (fuzzy go-to-goal, DVZ, hysteresis) on the
     EKF's estimate; ``[agent.params]`` are :class:`KalmanParams`."""
-    return _on_kalman(spec, seed, EKFLocalizer)
+    return _on_kalman(spec, seed, "EKFLocalizer")
 
 
 def paper_ukf(spec: AgentSpec, seed: int = 0) -> Navigator:
     """Agent ``paper-ukf``: the paper's controllers on the UKF's estimate."""
-    return _on_kalman(spec, seed, UKFLocalizer)
+    return _on_kalman(spec, seed, "UKFLocalizer")
 
 
 def odometry(spec: AgentSpec, seed: int = 0) -> Navigator:

@@ -10,7 +10,7 @@ finite, positive-definite covariance are left out.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from wcnav.agent.kinematics import wrap
 
@@ -20,8 +20,14 @@ LEVEL = 0.95
 
 def chi2_interval(dof: float, level: float = LEVEL) -> tuple[float, float]:
     """The two-sided ``level`` interval of chi-square(dof)."""
-    lo, hi = chi2.ppf([(1.0 - level) / 2.0, (1.0 + level) / 2.0], dof)
-    return float(lo), float(hi)
+    return chi2_quantile((1.0 - level) / 2.0, dof), chi2_quantile((1.0 + level) / 2.0, dof)
+
+
+def chi2_quantile(p: float, dof: float) -> float:
+    """The ``p`` quantile of chi-square(dof), 2 P^-1(dof/2, p) with P the regularized lower incomplete
+    gamma function: ``scipy.stats.chi2.ppf``'s own formula, through ``scipy.special`` alone (a run
+    does not import ``scipy.stats``: 67 MB of the process, docs/performance.md)."""
+    return float(2.0 * gammaincinv(dof / 2.0, p))
 
 
 def anees_bounds(n_steps: int, dim: int = DIM, level: float = LEVEL) -> tuple[float, float]:

@@ -1,18 +1,23 @@
 """Figures: the trajectory like the paper's Figure 5 (truth, odometry red, filter green)."""
 from __future__ import annotations
 
-import matplotlib
 import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Circle, Polygon  # noqa: E402
+from wcnav import geometry
+from wcnav.metrics import people as people_metrics
 
-from wcnav import geometry  # noqa: E402
-from wcnav.metrics import people as people_metrics  # noqa: E402
+
+def _pyplot():
+    """pyplot on the Agg backend, imported at first use: a run that does not plot does without
+    matplotlib (25 MB of its memory, docs/performance.md)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def draw_map(ax, scenario):
+    from matplotlib.patches import Circle, Polygon
     for ob in scenario.obstacles:
         style = dict(facecolor="0.55" if ob.known else "none", edgecolor="0.25",
                      hatch=None if ob.known else "///", lw=0.8)
@@ -35,6 +40,7 @@ def draw_zone(ax, pose, zone, **kw):
 def draw_people(ax, a, scenario, fp) -> None:
     """The people's paths (thin), where they ended (hollow), and everyone at the chair's closest
     approach to a person (filled, with the chair's footprint then)."""
+    from matplotlib.patches import Circle, Polygon
     people = np.asarray(a.get("people", ()), float)
     if people.ndim != 3 or not len(people):
         return
@@ -54,6 +60,8 @@ def draw_people(ax, a, scenario, fp) -> None:
 
 
 def trajectory(trace, scenario, path, title: str = "", extra=None):
+    from matplotlib.patches import Circle, Polygon
+    plt = _pyplot()
     a = trace.arrays()
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_map(ax, scenario)

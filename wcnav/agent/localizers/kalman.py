@@ -34,39 +34,16 @@ from typing import TYPE_CHECKING, Any, Self
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field
-from scipy.stats import chi2
 
 from wcnav import geometry
 from wcnav.agent.kinematics import wrap
 from wcnav.agent.localizers.dead_reckoning import Prediction
+from wcnav.agent.localizers.kalman_params import KalmanParams
 from wcnav.agent.protocol import AgentSpec, Array, LocalizerTelemetry
 from wcnav.agent.range_model import RangeModel
 
 if TYPE_CHECKING:
     from wcnav import config
-
-
-class KalmanParams(BaseModel):
-    """``[agent.params]`` of the ``paper-ekf`` / ``paper-ukf`` agents."""
-    model_config = ConfigDict(extra="forbid")
-    gate_probability: float = Field(
-        0.99, gt=0, le=1, description="an echo is used when y^2/S is within this chi-square(1) quantile (1: no gate)")
-    jacobian: str = Field("analytic", pattern="^(analytic|central)$",
-                          description="EKF range Jacobian: the hit surface's normal, or central differences")
-    lost_window: int = Field(20, ge=1, description="the last this many control steps with echoes ...")
-    lost_fraction: float = Field(0.5, gt=0, le=1, description="... in which more than this fraction of the echoes "
-                                                            "fell outside the gate: the filter reports itself lost")
-    range_std: float = Field(0.3, gt=0, description="m, std of the range model's error, R = range_std^2 I: the sonar's "
-                                                "noise, the cone's ray spacing and the linearization (docs/estimators.md)")
-    ukf_alpha: float = Field(0.5, gt=0, le=1, description="UKF: Merwe's alpha (sigma-point spread)")
-    ukf_beta: float = Field(2.0, ge=0, description="UKF: Merwe's beta (2: optimal for a Gaussian)")
-    ukf_kappa: float = Field(0.0, description="UKF: Merwe's kappa")
-
-    @property
-    def gate(self) -> float:
-        """The chi-square(1) bound on y^2 / S."""
-        return math.inf if self.gate_probability >= 1.0 else float(chi2.ppf(self.gate_probability, 1))
 
 
 def residual_x(a: ArrayLike, b: ArrayLike) -> Array:
