@@ -7,6 +7,7 @@ pf_update_ms            one measurement update (exact cones, likelihood, normali
                         have different origins) on the same map compiled in MuJoCo
 physics_overhead        closed-loop paper-fig5 physics run (1000 particles) over a bare mj_step
                         loop for the same model and number of physics steps; with and without logs
+                        (after one whole untimed run, the two alternated twice, the least of each)
 kinematic_rtf           simulated seconds per wall second, kinematic world, full agent
 suite_speedup_2_jobs    an 8-run suite, --jobs 1 over --jobs 2; against two_process_speedup_limit,
                         the speedup of the same kind of runs in two independent processes at once
@@ -37,7 +38,8 @@ mcap_mb_per_sim_minute  size of that run's log per simulated minute
 physics_overhead_monitor
                         a clutter room (seed 0: the family's defaults, collision monitor and route
                         on, ultrasonic sonar) in physics with logs, over a bare mj_step loop for
-                        the same model and number of physics steps; _no_log without logs
+                        the same model and number of physics steps; _no_log without logs (timed
+                        as physics_overhead)
 world_step_over_mujoco  the physics world's control step alone (env.step of a clutter room, seed 0,
                         ultrasonic sonar, wheel commands scripted: no agent) over 50 bare mj_step of
                         the same model driven the same way from the same start; each the least
@@ -88,6 +90,28 @@ def best_of(fn, repeat: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def log_pair(sc, seed: int, out: Path) -> tuple[dict, dict]:
+    """The wall time of one physics run of ``sc`` with the log and without, after the same warm-up:
+    a whole run with the log first (untimed), so that neither timed run pays a compiled kernel
+    loaded (or, with a cold numba cache, compiled) on first use, nor the log's imports; then the
+    two alternated, log / no log / no log / log, the least of each. (The 0.5 s warm-up of before
+    reached only some kernels' signatures: in a clutter room the echo kernel and the likelihood
+    on all four sensors at once are first used later, so the first timed run, the log's, paid it: loaded from
+    the numba cache, or compiled with a cold one.) Returns ({True: wall, False: wall}, the log
+    run's result)."""
+    import wcnav
+
+    wcnav.run(sc, seed=seed, engine="physics", out=out / "warm", log=True, plot=False)
+    walls = {True: float("inf"), False: float("inf")}
+    result: dict = {}
+    for k, log in enumerate((True, False, False, True)):
+        t0 = time.perf_counter()
+        r = wcnav.run(sc, seed=seed, engine="physics", out=out / f"run{k}", log=log, plot=False)
+        walls[log] = min(walls[log], time.perf_counter() - t0)
+        result = r if log else result
+    return walls, result
 
 
 def bench_pf(repeat: int) -> dict:
@@ -158,15 +182,9 @@ def bench_physics(tmp: Path) -> dict:
     from wcnav.config import load_scenario
 
     sc = load_scenario("paper-fig5")
-    # first use loads compiled kernels and imports the log's stack: not timed
-    wcnav.run(sc, seed=0, engine="physics", out=tmp / "phys-warm", log=True, plot=False, overrides={"time_limit": 0.5})
-    t0 = time.perf_counter()
-    r_log = wcnav.run(sc, seed=0, engine="physics", out=tmp / "phys-log", log=True, plot=False)
-    wall_log = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    r_nolog = wcnav.run(sc, seed=0, engine="physics", out=tmp / "phys-nolog", log=False, plot=False)
-    wall_nolog = time.perf_counter() - t0
-    n_steps = int(round(r_log["metrics"]["sim_time_s"] / sc.physics.timestep))
+    walls, r = log_pair(sc, 0, tmp / "phys")
+    wall_log, wall_nolog = walls[True], walls[False]
+    n_steps = int(round(r["metrics"]["sim_time_s"] / sc.physics.timestep))
 
     env = wcnav.load(sc, engine="physics", seed=0)
     env.reset()
@@ -181,7 +199,7 @@ def bench_physics(tmp: Path) -> dict:
     return {"physics_overhead": wall_log / wall_bare, "physics_overhead_no_log": wall_nolog / wall_bare,
             "physics_run_wall_s": wall_log, "physics_run_no_log_wall_s": wall_nolog,
             "bare_mj_step_wall_s": wall_bare, "physics_steps": n_steps,
-            "physics_rtf": r_nolog["metrics"]["sim_time_s"] / wall_nolog}
+            "physics_rtf": r["metrics"]["sim_time_s"] / wall_nolog}
 
 
 def bench_terrain(repeat: int) -> dict:
@@ -462,13 +480,7 @@ def bench_physics_monitor(tmp: Path) -> dict:
     from wcnav.config import load_scenario
 
     sc = load_scenario("clutter", seed=0)
-    wcnav.run("clutter", seed=0, engine="physics", out=tmp / "mon-warm", log=True, plot=False,
-              overrides={"time_limit": 0.5})
-    walls = {}
-    for log in (True, False):
-        t0 = time.perf_counter()
-        r = wcnav.run("clutter", seed=0, engine="physics", out=tmp / f"mon-{log}", log=log, plot=False)
-        walls[log] = time.perf_counter() - t0
+    walls, r = log_pair(sc, 0, tmp / "mon")
     n_steps = int(round(r["metrics"]["sim_time_s"] / sc.physics.timestep))
     env = wcnav.load(sc, engine="physics", seed=0)
     env.reset()
