@@ -1,5 +1,5 @@
-"""The bench's log figures are fair (bench/run.py ``log_pair``, docs/performance.md "Round 4: the
-log and memory"): after its warm-up, neither timed run, with the log or without, is the first to use
+"""The bench's log figures are fair (bench/run.py ``log_pair``, docs/performance.md "Round 4
+(2026-12-24): the log and memory"): after its warm-up, neither timed run, with the log or without, is the first to use
 a compiled kernel, so the log's ratio is not the cost of loading (or, with a cold numba cache,
 compiling) a kernel the warm-up did not reach."""
 from __future__ import annotations

@@ -1,5 +1,6 @@
-"""A run's memory (docs/performance.md, "Round 4: the log and memory"): what a run that does not
-need them does not import, and the chi-square quantile the run's metrics take without scipy.stats."""
+"""A run's memory (docs/performance.md, "Round 4 (2026-12-24): the log and memory"): what a run
+that does not need them does not import, and the chi-square quantile the run's metrics take
+without scipy.stats."""
 from __future__ import annotations
 
 import json
