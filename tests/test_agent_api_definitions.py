@@ -205,3 +205,25 @@ def test_agent_spec_from_scenario_copies_so_the_scenario_is_left_alone():
     assert spec.known_map[0] is not sc.obstacles[0] and spec.start is not sc.start
     assert spec.sensors is not sc.sensors and spec.agent is not sc.agent
     assert isinstance(spec.known_map[0], config.Cylinder)
+
+
+def test_only_the_wcnav_agents_group_names_agents(tmp_path, monkeypatch):
+    """An installed distribution's entry points in other groups (sorting before and after
+    ``wcnav.agents``) are no agents; its ``wcnav.agents`` ones are, with the distribution's version.
+    Kills ``ep.group == GROUP`` -> ``>=`` / ``<=``, and the loop over a distribution's entry points
+    dropped."""
+    dist = tmp_path / "wcnav_api_groups-2.0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-api-groups\nVersion: 2.0.1\n")
+    (dist / "entry_points.txt").write_text("[aaa.plugins]\nbefore-agents = agent_fixtures:blind\n"
+                                           "[wcnav.agents]\napi-groups = agent_fixtures:blind\n"
+                                           "[wcnav.zzz]\nafter-agents = agent_fixtures:blind\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    names = registry.names()
+    assert names["api-groups"] == "agent_fixtures:blind"
+    assert "before-agents" not in names and "after-agents" not in names
+    assert registry.info("api-groups").as_dict() == {"kind": "api-groups", "entry_point": "agent_fixtures:blind",
+                                                     "source": "entry point", "version": "2.0.1"}
+    for other in ("before-agents", "after-agents"):
+        with pytest.raises(registry.AgentError, match="no agent"):
+            registry.info(other)
