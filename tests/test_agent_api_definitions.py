@@ -227,3 +227,20 @@ def test_only_the_wcnav_agents_group_names_agents(tmp_path, monkeypatch):
     for other in ("before-agents", "after-agents"):
         with pytest.raises(registry.AgentError, match="no agent"):
             registry.info(other)
+
+
+def test_a_distribution_with_malformed_entry_points_is_skipped_not_fatal(tmp_path, monkeypatch):
+    """An unrelated distribution whose entry_points.txt cannot be parsed (a line without ``=``:
+    importlib.metadata raises TypeError) is skipped; the other distributions' agents are still found.
+    Kills _entry_points' ``except Exception`` replaced by another exception type."""
+    bad = tmp_path / "wcnav_api_bad_ep-1.0.dist-info"
+    bad.mkdir()
+    (bad / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-api-bad-ep\nVersion: 1.0\n")
+    (bad / "entry_points.txt").write_text("[wcnav.agents]\na line without an equals sign\n")
+    good = tmp_path / "wcnav_api_good_ep-1.0.dist-info"
+    good.mkdir()
+    (good / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-api-good-ep\nVersion: 1.0\n")
+    (good / "entry_points.txt").write_text("[wcnav.agents]\napi-good = agent_fixtures:blind\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert registry.names()["api-good"] == "agent_fixtures:blind"
+    assert registry.info("paper").source == "shipped"
