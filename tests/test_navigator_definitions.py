@@ -282,3 +282,28 @@ def test_the_monitor_remembers_unexplained_echoes_as_axis_points_or_as_arcs(kind
         (s, _), (ox, oy) = echo[k], origins[k]
         off_axis.append(abs(math.remainder(math.atan2(py - oy, px - ox) - th0 - s.bearing, 2 * math.pi)))
     assert max(off_axis) > 0.5 * sc.sensors.cone_half_angle
+
+
+def test_echoes_the_known_map_explains_are_not_remembered_and_an_unknown_one_is():
+    """safety.echoes = "axis": an echo is remembered only if it is nearer than the known map's range
+    (from the estimate) by more than ``safety.explained``. Beside a known box and an unknown cylinder,
+    after one step the memory holds the cylinder's echoes only: each remembered point is nearer to the
+    cylinder than to the box. Kills ``ranges < expected - explained`` -> ``+ explained``."""
+    from wcnav.world.kinematic import KinematicWorld
+    obstacles = [{"kind": "box", "center": [1.6, -0.2], "size": [0.6, 0.6], "known": True},
+                 {"kind": "cylinder", "center": [-0.2, 1.4], "radius": 0.25, "known": False}]
+    sc = load_scenario("paper-fig3", {"obstacles": obstacles, "sensors.range_noise_std": 0.0,
+                                      "chair.errors.initial_pose_std": [0.0, 0.0, 0.0],
+                                      "agent.safety.echoes": "axis"})
+    env, nav = KinematicWorld(sc, seed=0), Navigator(AgentSpec.from_scenario(sc), seed=0)
+    ts = env.reset()
+    raw = np.asarray(ts.observation["ranges"], float)
+    expected = nav.sonar.read(nav.known_map, nav.start)[0]
+    box_echo = (raw < sc.sensors.max_range) & (np.abs(raw - expected) < 1e-6)
+    assert box_echo.any()                      # the box is seen, and the map explains it
+    nav(ts)
+    mem = nav.monitor.memory[:, :2]
+    assert len(mem) > 0
+    d_cyl = np.hypot(mem[:, 0] + 0.2, mem[:, 1] - 1.4) - 0.25
+    d_box = nav.known_map.points_distance(mem)
+    assert (d_cyl < d_box).all() and (d_cyl < 0.05).all()
