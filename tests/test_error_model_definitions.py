@@ -120,3 +120,30 @@ def test_the_analysis_fits_on_even_seeds_tests_on_odd_and_chooses_by_classes_the
     assert analysis.choose([a, b]) is a                    # classes first
     d = result(2, True, 3.0)
     assert analysis.choose([c, d]) is d                    # then the lower NLL
+
+
+def test_a_umbmark_squares_return_error_is_the_same_in_the_start_frame_whatever_the_start_heading():
+    """UMBmark's return error (true - odometry) is given in the start frame: the kinematic world with
+    a radius and track error, no noise, is the same square turned, so the start-frame error of a
+    square started at heading 0, 1 and -2.5 rad is one vector. Kills the rotation's ``-s * d[0]`` ->
+    ``-s * d[-1]`` (the heading error in the y term: invisible at a start heading of 0)."""
+    from wcnav.calibration import umbmark
+    from wcnav.config import load_scenario
+    errors = []
+    for th0 in (0.0, 1.0, -2.5):
+        sc = load_scenario("paper-fig3", {"obstacles": [], "chair.errors.left_radius_scale": 1.01,
+                                          "chair.errors.right_radius_scale": 0.995, "chair.errors.track_scale": 1.02,
+                                          "start": {"x": 0.0, "y": 0.0, "theta": th0}, "time_limit": 200.0})
+        errors.append(umbmark.square_run(sc, "cw", 1.0, 0, "kinematic", (1.0, 1.0, 1.0), {}).error)
+    assert np.abs(errors[0][:2]).min() > 1e-4 and abs(errors[0][2]) > 1e-3     # a real error to turn
+    np.testing.assert_allclose(errors[1], errors[0], atol=1e-9)
+    np.testing.assert_allclose(errors[2], errors[0], atol=1e-9)
+
+
+def test_the_odometry_checks_defaults_are_valid_values_of_their_own_fields():
+    """Every default of ``wcnav odometry``'s configuration passes its own field's validation (pydantic
+    does not check defaults): the default configuration, dumped and read back, is itself. Kills a default
+    moved out of its field's range (``arc_speeds`` 0.2 -> -0.8 for a list of positive floats)."""
+    from wcnav.calibration.odometry.config import OdometryConfig, load_config
+    for cfg in (OdometryConfig(), load_config(None, {})):      # the model's own defaults, the shipped file's
+        assert OdometryConfig.model_validate(cfg.model_dump()) == cfg
