@@ -307,3 +307,21 @@ def test_echoes_the_known_map_explains_are_not_remembered_and_an_unknown_one_is(
     d_cyl = np.hypot(mem[:, 0] + 0.2, mem[:, 1] - 1.4) - 0.25
     d_box = nav.known_map.points_distance(mem)
     assert (d_cyl < d_box).all() and (d_cyl < 0.05).all()
+
+
+def test_only_readings_taken_this_period_enter_the_dvz_memory():
+    """_obstacle_points (agent.dvz.memory_time > 0): of this step's echoes only the fresh ones (the
+    sensors that fired since the last step) are added to the DVZ's memory; without a ``fresh`` mask,
+    every echo. Kills ``p.memory_time > 0`` -> ``== 0`` in the fresh guard (stale readings remembered)."""
+    nav = navigator(**{"agent.safety.enabled": False})
+    assert nav.cfg.dvz.memory_time > 0
+    n = nav.sonar.n
+    ranges = np.full(n, 0.8)
+    fresh = np.arange(n) % 3 == 0
+    nav._explained = np.zeros(n, bool)
+    nav._memory = np.zeros((0, 4))
+    nav._obstacle_points(ranges, 0.0, fresh)
+    assert len(nav._memory) == int(fresh.sum())
+    nav._memory = np.zeros((0, 4))
+    nav._obstacle_points(ranges, 0.0)
+    assert len(nav._memory) == n
