@@ -134,3 +134,34 @@ def test_the_what_if_summary_counts_commands_modes_and_deltas(tmp_path):
     res = replay.what_if(rp, tmp_path / "out2")
     assert res["commands_identical"] is True and res["first_command_divergence_s"] is None
     assert res["mode_agreement"] is None
+
+
+def test_the_what_if_plot_draws_each_track_where_it_is(tmp_path, monkeypatch):
+    """plot(): the logged ground truth, odometry and estimate and the replayed estimate, each drawn as
+    its own x against its own y. Kills the logged odometry's ``[:, 1]`` -> ``[:, 0]`` (x against x)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.axes import Axes
+    drawn = {}
+    real = Axes.plot
+
+    def record(ax, *args, **kw):
+        if "label" in kw and len(args) >= 2:
+            drawn[kw["label"]] = (np.asarray(args[0], float), np.asarray(args[1], float))
+        return real(ax, *args, **kw)
+
+    monkeypatch.setattr(Axes, "plot", record)
+    n = 6
+    tracks = {"ground truth (logged)": [(0.1 * k, 1.0 + 0.2 * k, 0.0) for k in range(n)],
+              "odometry (logged)": [(0.1 * k, 2.0 - 0.3 * k, 0.0) for k in range(n)],
+              "estimate (logged)": [(0.2 * k, 0.5 * k, 0.0) for k in range(n)],
+              "estimate (replayed)": [(0.3 * k, -0.4 * k, 0.0) for k in range(n)]}
+    rp = replay.Replay(log=None, scenario=load_scenario("paper-fig3"), seed=0, overrides={})
+    rp.t = [0.1 * k for k in range(n)]
+    rp.truth, rp.logged_odometry = tracks["ground truth (logged)"], tracks["odometry (logged)"]
+    rp.logged_estimate, rp.estimate = tracks["estimate (logged)"], tracks["estimate (replayed)"]
+    replay.plot(rp, tmp_path / "whatif.png")
+    for label, track in tracks.items():
+        xy = np.asarray(track)[:, :2]
+        np.testing.assert_array_equal(drawn[label][0], xy[:, 0])
+        np.testing.assert_array_equal(drawn[label][1], xy[:, 1])
