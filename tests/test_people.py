@@ -15,6 +15,7 @@ from shapely.geometry import Point, Polygon
 import wcnav
 from wcnav import config, geometry
 from wcnav.world import people
+from wcnav.world.kinematic import KinematicWorld
 
 FOOTPRINT = (-0.30, 0.75, -0.33, 0.33)
 
@@ -56,8 +57,10 @@ def test_the_total_force_on_a_person_in_a_known_configuration():
     """Person a at (0, 0) walking at (1, 0) towards (10, 0) with v0 = 1.2; b standing at (1, 0.5)
     (scripted, still waiting); b at (-1, 0.2) behind a, standing; a wall whose face is 0.95 m
     below a. By hand: the goal term (1.2 - 1)/0.5 along x; each person's repulsion at the disc
-    gap (|r| - 0.5), weight 1 in front and 0.5 behind; the wall's at |d| - 0.25.
-    Seen to fail with the view weight not applied, with C = 0.3 and without the gap."""
+    gap (|r| - 0.5), weight 1 in front and 0.5 behind; the wall's and the chair's from a's centre
+    (H&M's eq. 5 for point pedestrians: not at the disc's edge, d - 0.25, as before issue 31's
+    fourth round). Seen to fail with the view weight not applied, with C = 0.3, without the gap,
+    and with the borders' distance taken from the disc's edge again."""
     walls = [config.Wall(start=(-5.0, -1.0), end=(15.0, -1.0), thickness=0.1)]
     ps = [config.Person(start=(0.0, 0.0), route=[(10.0, 0.0)], behaviour="social", speed=1.2),
           config.Person(start=(1.0, 0.5), route=[(1.0, 3.0)], delay=100.0),
@@ -73,11 +76,11 @@ def test_the_total_force_on_a_person_in_a_known_configuration():
     want = np.array([(1.2 - 1.0) / TAU, 0.0])
     want += 1.0 * repulsion(np.array([-1.0, -0.5]))                    # b in front: in view
     want += C * repulsion(np.array([1.0, -0.2]))                       # behind: outside 200 deg
-    want += np.array([0.0, U0 / R * math.exp(-(0.95 - 0.25) / R)])
+    want += np.array([0.0, U0 / R * math.exp(-0.95 / R)])
     assert np.allclose(f, want, rtol=1e-12, atol=1e-12)
     # the chair is a border: its footprint's nearest point, 0.4 m from a's centre
     f_chair = crowd.forces(chair_pose=(-1.15, 0.0, 0.0))[0]          # footprint front edge at x = -0.4
-    assert np.allclose(f_chair - f, [U0 / R * math.exp(-(0.4 - 0.25) / R), 0.0], rtol=1e-9)
+    assert np.allclose(f_chair - f, [U0 / R * math.exp(-0.4 / R), 0.0], rtol=1e-9)
 
 
 def test_the_compiled_forces_are_the_numpy_definition():
@@ -119,6 +122,37 @@ def test_two_social_people_walking_towards_each_other_in_a_corridor_pass_without
         closest = min(closest, float(np.hypot(*(crowd.pos[0] - crowd.pos[1]))))
     assert closest > 0.5
     assert crowd.pos[0, 0] > 9.0 and crowd.pos[1, 0] < 1.0
+
+
+def _past_a_standing_chair(y_chair, seed):
+    """Social people of hallway-people (a 2 m corridor, 1.85 m between the walls' faces) and a
+    chair standing (zero wheel speeds) at ``y_chair`` across it: how many of them get past it in
+    40 s."""
+    sc = config.load_scenario("hallway-people", {"generator.behaviour": "social", "time_limit": 40.0}, seed=seed)
+    data = sc.model_dump(by_alias=True, mode="json")
+    data["start"]["y"] = y_chair
+    world = KinematicWorld(config.scenario_from_dict(data, "standing chair"), seed=seed)
+    world.reset()
+    ends = [p.route[-1][0] for p in world.scenario.people]
+    got = [False] * len(ends)
+    ts = None
+    while ts is None or not ts.last():
+        ts = world.step(np.zeros(2))
+        for i, p in enumerate(world.ground_truth().people):
+            got[i] = got[i] or (p[0] < -1.0 if ends[i] < 0.0 else p[0] > 1.5)   # beyond the chair
+    assert world.ground_truth().collisions_people == 0
+    return sum(got)
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_in_a_2m_corridor_people_pass_a_chair_that_keeps_right_and_not_one_in_the_middle(seed):
+    """The geometry of hallway-people: a 0.66 m chair in the middle leaves 0.6 m on either side
+    (a 0.5 m person, and the borders' repulsion) and nobody passes; standing 0.1 m from the right
+    wall it leaves 1.19 m on its left, and every person passes it, those walking towards it and
+    those overtaking it. Seen to fail (nobody passes the chair at the side) with the borders'
+    force taken from the disc's edge, as before issue 31's fourth round."""
+    assert _past_a_standing_chair(0.0, seed) == 0
+    assert _past_a_standing_chair(-0.925 + 0.33 + 0.1, seed) == 3
 
 
 def test_a_scripted_person_walks_the_route_at_its_speed_and_back():

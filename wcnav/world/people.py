@@ -23,12 +23,17 @@ its start through its route; ``repeat`` closes it into a cycle (``loop``: back t
 
   Two changes for people who are discs, not points (H&M's pedestrians are points: with their
   sigma, two of them pass 0.3-0.45 m apart centre to centre, and 0.25 m discs would overlap):
-  the distances are between the discs' edges — r_ab is replaced by r'_ab = r_ab - (r_a + r_b)
-  r_ab/|r_ab| (eq. 4 at r'_ab) and |r_aB| by |r_aB| - r_a, the gap at least :data:`MIN_GAP` —
+  the distance between two people is between the discs' edges — r_ab is replaced by
+  r'_ab = r_ab - (r_a + r_b) r_ab/|r_ab| (eq. 4 at r'_ab), the gap at least :data:`MIN_GAP` —
   as in the body-size model of Helbing, Farkas & Vicsek (Nature 407, 487, 2000); and the
   fluctuation term of eq. (1), which H&M leave unquantified, is a seeded Gaussian acceleration
   of :data:`FLUCTUATION` m/s^2 per axis, drawn every step, that breaks exact symmetry (two people
   meeting exactly head on would otherwise stop face to face for ever).
+
+  The borders' force (eq. 5) is H&M's as published, from the person's centre: U0 and R are theirs
+  for point pedestrians, and taken from the disc's edge they held every person 0.25 m further
+  off every border than H&M's — in a 2 m corridor no social person could pass a chair standing
+  against its right wall (issue 31, fourth round; tests/test_people.py). Contact is the discs'.
 
 A person without a ``speed`` draws one from the paper's distribution (clipped to 0.5-2.0 m/s)
 from a stream of the run's seed of its own, so the world's other random draws do not change.
@@ -252,13 +257,12 @@ class Crowd:
             f_ab[np.arange(self.n), np.arange(self.n)] = 0.0
             w = view_weight(e[:, None, :], -f_ab)
             f += (w[..., None] * f_ab).sum(axis=1)
-        r = self.radius[:, None]
-        if len(self.map.rects):
-            f += border_force(gap(p[:, None, :] - nearest_on_rects(p, self.map.rects), r)).sum(axis=1)
+        if len(self.map.rects):                                              # eq. 5, from the centre
+            f += border_force(p[:, None, :] - nearest_on_rects(p, self.map.rects)).sum(axis=1)
         if len(self.map.circles):
-            f += border_force(gap(p[:, None, :] - nearest_on_circles(p, self.map.circles), r)).sum(axis=1)
+            f += border_force(p[:, None, :] - nearest_on_circles(p, self.map.circles)).sum(axis=1)
         if chair_pose is not None:
-            f += border_force(gap(p - self.chair_nearest(chair_pose), self.radius))
+            f += border_force(p - self.chair_nearest(chair_pose))
         return f
 
     def _chair_row(self, chair_pose) -> np.ndarray:
@@ -327,25 +331,24 @@ def _move_social(pos, vel, f, noise, v0, social):
 
 
 @numba.njit(cache=True, inline="always")
-def _border(px, py, qx, qy, r, f):
-    """f += f_aB of eq. 5 at the gap from the disc (radius r) at p to the border point q."""
+def _border(px, py, qx, qy, f):
+    """f += f_aB of eq. 5 from the border point q to the person's centre p."""
     dx, dy = px - qx, py - qy
     n = math.sqrt(dx * dx + dy * dy)
     if n <= 0.0:
         return
-    g = max(n - r, MIN_GAP)
-    mag = U0_BORDER / R_BORDER * math.exp(-g / R_BORDER)
+    mag = U0_BORDER / R_BORDER * math.exp(-n / R_BORDER)
     f[0] += mag * dx / n
     f[1] += mag * dy / n
 
 
 @numba.njit(cache=True, inline="always")
-def _rect_border(px, py, row, r, f):
+def _rect_border(px, py, row, f):
     dx, dy = px - row[0], py - row[1]
     c, s = row[4], row[5]
     lx = min(max(c * dx + s * dy, -row[2]), row[2])
     ly = min(max(-s * dx + c * dy, -row[3]), row[3])
-    _border(px, py, row[0] + c * lx - s * ly, row[1] + s * lx + c * ly, r, f)
+    _border(px, py, row[0] + c * lx - s * ly, row[1] + s * lx + c * ly, f)
 
 
 @numba.njit(cache=True)
@@ -400,14 +403,14 @@ def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circle
             f[0] += w * fx
             f[1] += w * fy
         for q in range(rects.shape[0]):
-            _rect_border(pos[i, 0], pos[i, 1], rects[q], radius[i], f)
+            _rect_border(pos[i, 0], pos[i, 1], rects[q], f)
         for q in range(circles.shape[0]):
             cx, cy = pos[i, 0] - circles[q, 0], pos[i, 1] - circles[q, 1]
             nc = math.sqrt(cx * cx + cy * cy)
             scale = min(circles[q, 2] / nc, 1.0) if nc > 0.0 else 1.0
-            _border(pos[i, 0], pos[i, 1], circles[q, 0] + cx * scale, circles[q, 1] + cy * scale, radius[i], f)
+            _border(pos[i, 0], pos[i, 1], circles[q, 0] + cx * scale, circles[q, 1] + cy * scale, f)
         if has_chair:
-            _rect_border(pos[i, 0], pos[i, 1], chair, radius[i], f)
+            _rect_border(pos[i, 0], pos[i, 1], chair, f)
         out[i, 0], out[i, 1] = f[0], f[1]
 
 
