@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcnav import config, geometry
-from wcnav.agent import doors, dvz, echoes, route
+from wcnav.agent import doors, dvz, echoes, lane, route
 from wcnav.agent.arbiter import TurnArbiter
 from wcnav.agent.arrival import ArrivalCheck
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
@@ -58,6 +58,11 @@ class Navigator:
         goals: list[Point] = [(w[0], w[1]) for w in spec.waypoints] + [(spec.target.x, spec.target.y)]
         if self.cfg.route:
             goals = self._route(goals)
+        self._lane_ends: set[Point] = set()       # the goals that end a lane (wcnav.agent.lane)
+        if self.cfg.lane.enabled:
+            ln = self.cfg.lane
+            goals, self._lane_ends = lane.keep_right(self.known_map, (spec.start.x, spec.start.y), goals,
+                                                     self.half_width, ln.wall_gap, ln.corridor, ln.lead)
         self.doors: list[doors.Door] = []
         if self.cfg.safety.enabled and self.cfg.doors.enabled:
             goals = self._door_goals(goals)
@@ -104,6 +109,8 @@ class Navigator:
         self._leaving: doors.Door | None = None
         self._replanned_at = -math.inf
         self._anchor: tuple[float, np.ndarray] | None = None
+        self._updated_at: Array | None = None     # odometry pose of the last sonar update (update_min)
+        self._yield_since: float | None = None    # the chair stands in its lane since (lane.yield_time)
         self.goals = list(self._goals0)           # a re-plan changed them
         self.u = 0.0
         self.r = 0.0
@@ -131,6 +138,11 @@ class Navigator:
     def target(self) -> np.ndarray:
         """The current goal: the next waypoint, or the target."""
         return self.goals[self.goal_index]
+
+    @property
+    def _in_lane(self) -> bool:
+        """Is the chair driving a lane (its goal ends one; wcnav.agent.lane)?"""
+        return bool(self._lane_ends) and (float(self.target[0]), float(self.target[1])) in self._lane_ends
 
     @property
     def final_goal(self) -> bool:
@@ -193,7 +205,9 @@ class Navigator:
             self.localizer.predict(dl, dr)
         age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
         fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
-        if fresh.all():
+        if not self._moved_enough():
+            pass                                  # no new place since the last update: no new evidence
+        elif fresh.all():
             self.localizer.update(obs["ranges"])
         else:                                     # some sensors did not fire: their readings are old
             self.localizer.update(obs["ranges"], fresh=fresh)
@@ -279,6 +293,15 @@ class Navigator:
             else:
                 self._below_since = None
 
+        ln = self.cfg.lane
+        if self._in_lane and self.mode == AVOID and ln.yield_time > 0.0:
+            if self._yield_since is None:
+                self._yield_since = t
+                self.events.append("lane: yielding")
+        else:
+            self._yield_since = None
+        yielding = self._yield_since is not None and t - self._yield_since < ln.yield_time
+
         goal = self.target
         if door is not None:                      # pure pursuit of the door's centre line
             s_here = door.frame(self.estimate[0], self.estimate[1])[0]
@@ -286,6 +309,9 @@ class Navigator:
         vl, vr, _, phi = self.fuzzy(self.estimate, goal)
         if door is not None:
             vl, vr = self._through(door, goal)
+        if yielding:                              # keep to the lane, slowly, until it has gone by
+            k = min(1.0, ln.yield_speed / max(abs(0.5 * (vl + vr)), 1e-9))
+            return self._command(k * vl, k * vr, prefer_turn=phi)
         if self.mode == GOAL:
             return self._command(vl, vr, prefer_turn=phi)
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
@@ -464,6 +490,21 @@ class Navigator:
         keep = np.abs(lat) < 0.5 * d.width - self.cfg.doors.margin if len(lat) else np.zeros(0, bool)
         return px[keep], py[keep]
 
+    def _moved_enough(self) -> bool:
+        """``agent.localization.update_min`` (d, a): has the odometry moved d or turned a since the
+        localizer's last sonar update (ROS AMCL's update_min_d / update_min_a)? Then this step's
+        update is due, and its pose is the new reference. Always, when unset (the paper)."""
+        gate = self.cfg.localization.update_min
+        if gate is None:
+            return True
+        pose = self.odometry.pose
+        ref = self._updated_at
+        if (ref is not None and math.hypot(pose[0] - ref[0], pose[1] - ref[1]) < gate[0]
+                and abs(math.remainder(pose[2] - ref[2], 2.0 * math.pi)) < gate[1]):
+            return False
+        self._updated_at = np.array(pose, float)
+        return True
+
     def _echo_points(self, ranges: Array) -> Array:
         """The current echoes on their cones' axes, in the chair frame (N, 2)."""
         ranges = np.asarray(ranges, float)
@@ -517,13 +558,13 @@ class Navigator:
                                            self.cfg.safety.carve_margin, self.cfg.safety.carve_edge_range)
                 if seen.any():
                     self._memory, lx, ly = self._memory[~seen], lx[~seen], ly[~seen]
-            if self.door is not None:
+            if self.door is not None or self._in_lane:     # the zone ignores the map (the monitor guards it)
                 off_map = self._memory[:, 3] == 0.0
                 return lx[off_map], ly[off_map]
             return lx, ly
         cx, cy = echoes.axis_points(self.sonar, ranges, echo).T
         known = self._explained[echo]
-        if self.door is not None:
+        if self.door is not None or self._in_lane:
             return cx[~known], cy[~known]
         return cx, cy
 
@@ -534,7 +575,8 @@ class Navigator:
         u_dot, r_dvz = dvz.control_law(df, u_meas, p)
         u = min(max(u_meas + dt * u_dot, 0.0), p.max_speed)
         r = r_dvz + max(0.0, 1.0 - df.I / p.goal_fade) * r_goal   # the target still pulls, fading with I
-        ahead = self._ranges if self.door is None else np.where(self._explained, self.sonar.max_range, self._ranges)
+        ahead = (self._ranges if self.door is None and not self._in_lane
+                 else np.where(self._explained, self.sonar.max_range, self._ranges))
         if self._blocked(ahead):
             # blocked: stop and turn on the spot. The direction is chosen once — away from the
             # obstacle (the sign of the DVZ yaw rate), else towards the target — and kept until

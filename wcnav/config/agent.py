@@ -133,6 +133,10 @@ class Localization(Strict):
     recovery: Recovery | None = Field(
         None, description="augmented MCL (Table 8.3): when w_fast / w_slow falls, re-draw max(0, 1 - w_fast / w_slow) "
                           "of the particles around the estimate; unset: off")
+    update_min: tuple[NonNeg, NonNeg] | None = Field(
+        None, description="m, rad: update the localizer with the sonar only once the odometry has moved this far or "
+                          "turned this much since its last update (ROS AMCL's update_min_d, update_min_a: readings "
+                          "from one place are not independent evidence); unset: every control step (the paper)")
 
 
 class DVZ(Strict):
@@ -239,6 +243,19 @@ class Doors(Strict):
                                              "inflation); the zone ignores points beyond the half-width minus this")
 
 
+class Lane(Strict):
+    """Keeping to the right of a corridor (wcnav.agent.lane): an addition to the paper, off by default."""
+    enabled: bool = Field(False, description="move each leg of the way that runs along a corridor of the known map "
+                                             "to its right, so that people can pass on the left")
+    wall_gap: NonNeg = Field(0.25, description="m between the chair's right side and the corridor's right wall")
+    corridor: PosFloat = Field(3.0, description="m; a passage across a leg narrower than this is a corridor")
+    lead: PosFloat = Field(1.0, description="m after a leg's start where its lane begins, and before its end where "
+                                            "it ends")
+    yield_time: NonNeg = Field(10.0, description="s the chair keeps to its lane, slowly, while what the map does not "
+                                                 "hold intrudes its zone, before it avoids it (0: never yields)")
+    yield_speed: NonNeg = Field(0.05, description="m/s, most forward speed while it yields")
+
+
 class AgentSettings(Strict):
     """The ``[agent]`` table. ``kind`` chooses the agent (docs/agents.md); ``params`` are its own
     parameters, validated by it. The other fields are the paper agent's and the control period,
@@ -257,6 +274,7 @@ class AgentSettings(Strict):
     dvz: DVZ = Field(default_factory=DVZ)
     safety: Safety = Field(default_factory=Safety, description="collision monitor (an addition to the paper)")
     doors: Doors = Field(default_factory=Doors, description="passing known doors (an addition to the paper)")
+    lane: Lane = Field(default_factory=Lane, description="keeping to the right of a corridor (an addition to the paper)")
     route: bool = Field(False, description="plan a route on the known map at reset and follow it as waypoints "
                                            "(wcnav.agent.route; an addition to the paper)")
     route_clearance: NonNeg = Field(0.15, description="m the route keeps beyond the chair's half-width, at least")

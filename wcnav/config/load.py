@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from wcnav import paths
 from wcnav.config import families
-from wcnav.config.agent import AgentSettings, BeamModel
+from wcnav.config.agent import AgentSettings, BeamModel, Lane
 from wcnav.config.base import ConfigError, one_line
 from wcnav.config.scenario import NAVIGATION_CRITERIA, MetricsParams, Scenario
 from wcnav.config.suite import Suite
@@ -136,8 +136,9 @@ def config_hash(scenario: Scenario) -> str:
     scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
     defaults, the navigation ``[pass]`` criteria while unset, an empty ``floor.regions``, and
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
-    while empty or unset, ``agent.localization.free_space``, ``.recovery`` and
-    ``.beam.skip_error_threshold`` while unset, and ``beam.skip_window`` at its default (they came later too)."""
+    while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
+    ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
+    ``beam.skip_window`` at its default (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -154,6 +155,10 @@ def config_hash(scenario: Scenario) -> str:
         del data["agent"]["localization"]["free_space"]
     if data["agent"]["localization"]["recovery"] is None:   # augmented MCL came later too
         del data["agent"]["localization"]["recovery"]
+    if data["agent"]["localization"]["update_min"] is None:   # the motion gate came later too
+        del data["agent"]["localization"]["update_min"]
+    if data["agent"]["lane"] == Lane().model_dump(mode="json"):   # the lane came later too
+        del data["agent"]["lane"]
     beam = data["agent"]["localization"]["beam"]
     if beam["skip_error_threshold"] is None:             # the gate's fallback came later too
         del beam["skip_error_threshold"]

@@ -1,0 +1,56 @@
+"""Keeping to the right of a corridor (wcnav.agent.lane, agent.lane; docs/people.md): the lane's
+shift against shapely's distance from the leg to the right wall, none in an open room or for a
+door's jambs, and the navigator's goals with the lane entered and left."""
+import math
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString
+
+import wcnav
+from wcnav import config, geometry
+from wcnav.agent import lane
+
+HALF_WIDTH, GAP, CORRIDOR, LEAD = 0.33, 0.25, 3.0, 1.0
+
+
+def _map(name, seed=2001):
+    sc = config.load_scenario(name, {}, seed=seed)
+    return sc, geometry.Map.from_obstacles(sc.obstacles)
+
+
+def test_in_a_corridor_the_lane_keeps_the_chairs_right_side_wall_gap_from_the_right_wall():
+    """hallway-people: shapely's distance from the start-target line to the nearest wall on its
+    right, minus the half-width and the gap, is the shift (to the right: negative). Seen to fail
+    with the left and right rooms swapped (the chair keeps left)."""
+    sc, known = _map("hallway-people")
+    a, b = (sc.start.x, sc.start.y), (sc.target.x, sc.target.y)
+    polys = [shapely.Polygon(p) for p in known.rect_polygons]
+    for y in (0.0, 0.1, -0.1):                    # the leg along the middle, and off it either way
+        leg = LineString([(a[0], y), (b[0], y)])
+        right = min(leg.distance(p) for p in polys if p.centroid.y < sc.start.y - 0.5)   # the leg runs along +x
+        got = lane.offset(known, (a[0], y), (b[0], y), HALF_WIDTH, GAP, CORRIDOR, LEAD)
+        assert math.isclose(got, -(right - HALF_WIDTH - GAP), abs_tol=1e-9)
+    want = lane.offset(known, a, b, HALF_WIDTH, GAP, CORRIDOR, LEAD)
+    goals, ends = lane.keep_right(known, a, [b], HALF_WIDTH, GAP, CORRIDOR, LEAD)
+    assert np.allclose(goals, [(a[0] + LEAD, want), (b[0] - LEAD, want), b])    # entered, left, the target kept
+    assert ends == {goals[1]}
+
+
+def test_no_lane_in_an_open_room_or_through_a_door():
+    """crowd (an 8 m room): no passage narrower than 3 m; crossing: the door's 1.2 m jambs across
+    the way would shift the whole leg by 2 cm, below MIN_SHIFT. Seen to fail (crossing) without
+    MIN_SHIFT."""
+    for name in ("crowd", "crossing"):
+        sc, known = _map(name)
+        a, b = (sc.start.x, sc.start.y), (sc.target.x, sc.target.y)
+        assert lane.offset(known, a, b, HALF_WIDTH, GAP, CORRIDOR, LEAD) == 0.0
+        assert lane.keep_right(known, a, [b], HALF_WIDTH, GAP, CORRIDOR, LEAD) == ([b], set())
+
+
+def test_the_navigator_drives_its_lane_only_when_asked():
+    """Off (the default): the paper's goals; on: the lane's two waypoints before the target."""
+    off = wcnav.make_agent("hallway-people", seed=2001, engine="kinematic")
+    on = wcnav.make_agent("hallway-people", seed=2001, overrides={"agent.lane.enabled": True}, engine="kinematic")
+    assert [tuple(g) for g in off.goals] == [(10.0, 0.0)]
+    assert len(on.goals) == 3 and tuple(on.goals[-1]) == (10.0, 0.0) and on.goals[0][1] < -0.3
