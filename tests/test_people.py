@@ -59,7 +59,7 @@ def test_the_total_force_on_a_person_in_a_known_configuration():
     below a. By hand: the goal term (1.2 - 1)/0.5 along x; each person's repulsion at the disc
     gap (|r| - 0.5), weight 1 in front and 0.5 behind; the wall's and the chair's from a's centre
     (H&M's eq. 5 for point pedestrians: not at the disc's edge, d - 0.25, as before issue 31's
-    fourth round). Seen to fail with the view weight not applied, with C = 0.3, without the gap,
+    fifth round). Seen to fail with the view weight not applied, with C = 0.3, without the gap,
     and with the borders' distance taken from the disc's edge again."""
     walls = [config.Wall(start=(-5.0, -1.0), end=(15.0, -1.0), thickness=0.1)]
     ps = [config.Person(start=(0.0, 0.0), route=[(10.0, 0.0)], behaviour="social", speed=1.2),
@@ -150,7 +150,7 @@ def test_in_a_2m_corridor_people_pass_a_chair_that_keeps_right_and_not_one_in_th
     (a 0.5 m person, and the borders' repulsion) and nobody passes; standing 0.1 m from the right
     wall it leaves 1.19 m on its left, and every person passes it, those walking towards it and
     those overtaking it. Seen to fail (nobody passes the chair at the side) with the borders'
-    force taken from the disc's edge, as before issue 31's fourth round."""
+    force taken from the disc's edge, as before issue 31's fifth round."""
     assert _past_a_standing_chair(0.0, seed) == 0
     assert _past_a_standing_chair(-0.925 + 0.33 + 0.1, seed) == 3
 

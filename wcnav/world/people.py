@@ -33,7 +33,7 @@ its start through its route; ``repeat`` closes it into a cycle (``loop``: back t
   The borders' force (eq. 5) is H&M's as published, from the person's centre: U0 and R are theirs
   for point pedestrians, and taken from the disc's edge they held every person 0.25 m further
   off every border than H&M's — in a 2 m corridor no social person could pass a chair standing
-  against its right wall (issue 31, fourth round; tests/test_people.py). Contact is the discs'.
+  against its right wall (issue 31, fifth round; tests/test_people.py). Contact is the discs'.
 
 A person without a ``speed`` draws one from the paper's distribution (clipped to 0.5-2.0 m/s)
 from a stream of the run's seed of its own, so the world's other random draws do not change.
