@@ -325,3 +325,25 @@ def test_only_readings_taken_this_period_enter_the_dvz_memory():
     nav._memory = np.zeros((0, 4))
     nav._obstacle_points(ranges, 0.0)
     assert len(nav._memory) == n
+
+
+def test_a_chair_that_has_not_moved_for_twice_the_replan_period_replans_as_stuck():
+    """agent.route with re-planning: a chair whose odometry has moved less than ``replan_progress`` for
+    twice ``replan_period`` is stuck and re-plans, even when the way ahead is clear of what it remembers;
+    one that keeps moving is not. Kills the anchor's ``> replan_progress`` -> ``!= replan_progress``
+    (the anchor reset every step: never stuck)."""
+    over = {"agent.route": True, "agent.replan_when_blocked": False}
+    for moving in (False, True):
+        nav = navigator(**over)
+        nav.monitor.memory = np.array([[-3.0, -3.0, 0.0]])      # one remembered echo, far behind
+        period = nav.cfg.replan_period
+        events = []
+        for k in range(int(2 * period / 0.5) + 2):
+            t = 0.5 * k
+            if moving:
+                nav.odometry.pose[:2] = nav.start[:2] + 0.2 * k
+            nav.events = []
+            nav._replan_if_blocked(t)
+            events += nav.events
+        stuck = [e for e in events if e.startswith("route: re-planned") and e.find("(stuck)") > 0]
+        assert bool(stuck) == (not moving), events
