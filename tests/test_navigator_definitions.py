@@ -347,3 +347,20 @@ def test_a_chair_that_has_not_moved_for_twice_the_replan_period_replans_as_stuck
             events += nav.events
         stuck = [e for e in events if e.startswith("route: re-planned") and e.find("(stuck)") > 0]
         assert bool(stuck) == (not moving), events
+
+
+@pytest.mark.parametrize("on_the_way", [False, True])
+def test_a_moving_chair_replans_only_when_a_remembered_echo_touches_the_way_ahead(on_the_way):
+    """replan_when_blocked: a moving chair re-plans when a remembered echo lies within half-width +
+    margin of the way ahead, and not for one far off it. Kills ``d < near`` -> ``d > near``."""
+    nav = navigator(**{"agent.route": True})
+    goal = nav.goals[-1]
+    echo = 0.5 * (nav.start[:2] + goal) if on_the_way else np.array([-3.0, -3.0])
+    nav.monitor.memory = np.array([[echo[0], echo[1], 0.0]])
+    events = []
+    for k in range(int(2 * nav.cfg.replan_period / 0.5) + 2):
+        nav.odometry.pose[:2] = nav.start[:2] + 0.2 * k
+        nav.events = []
+        nav._replan_if_blocked(0.5 * k)
+        events += nav.events
+    assert any(e.startswith("route: re-planned") for e in events) == on_the_way, events
