@@ -364,3 +364,22 @@ def test_a_moving_chair_replans_only_when_a_remembered_echo_touches_the_way_ahea
         nav._replan_if_blocked(0.5 * k)
         events += nav.events
     assert any(e.startswith("route: re-planned") for e in events) == on_the_way, events
+
+
+def test_remembered_echoes_are_placed_in_the_world_with_the_estimate():
+    """_seen(): the monitor's memory (odometry frame) taken into the chair frame at the odometry pose,
+    then into the world at the estimate: p_world = estimate_xy + R(estimate_theta) p_chair. Kills
+    ``c * p[:, 0]`` -> ``c ** p[:, 0]`` (and the like) in that rotation."""
+    nav = navigator(**{"agent.route": True})
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-3, 3, (20, 2))
+    nav.monitor.memory = np.column_stack([pts, np.zeros(20)])
+    nav.odometry.pose[:] = [0.4, -0.2, 0.7]
+    nav.estimate = np.array([1.5, 2.0, -1.1])
+    x, y, th = nav.odometry.pose
+    c, s = math.cos(th), math.sin(th)
+    chair = np.column_stack([c * (pts[:, 0] - x) + s * (pts[:, 1] - y), -s * (pts[:, 0] - x) + c * (pts[:, 1] - y)])
+    ex, ey, et = nav.estimate
+    want = np.column_stack([ex + math.cos(et) * chair[:, 0] - math.sin(et) * chair[:, 1],
+                            ey + math.sin(et) * chair[:, 0] + math.cos(et) * chair[:, 1]])
+    np.testing.assert_allclose(nav._seen(), want, atol=1e-12)
