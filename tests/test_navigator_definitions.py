@@ -325,3 +325,61 @@ def test_only_readings_taken_this_period_enter_the_dvz_memory():
     nav._memory = np.zeros((0, 4))
     nav._obstacle_points(ranges, 0.0)
     assert len(nav._memory) == n
+
+
+def test_a_chair_that_has_not_moved_for_twice_the_replan_period_replans_as_stuck():
+    """agent.route with re-planning: a chair whose odometry has moved less than ``replan_progress`` for
+    twice ``replan_period`` is stuck and re-plans, even when the way ahead is clear of what it remembers;
+    one that keeps moving is not. Kills the anchor's ``> replan_progress`` -> ``!= replan_progress``
+    (the anchor reset every step: never stuck)."""
+    over = {"agent.route": True, "agent.replan_when_blocked": False}
+    for moving in (False, True):
+        nav = navigator(**over)
+        nav.monitor.memory = np.array([[-3.0, -3.0, 0.0]])      # one remembered echo, far behind
+        period = nav.cfg.replan_period
+        events = []
+        for k in range(int(2 * period / 0.5) + 2):
+            t = 0.5 * k
+            if moving:
+                nav.odometry.pose[:2] = nav.start[:2] + 0.2 * k
+            nav.events = []
+            nav._replan_if_blocked(t)
+            events += nav.events
+        stuck = [e for e in events if e.startswith("route: re-planned") and e.find("(stuck)") > 0]
+        assert bool(stuck) == (not moving), events
+
+
+@pytest.mark.parametrize("on_the_way", [False, True])
+def test_a_moving_chair_replans_only_when_a_remembered_echo_touches_the_way_ahead(on_the_way):
+    """replan_when_blocked: a moving chair re-plans when a remembered echo lies within half-width +
+    margin of the way ahead, and not for one far off it. Kills ``d < near`` -> ``d > near``."""
+    nav = navigator(**{"agent.route": True})
+    goal = nav.goals[-1]
+    echo = 0.5 * (nav.start[:2] + goal) if on_the_way else np.array([-3.0, -3.0])
+    nav.monitor.memory = np.array([[echo[0], echo[1], 0.0]])
+    events = []
+    for k in range(int(2 * nav.cfg.replan_period / 0.5) + 2):
+        nav.odometry.pose[:2] = nav.start[:2] + 0.2 * k
+        nav.events = []
+        nav._replan_if_blocked(0.5 * k)
+        events += nav.events
+    assert any(e.startswith("route: re-planned") for e in events) == on_the_way, events
+
+
+def test_remembered_echoes_are_placed_in_the_world_with_the_estimate():
+    """_seen(): the monitor's memory (odometry frame) taken into the chair frame at the odometry pose,
+    then into the world at the estimate: p_world = estimate_xy + R(estimate_theta) p_chair. Kills
+    ``c * p[:, 0]`` -> ``c ** p[:, 0]`` (and the like) in that rotation."""
+    nav = navigator(**{"agent.route": True})
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-3, 3, (20, 2))
+    nav.monitor.memory = np.column_stack([pts, np.zeros(20)])
+    nav.odometry.pose[:] = [0.4, -0.2, 0.7]
+    nav.estimate = np.array([1.5, 2.0, -1.1])
+    x, y, th = nav.odometry.pose
+    c, s = math.cos(th), math.sin(th)
+    chair = np.column_stack([c * (pts[:, 0] - x) + s * (pts[:, 1] - y), -s * (pts[:, 0] - x) + c * (pts[:, 1] - y)])
+    ex, ey, et = nav.estimate
+    want = np.column_stack([ex + math.cos(et) * chair[:, 0] - math.sin(et) * chair[:, 1],
+                            ey + math.sin(et) * chair[:, 0] + math.cos(et) * chair[:, 1]])
+    np.testing.assert_allclose(nav._seen(), want, atol=1e-12)
