@@ -366,6 +366,31 @@ def test_a_moving_chair_replans_only_when_a_remembered_echo_touches_the_way_ahea
     assert any(e.startswith("route: re-planned") for e in events) == on_the_way, events
 
 
+@pytest.mark.parametrize("inside", [False, True])
+def test_the_way_ahead_is_blocked_within_half_width_plus_margin_of_an_echo(inside):
+    """replan_when_blocked: an echo 3 cm inside half-width + margin of the way ahead (shapely's
+    distance to the polyline from the estimate through the remaining goals, cut at
+    ``replan_horizon``) makes the first call re-plan; one 3 cm outside does not. Kills
+    ``half_width + margin`` -> ``half_width / margin`` (the open survivor of docs/testing.md's
+    navigator sample: a way "blocked" by an echo 3 m off it), seen failing with it planted."""
+    from shapely.geometry import LineString, Point
+    from shapely.ops import substring
+
+    nav = navigator(**{"agent.route": True})
+    near = nav.half_width + nav.cfg.safety.margin
+    a, b = np.asarray(nav.estimate[:2]), np.asarray(nav.goals[nav.goal_index])
+    along = (b - a) / np.hypot(*(b - a))
+    mid = a + 0.5 * min(float(np.hypot(*(b - a))), nav.cfg.replan_horizon) * along
+    echo = mid + np.array([-along[1], along[0]]) * (near + (-0.03 if inside else 0.03))
+    way = substring(LineString([tuple(a)] + [tuple(g) for g in nav.goals[nav.goal_index:]]), 0.0,
+                    nav.cfg.replan_horizon)
+    assert (way.distance(Point(*echo)) < near) == inside        # the oracle agrees with the setup
+    nav.monitor.memory = np.array([[echo[0], echo[1], 0.0]])     # odometry frame = world at the start
+    nav.events = []
+    nav._replan_if_blocked(0.0)
+    assert any(e.startswith("route: re-planned") for e in nav.events) == inside, nav.events
+
+
 def test_remembered_echoes_are_placed_in_the_world_with_the_estimate():
     """_seen(): the monitor's memory (odometry frame) taken into the chair frame at the odometry pose,
     then into the world at the estimate: p_world = estimate_xy + R(estimate_theta) p_chair. Kills
