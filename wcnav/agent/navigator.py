@@ -23,7 +23,7 @@ from wcnav.agent.arbiter import TurnArbiter
 from wcnav.agent.arrival import ArrivalCheck, MapAgreement
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
 from wcnav.agent.kinematics import forward, inverse
-from wcnav.agent.localizers.particle import ParticleLocalizer, sonar_echoes
+from wcnav.agent.localizers.particle import ParticleLocalizer, expected_sonar
 from wcnav.agent.odometry import Odometry, scales
 from wcnav.agent.particle_filter import ParticleFilter
 from wcnav.agent.perception import RangePerception, recent_echoes
@@ -78,7 +78,7 @@ class Navigator:
         self.arrival = (ArrivalCheck(spec.target.tolerance, self.cfg.safety.lost_time)
                         if self.cfg.safety.enabled and self.cfg.safety.arrival_check else None)
         sc = self.cfg.safety
-        self.agreement = (MapAgreement(self._expected_sonar(spec), self.known_map,
+        self.agreement = (MapAgreement(expected_sonar(spec), self.known_map,
                                        round(sc.agreement_window / self.cfg.control_period), sc.agreement_tolerance,
                                        sc.agreement_echoes)
                           if self.arrival is not None and sc.agreement > 0.0 else None)
@@ -629,13 +629,6 @@ class Navigator:
         pos_std, heading_std = self._uncertainty()
         return self.monitor.pivot_free(side, self.estimate, self.odometry.pose,  # type: ignore[union-attr]
                                        pos_std, heading_std)
-
-    def _expected_sonar(self, spec: AgentSpec) -> geometry.Sonar:
-        """The readings the map agreement expects: the filter's (the ultrasonic echo with
-        ``localization.expected = "sensor"``), else the exact cone."""
-        if self.cfg.localization.expected == "sensor" and spec.sensors.model == "ultrasonic":
-            return sonar_echoes(self.sonar, spec.sensors, spec.known_map)
-        return self.sonar
 
     def _disagreement(self) -> str | None:
         """Why the readings do not agree with the map at the estimate (:class:`MapAgreement`), or None."""

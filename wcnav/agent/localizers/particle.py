@@ -32,6 +32,15 @@ def sonar_echoes(sonar: geometry.Sonar, sensors: config.Sensors, known_map: Iter
     return sonar.with_echoes(critical, u.beam_edge_range, u.blind_zone)
 
 
+def expected_sonar(spec: AgentSpec) -> geometry.Sonar:
+    """The sonar whose readings the filter expects (``agent.localization.expected``): the chair's
+    ultrasonic echo (:func:`sonar_echoes`) with ``"sensor"`` and an ultrasonic sonar, else the exact cone."""
+    sonar = geometry.Sonar.from_config(spec.sensors)
+    if spec.agent.localization.expected == "sensor" and spec.sensors.model == "ultrasonic":
+        return sonar_echoes(sonar, spec.sensors, spec.known_map)
+    return sonar
+
+
 class ParticleLocalizer:
     """The particle filter on the known map, with the agent's sonar model."""
 
@@ -39,10 +48,8 @@ class ParticleLocalizer:
         self.cfg = spec.agent.localization
         self.track = spec.chair.track
         self.footprint = spec.chair.footprint
-        self.sonar = geometry.Sonar.from_config(spec.sensors)
+        self.sonar = expected_sonar(spec)
         self.known_map = geometry.Map.from_obstacles(spec.known_map)
-        if self.cfg.expected == "sensor" and spec.sensors.model == "ultrasonic":
-            self.sonar = sonar_echoes(self.sonar, spec.sensors, spec.known_map)
         self._pf: ParticleFilter | None = None
         self._telemetry: LocalizerTelemetry | None = None
         self._weights: Array | None = None
