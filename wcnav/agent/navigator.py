@@ -270,10 +270,11 @@ class Navigator:
         if self.arrival is not None and not self.done:
             if at_target:
                 pos_std = self._uncertainty()[0]
-                reason = self._disagreement()
-                if not self.arrival.certain(pos_std) or reason is not None:   # at the target only if it knows it
+                certain = self.arrival.certain(pos_std)
+                reason = self._disagreement() if certain else None    # the spread first: no cast when unsure
+                if not certain or reason is not None:                 # at the target only if it knows it
                     r, events = self.arrival.withhold(t, pos_std, self.sonar, self.known_map, self.estimate,
-                                                      reason if self.arrival.certain(pos_std) else None)
+                                                      reason)
                     self.events += events
                     self._set_mode(LOCALIZE)
                     if timestep.last():
