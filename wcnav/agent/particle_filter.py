@@ -118,6 +118,15 @@ def gate_on(beam) -> bool:
 
 
 @numba.njit(cache=True)
+def _shift_to_max(log_w, w, mx):
+    """The log-weights shifted by their maximum ``mx`` (to 0), ``w = exp(log_w)``; returns ``mx``."""
+    for i in range(log_w.shape[0]):
+        log_w[i] -= mx
+        w[i] = math.exp(log_w[i])
+    return mx
+
+
+@numba.njit(cache=True)
 def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, gated, log_w, w):
     """Table 6.1 per reading, product over the sensors, without the readings ``gated`` leaves out
     (the short-reading gate's: :meth:`ParticleFilter.update`), added to the log-weights (shifted to
@@ -132,10 +141,7 @@ def _weigh_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_ran
                                         max_range) + 1e-300)
         log_w[i] += acc
         mx = max(mx, log_w[i])
-    for i in range(n):
-        log_w[i] -= mx
-        w[i] = math.exp(log_w[i])
-    return mx
+    return _shift_to_max(log_w, w, mx)
 
 
 @numba.njit(cache=True)
@@ -157,10 +163,7 @@ def _weigh_beam_blur(ranges, narrow, wide, z_hit, z_short, z_max, z_rand, sigma,
                 acc += math.log(p + 1e-300)
         log_w[i] += acc
         mx = max(mx, log_w[i])
-    for i in range(n):
-        log_w[i] -= mx
-        w[i] = math.exp(log_w[i])
-    return mx
+    return _shift_to_max(log_w, w, mx)
 
 
 def blurred_cones(sonar, blur: float):
