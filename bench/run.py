@@ -180,37 +180,29 @@ def bench_pf(repeat: int) -> dict:
 
 def _pf_echo(sc, pose, world, n: int, repeat: int) -> dict:
     """pf_update_echo_ms: the update of bench_pf with the ultrasonic sonar's expected echoes
-    (``agent.localization.expected = "sensor"``, the physics world's default); where the tree culls
-    a cloud's shapes (wcnav.geometry.cone.CULLED), also pf_update_echo_unculled_ms, the same updates
-    through the loop over every shape (its reference), measured in turn."""
-    from wcnav import config, geometry
-    from wcnav.agent.localizers.particle import sonar_echoes
+    (``agent.localization.expected = "sensor"``, the physics world's default), and
+    pf_update_echo_unculled_ms, the same updates through the loop over every shape (its reference,
+    wcnav.geometry.cone.CULLED = False), measured in turn."""
+    from wcnav import AgentSpec, config, geometry
+    from wcnav.agent.localizers.particle import expected_sonar
     from wcnav.agent.particle_filter import ParticleFilter
 
-    sensors = config.load_scenario(sc, {"sensors.model": "ultrasonic"}).sensors
-    sonar = sonar_echoes(geometry.Sonar.from_config(sensors), sensors, [ob for ob in sc.obstacles if ob.known])
+    sonar = expected_sonar(AgentSpec.from_scenario(config.load_scenario(sc, {"sensors.model": "ultrasonic"})))
     pf = ParticleFilter(sc.agent.localization, pose, sc.chair.track, sonar, world, np.random.default_rng(0))
     ranges = sonar.read(world, pose)[0]
     cone = geometry.cone
-    flags = [True, False] if hasattr(cone, "CULLED") else [None]
-    best = {flag: float("inf") for flag in flags}
+    best = {True: float("inf"), False: float("inf")}
     try:
-        for flag in flags:                                   # compile
-            if flag is not None:
-                cone.CULLED = flag
+        for flag in best:                                    # compile
+            cone.CULLED = flag
             pf.update(ranges)
         for _ in range(3 * repeat):                         # in turn, block by block: a loaded machine
-            for flag in flags:
-                if flag is not None:
-                    cone.CULLED = flag
+            for flag in best:
+                cone.CULLED = flag
                 best[flag] = min(best[flag], best_of(lambda: [pf.update(ranges) for _ in range(n)], 1) / n)
     finally:
-        if flags[0] is not None:
-            cone.CULLED = True
-    out = {"pf_update_echo_ms": best[flags[0]] * 1e3}
-    if flags[0] is not None:
-        out["pf_update_echo_unculled_ms"] = best[False] * 1e3
-    return out
+        cone.CULLED = True
+    return {"pf_update_echo_ms": best[True] * 1e3, "pf_update_echo_unculled_ms": best[False] * 1e3}
 
 
 def bench_physics(tmp: Path) -> dict:
