@@ -9,6 +9,7 @@ import types
 
 import numpy as np
 import pytest
+from distributions import installed
 
 from wcnav import config
 from wcnav.agent import protocol, registry, stacks
@@ -212,12 +213,9 @@ def test_only_the_wcnav_agents_group_names_agents(tmp_path, monkeypatch):
     ``wcnav.agents``) are no agents; its ``wcnav.agents`` ones are, with the distribution's version.
     Kills ``ep.group == GROUP`` -> ``>=`` / ``<=``, and the loop over a distribution's entry points
     dropped."""
-    dist = tmp_path / "wcnav_api_groups-2.0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-api-groups\nVersion: 2.0.1\n")
-    (dist / "entry_points.txt").write_text("[aaa.plugins]\nbefore-agents = agent_fixtures:blind\n"
-                                           "[wcnav.agents]\napi-groups = agent_fixtures:blind\n"
-                                           "[wcnav.zzz]\nafter-agents = agent_fixtures:blind\n")
+    installed(tmp_path, "wcnav-api-groups", "[aaa.plugins]\nbefore-agents = agent_fixtures:blind\n"
+              "[wcnav.agents]\napi-groups = agent_fixtures:blind\n"
+              "[wcnav.zzz]\nafter-agents = agent_fixtures:blind\n", version="2.0.1")
     monkeypatch.syspath_prepend(str(tmp_path))
     names = registry.names()
     assert names["api-groups"] == "agent_fixtures:blind"
@@ -233,14 +231,8 @@ def test_a_distribution_with_malformed_entry_points_is_skipped_not_fatal(tmp_pat
     """An unrelated distribution whose entry_points.txt cannot be parsed (a line without ``=``:
     importlib.metadata raises TypeError) is skipped; the other distributions' agents are still found.
     Kills _entry_points' ``except Exception`` replaced by another exception type."""
-    bad = tmp_path / "wcnav_api_bad_ep-1.0.dist-info"
-    bad.mkdir()
-    (bad / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-api-bad-ep\nVersion: 1.0\n")
-    (bad / "entry_points.txt").write_text("[wcnav.agents]\na line without an equals sign\n")
-    good = tmp_path / "wcnav_api_good_ep-1.0.dist-info"
-    good.mkdir()
-    (good / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-api-good-ep\nVersion: 1.0\n")
-    (good / "entry_points.txt").write_text("[wcnav.agents]\napi-good = agent_fixtures:blind\n")
+    installed(tmp_path, "wcnav-api-bad-ep", "[wcnav.agents]\na line without an equals sign\n")
+    installed(tmp_path, "wcnav-api-good-ep", "[wcnav.agents]\napi-good = agent_fixtures:blind\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert registry.names()["api-good"] == "agent_fixtures:blind"
     assert registry.info("paper").source == "shipped"

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from distributions import installed
 
 import wcnav
 from wcnav import cli, paths
@@ -173,10 +174,7 @@ def test_agent_params_reach_the_agent():
 
 
 def test_entry_point_agents_are_discovered(tmp_path, monkeypatch, capsys):
-    dist = tmp_path / "wcnav_test_agents-1.2.3.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: wcnav-test-agents\nVersion: 1.2.3\n")
-    (dist / "entry_points.txt").write_text("[wcnav.agents]\nblind-ep = agent_fixtures:blind\n")
+    installed(tmp_path, "wcnav-test-agents", "[wcnav.agents]\nblind-ep = agent_fixtures:blind\n", version="1.2.3")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert registry.names()["blind-ep"] == "agent_fixtures:blind"
     assert registry.info("blind-ep").as_dict() == {"kind": "blind-ep", "entry_point": "agent_fixtures:blind",

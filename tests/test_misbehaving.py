@@ -12,6 +12,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from distributions import installed
 
 from wcnav import Telemetry, cli
 from wcnav.agent import registry
@@ -239,20 +240,10 @@ def test_the_run_budget_is_enforced_whatever_the_agent_does(tmp_path, capsys):
 
 # -- discovery (rows 9-10) ---------------------------------------------------------------------
 
-def _dist(site, name, entry_points="", record=None):
-    d = site / f"{name}-1.0.dist-info"
-    d.mkdir()
-    (d / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 1.0\n")
-    if entry_points:
-        (d / "entry_points.txt").write_text(entry_points)
-    if record is not None:
-        (d / "RECORD").write_text(record)
-
-
 def test_a_broken_unrelated_distribution_does_not_break_agent_lookup(tmp_path, monkeypatch):
     """Before: every lookup failed with TypeError: ... make_file() missing ... (a malformed RECORD)."""
-    _dist(tmp_path, "broken_unrelated", record="just-a-name-without-commas\n\"unclosed,quote\n")
-    _dist(tmp_path, "good_agents", "[wcnav.agents]\nfaulty-ep = misbehaving_agents:faulty\n", record="")
+    installed(tmp_path, "broken_unrelated", record="just-a-name-without-commas\n\"unclosed,quote\n")
+    installed(tmp_path, "good_agents", "[wcnav.agents]\nfaulty-ep = misbehaving_agents:faulty\n", record="")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert registry.names()["faulty-ep"] == "misbehaving_agents:faulty"
     assert registry.info("faulty-ep").source == "entry point"
@@ -262,7 +253,7 @@ def test_a_broken_unrelated_distribution_does_not_break_agent_lookup(tmp_path, m
 def test_an_entry_point_that_fails_to_import_is_named(tmp_path, monkeypatch):
     """Before: exit 3 with the agent's own exception, the entry point not named."""
     (tmp_path / "explodes_on_import.py").write_text("raise RuntimeError('boom at import')\n")
-    _dist(tmp_path, "bad_agents", "[wcnav.agents]\nboom = explodes_on_import:make\n")
+    installed(tmp_path, "bad_agents", "[wcnav.agents]\nboom = explodes_on_import:make\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(AgentFault) as e:
         registry.factory("boom")
