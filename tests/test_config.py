@@ -51,6 +51,13 @@ BAD = {
     # was an internal error when the particle filter was built (23 Dec 2026)
     "free space beyond the footprint": (GOOD + "\n[agent.localization]\nfree_space = 0.5\n",
                                         "agent.localization.free_space: 0.5 m would shrink"),
+    # the settings of 24 Dec 2026
+    "soft edge too wide": (GOOD + "\n[agent.localization.beam]\nedge_blur = 0.7\n",
+                           "agent.localization.beam.edge_blur"),
+    "motion gate negative": (GOOD + "\n[agent.localization]\nupdate_min = [-0.2, 0.5]\n",
+                             "agent.localization.update_min"),
+    "agreement above one": (GOOD + "\n[agent.safety]\nagreement = 1.5\n", "agent.safety.agreement"),
+    "lane corridor zero": (GOOD + "\n[agent.lane]\nenabled = true\ncorridor = 0\n", "agent.lane.corridor"),
 }
 
 
