@@ -150,6 +150,40 @@ def test_particles_match_the_filter(tmp_path):
         assert np.allclose(np.angle(np.exp(1j * (got[:, 2] - p[idx, 2]))), 0, atol=1e-6)
 
 
+def test_a_steps_record_is_a_copy_of_the_agents_arrays(tmp_path):
+    """The background writer encodes a step in its child process at the next flush, from the record
+    the step made: arrays the agent changes in place afterwards (its particle cloud, zone,
+    estimate) are logged as they were at that step. Bug caught: the record holding the particles
+    as a view of the agent's array (``np.asarray(tel.particles)[pidx]``, the float32 copy left to
+    the encoder), and the zone likewise (``np.asarray`` for ``np.array``)."""
+    import dataclasses
+    sc = wcnav.config.load_scenario("paper-fig3", {"time_limit": 2})
+    env, agent = wcnav.load(sc, engine="kinematic"), wcnav.make_agent(sc)
+    ts = env.reset()
+    a = agent(ts)
+    t0 = agent.telemetry()
+    tel = dataclasses.replace(t0, particles=np.array(t0.particles, float), zone=np.array(t0.zone, float),
+                              estimate=np.array(t0.estimate, float))
+    want = [(tel.particles.astype(np.float32).astype(float), tel.zone.copy(), tel.estimate.copy())]
+    w = RunLogWriter(tmp_path / "c.mcap", sc, 0, "kinematic", env, tel)
+    try:
+        w.step(ts, a, tel, env.ground_truth())          # queued: the first flush is 1 s of simulated time away
+        for arr in (tel.particles, tel.zone, tel.estimate):
+            arr += 0.25                                  # in place, as an agent may
+        want.append((tel.particles.astype(np.float32).astype(float), tel.zone.copy(), tel.estimate.copy()))
+        ts = env.step(a)
+        w.step(ts, a, tel, env.ground_truth())
+    finally:
+        w.close()
+    log = reader.read(tmp_path / "c.mcap", topics=["/pf/particles", "/dvz/zone", "/chair/estimate"])
+    parts, zones, ests = (list(log.series(t)) for t in ("/pf/particles", "/dvz/zone", "/chair/estimate"))
+    assert len(parts) == len(zones) == len(ests) == 2
+    for (_, p), (_, z), (_, e), (wp, wz, we) in zip(parts, zones, ests, want):
+        assert np.array_equal([[q.position.x, q.position.y] for q in p.poses], wp[:, :2])
+        assert np.array_equal([[q.x, q.y] for q in z.entities[0].lines[0].points], wz)
+        assert [e.pose.position.x, e.pose.position.y] == list(we[:2])
+
+
 def test_metadata_and_attachments(fig3):
     path, res = fig3
     with open(path, "rb") as f:

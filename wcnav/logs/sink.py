@@ -27,6 +27,7 @@ import struct
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 _LEN = struct.Struct("<Q")
 
@@ -98,9 +99,13 @@ class Sink:
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
         self._calls.append(("add_message", channel_id, log_time, data, publish_time, sequence))
 
-    def add_json(self, channel_id: int, log_time: int, obj, publish_time: int, sequence: int = 0):
-        """A JSON message; the child encodes ``obj`` (which must not change afterwards)."""
-        self._calls.append(("add_json", channel_id, log_time, obj, publish_time, sequence))
+    def set_encoder(self, enc) -> None:
+        """The run's :class:`wcnav.logs.encoder.StepEncoder`, for the child to encode the steps with."""
+        self._calls.append(("set_encoder", enc))
+
+    def add_step(self, rec: tuple) -> None:
+        """One control step's record; the child encodes its messages (the record must not change afterwards)."""
+        self._calls.append(("add_step", rec))
 
     def add_metadata(self, name: str, data: dict):
         self._calls.append(("add_metadata", name, dict(data)))
@@ -193,6 +198,7 @@ def _replay(f, chunk_size: int, compression: str, whole: list) -> int:
 
     inp = sys.stdin.buffer
     w = Writer(f, chunk_size=chunk_size, compression=compression_type(compression))
+    enc: Any = None                      # the run's StepEncoder (set_encoder, before the first step)
     while True:
         head = inp.read(_LEN.size)
         n = _LEN.unpack(head)[0] if len(head) == _LEN.size else -1
@@ -200,9 +206,10 @@ def _replay(f, chunk_size: int, compression: str, whole: list) -> int:
         if len(body) != n:
             return 0                     # the run's process is gone: keep what was flushed, no footer
         for name, *args in pickle.loads(body):
-            if name == "add_json":
-                ch, t, obj, pt, seq = args
-                w.add_message(ch, t, dumps(obj), pt, seq)
+            if name == "add_step":
+                enc.encode(w, args[0])
+            elif name == "set_encoder":
+                enc = args[0]
             elif name in ("register_schema", "register_channel"):
                 want, *rest = args
                 got = getattr(w, name)(*rest)

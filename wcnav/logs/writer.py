@@ -25,7 +25,6 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import platform
-import struct
 import time
 from importlib import metadata as _im
 from pathlib import Path
@@ -41,19 +40,15 @@ from wcnav.agent.protocol import attachments
 from wcnav.config import config_hash, to_toml
 from wcnav.engines import PHYSICS
 from wcnav.logs import schemas
+from wcnav.logs.encoder import StepEncoder
 from wcnav.logs.particles import check_log_particles, subsample
 from wcnav.logs.scene import compiled_model, map_scene, people_scene
-from wcnav.logs.sink import Sink, compression_type, dumps
+from wcnav.logs.sink import Sink, compression_type
 from wcnav.logs.wire import (
     color,
     f64,
-    ld,
-    line,
-    point_records,
     pose,
-    pose_records,
     string,
-    timestamp,
     uint,
     varint,
     vec3,
@@ -62,10 +57,15 @@ from wcnav.logs.wire import (
 
 
 class _InProcess(Writer):
-    """The mcap Writer with the two calls :class:`wcnav.logs.sink.Sink` adds."""
+    """The mcap Writer with the calls :class:`wcnav.logs.sink.Sink` adds (the step encoded here)."""
 
-    def add_json(self, channel_id, log_time, obj, publish_time, sequence=0):
-        self.add_message(channel_id, log_time, dumps(obj), publish_time, sequence)
+    _enc: StepEncoder
+
+    def set_encoder(self, enc: StepEncoder) -> None:
+        self._enc = enc
+
+    def add_step(self, rec: tuple) -> None:
+        self._enc.encode(self, rec)
 
     def abandon(self):
         pass
@@ -209,27 +209,28 @@ class RunLogWriter:
         self._ch_phys = (channel(L.PHYSICS_STATE, js(schemas.PHYSICS), MessageEncoding.JSON)
                          if self._physics is not None else None)
 
-        # -- static parts of the per-step messages, encoded once
-        self._world = string(2, "world")                                    # frame_id of Pose(s)InFrame
+        # -- static parts of the per-step messages, encoded once (the encoder: wcnav.logs.encoder)
         z_s = float(sc.sensors.height)
-        self._tf_static = [  # (parent, child, translation, rotation) of chair -> sonar/<name>
-            string(2, "chair") + string(3, f"sonar/{s.name}") + vec3(4, float(s.x), float(s.y), z_s)
-            + yaw_quat(5, float(s.bearing)) for s in layout]
-        self._tf_heads = [string(2, "world") + string(3, c) for c in ("chair", "odom", "estimate")]
         cone = float(sc.sensors.cone_half_angle)
-        self._rays = max(2, int(sc.sensors.rays_per_cone)) if cone > 0 else 1
-        self._max_range = float(sc.sensors.max_range)
-        self._scan_static = [string(2, f"sonar/{n}") + pose(3, 0.0, 0.0, 0.0, 0.0)
-                             + f64(4, -cone) + f64(5, cone) for n in self._sonar_names]
-        self._scan_len = varint(6 << 3 | 2) + varint(8 * self._rays)
-        self._int_len = varint(7 << 3 | 2) + varint(8 * self._rays)
-        self._ones = np.ones(self._rays).tobytes()
-        self._zeros = np.zeros(self._rays).tobytes()
-        if self._pidx is not None:
-            self._precs = pose_records(len(np.arange(n_particles)[self._pidx]))
-        self._zone_recs = None
-        self._zone_head = string(2, "chair") + string(3, "zone") + uint(5, 1)     # frame_id, id, frame_locked
-        self._c_zone = color(6, 0.9, 0.1, 0.1, 1.0)
+        rays = max(2, int(sc.sensors.rays_per_cone)) if cone > 0 else 1
+        self._enc = StepEncoder(
+            ch_obs=self._ch_obs, ch_agent=self._ch_agent, ch_gt=self._ch_gt, ch_truth=self._ch_truth,
+            ch_tf=self._ch_tf, ch_sonar=self._ch_sonar, ch_log=self._ch_log, ch_odom=self._ch_odom,
+            ch_est=self._ch_est, ch_particles=self._ch_particles, ch_zone=self._ch_zone,
+            ch_people=self._ch_people, ch_phys=self._ch_phys,
+            world=string(2, "world"),
+            tf_heads=[string(2, "world") + string(3, c) for c in ("chair", "odom", "estimate")],
+            tf_static=[  # (parent, child, translation, rotation) of chair -> sonar/<name>
+                string(2, "chair") + string(3, f"sonar/{s.name}") + vec3(4, float(s.x), float(s.y), z_s)
+                + yaw_quat(5, float(s.bearing)) for s in layout],
+            scan_static=[string(2, f"sonar/{n}") + pose(3, 0.0, 0.0, 0.0, 0.0) + f64(4, -cone) + f64(5, cone)
+                         for n in self._sonar_names],
+            scan_len=varint(6 << 3 | 2) + varint(8 * rays), int_len=varint(7 << 3 | 2) + varint(8 * rays),
+            rays=rays, max_range=float(sc.sensors.max_range), ones=np.ones(rays).tobytes(),
+            zeros=np.zeros(rays).tobytes(),
+            zone_head=string(2, "chair") + string(3, "zone") + uint(5, 1),     # frame_id, id, frame_locked
+            zone_color=color(6, 0.9, 0.1, 0.1, 1.0))
+        w.set_encoder(self._enc)
 
         # -- the static scene, once at t = 0
         w.add_message(self._ch_map, 0, map_scene(sc).SerializeToString(), 0)
@@ -238,124 +239,87 @@ class RunLogWriter:
         w.flush()
 
     # ------------------------------------------------------------------ per step
-    def _log(self, t_ns: int, level: int, name: str, text: str):
+    def _message(self, t_ns: int, level: int, name: str, text: str) -> bytes:
         m = self._Log(level=level, message=text, name=name)
         m.timestamp.FromNanoseconds(int(t_ns))
-        self._w.add_message(self._ch_log, t_ns, m.SerializeToString(), t_ns)
+        return m.SerializeToString()
+
+    def _log(self, t_ns: int, level: int, name: str, text: str):
+        self._w.add_message(self._ch_log, t_ns, self._message(t_ns, level, name, text), t_ns)
 
     def step(self, ts, action, tel, gt) -> None:
         """Log one control step: the observation ``ts`` the agent saw, its ``action``, its
-        telemetry ``tel`` and the world's truth ``gt`` (a GroundTruth)."""
+        telemetry ``tel`` and the world's truth ``gt`` (a GroundTruth). Only the step's record is
+        made here (copies, small arrays as lists); its messages are encoded by the writer
+        (:class:`wcnav.logs.encoder.StepEncoder`, in the child process by default)."""
         c0 = time.perf_counter()
-        w = self._w
         obs = ts.observation
         t_ns = int(round(float(obs["time"]) * 1e9))
-        seq = self.steps
-        add = w.add_message
 
         # the observation, exactly (repr floats; dtypes in the channel metadata)
         o = {k: np.asarray(obs[k]).tolist() for k in self._obs_keys}
         o["step_type"] = int(ts.step_type)
         o["reward"] = None if ts.reward is None else float(ts.reward)
         o["discount"] = None if ts.discount is None else float(ts.discount)
-        w.add_json(self._ch_obs, t_ns, o, t_ns, seq)
 
         # the agent: its telemetry (scalars flattened), the action
         st = {k: float(v) for k, v in tel.scalars.items()}
         st["action"] = np.asarray(action, float).tolist()
         est = odo = None
         if tel.estimate is not None:
-            est = np.asarray(tel.estimate, float)
-            st["estimate"] = est.tolist()
+            est = st["estimate"] = np.asarray(tel.estimate, float).tolist()
         if tel.estimate_cov is not None:
             st["estimate_cov"] = np.asarray(tel.estimate_cov, float).tolist()
         if tel.odometry is not None:
-            odo = np.asarray(tel.odometry, float)
-            st["odometry"] = odo.tolist()
+            odo = st["odometry"] = np.asarray(tel.odometry, float).tolist()
         if tel.mode is not None:
             st["mode"] = tel.mode
         events = list(tel.events)
         st["events"] = events
         if tel.arrived is not None:
             st["arrived"] = bool(tel.arrived)
-        w.add_json(self._ch_agent, t_ns, st, t_ns, seq)
-        w.add_json(self._ch_gt, t_ns, gt.as_dict(), t_ns, seq)
 
-        # poses and transforms
-        stamp = timestamp(1, t_ns)
-        x, y, th = float(gt.x), float(gt.y), float(gt.theta)
-        add(self._ch_truth, t_ns, stamp + self._world + pose(3, x, y, 0.0, th), t_ns, seq)
-        tf = [ld(1, stamp + self._tf_heads[0] + vec3(4, x, y) + yaw_quat(5, th))]
-        if odo is not None and self._ch_odom is not None:
-            add(self._ch_odom, t_ns, stamp + self._world + pose(3, odo[0], odo[1], 0.0, odo[2]), t_ns, seq)
-            tf.append(ld(1, stamp + self._tf_heads[1] + vec3(4, odo[0], odo[1]) + yaw_quat(5, odo[2])))
-        if est is not None and self._ch_est is not None:
-            add(self._ch_est, t_ns, stamp + self._world + pose(3, est[0], est[1], 0.0, est[2]), t_ns, seq)
-            tf.append(ld(1, stamp + self._tf_heads[2] + vec3(4, est[0], est[1]) + yaw_quat(5, est[2])))
-        tf += [ld(1, stamp + s) for s in self._tf_static]
-        add(self._ch_tf, t_ns, b"".join(tf), t_ns, seq)
-
-        # particles, one structured array
+        p32 = None
         if self._ch_particles is not None and tel.particles is not None:
-            p = np.asarray(tel.particles)[self._pidx]
-            rec = self._precs
-            if len(rec) != len(p):
-                rec = self._precs = pose_records(len(p))
-            # float32 precision (~1 um at 10 m): half the bytes after compression
-            p32 = p.astype(np.float32)
-            half = np.float32(0.5) * p32[:, 2]
-            rec["x"], rec["y"], rec["qz"], rec["qw"] = p32[:, 0], p32[:, 1], np.sin(half), np.cos(half)
-            add(self._ch_particles, t_ns, stamp + self._world + rec.tobytes(), t_ns, seq)
-
-        # sonar: the reading across the cone
-        ranges = np.asarray(obs["ranges"], float)
-        for ch, static, r in zip(self._ch_sonar, self._scan_static, ranges.tolist()):
-            echo = r < self._max_range
-            body = stamp + static + self._scan_len + struct.pack(f"<{self._rays}d", *([r] * self._rays)) \
-                + self._int_len + (self._ones if echo else self._zeros)
-            add(ch, t_ns, body, t_ns, seq)
-
-        # the zone: the agent's polygon in the chair frame (the paper's: d = min(rho, d_h), eq. 9)
+            p32 = np.asarray(tel.particles)[self._pidx].astype(np.float32)     # a copy
+        zone = None
         if self._ch_zone is not None and tel.zone is not None:
-            zone = np.asarray(tel.zone, float).reshape(-1, 2)
-            if self._zone_recs is None or len(self._zone_recs) != len(zone):
-                self._zone_recs = point_records(len(zone))
-            ent = stamp + self._zone_head + line(0, zone, self._zone_recs, self._c_zone, 0.03, 0.04)
-            add(self._ch_zone, t_ns, ld(2, ent), t_ns, seq)
-
-        # the people: a cylinder each where the world has them
+            zone = np.array(tel.zone, float).reshape(-1, 2)                  # a copy
+        people = None
         if self._ch_people is not None and gt.people:
-            up = people_scene(self.scenario, gt.people, t_ns)
-            add(self._ch_people, t_ns, up.SerializeToString(), t_ns, seq)
+            people = people_scene(self.scenario, gt.people, t_ns).SerializeToString()
 
         # events
-        for ev in events:
-            self._log(t_ns, 2, "agent", ev)
+        logs = [self._message(t_ns, 2, "agent", ev) for ev in events]
         n_col = int(gt.collisions)
+        x, y = float(gt.x), float(gt.y)
         if n_col > self._collisions:
-            self._log(t_ns, 3, "world", f"collision #{n_col} at ({x:.3f}, {y:.3f})")
+            logs.append(self._message(t_ns, 3, "world", f"collision #{n_col} at ({x:.3f}, {y:.3f})"))
             self._collisions = n_col
         n_people = int(gt.collisions_people)
         if n_people > self._collisions_people:
-            self._log(t_ns, 3, "world", f"collision with a person #{n_people} at ({x:.3f}, {y:.3f})")
+            logs.append(self._message(t_ns, 3, "world", f"collision with a person #{n_people} at ({x:.3f}, {y:.3f})"))
             self._collisions_people = n_people
         term = gt.termination
         if term and term != self._termination:
             self._termination = term
             level = 4 if term == "diverged" else 2
-            self._log(t_ns, level, "world", f"episode ended: {term}"
-                      + (f" ({gt.divergence})" if gt.divergence else ""))
+            logs.append(self._message(t_ns, level, "world", f"episode ended: {term}"
+                                      + (f" ({gt.divergence})" if gt.divergence else "")))
 
         # the physics state at the control rate
+        phys = None
         if self._ch_phys is not None:
             data = self._physics.data
-            w.add_json(self._ch_phys, t_ns, {"time": float(data.time), "qpos": np.asarray(data.qpos).tolist(),
-                                             "qvel": np.asarray(data.qvel).tolist()}, t_ns, seq)
+            phys = {"time": float(data.time), "qpos": np.asarray(data.qpos).tolist(),
+                    "qvel": np.asarray(data.qvel).tolist()}
 
+        self._w.add_step((t_ns, self.steps, o, st, gt.as_dict(), est, odo, p32,
+                          np.asarray(obs["ranges"], float).tolist(), zone, people, logs, phys))
         self.steps += 1
         self.last_time_ns = t_ns
         if t_ns >= self._next_flush:
-            w.flush()
+            self._w.flush()
             self._next_flush = t_ns + self._flush_ns
         self.step_seconds += time.perf_counter() - c0
 
