@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from test_geometry import random_map
 
-from wcnav import config
+from wcnav import config, geometry
 from wcnav.world import kinematic, physics, sensors
 
 FRONT = [{"name": "f", "x": 0.7, "y": 0.0, "bearing": 0.0}]
@@ -216,3 +216,39 @@ def test_a_reading_is_quantized_to_the_nearest_step_of_the_resolution(distance):
     r = first_reading(sc, "kinematic")[0]
     assert r == pytest.approx(round(distance / res) * res, abs=1e-9)
     assert abs(r - distance) <= res / 2 + 1e-9
+
+
+def test_a_firing_alone_in_compiled_code_reads_what_the_general_path_reads(monkeypatch):
+    """``UltrasonicSonar.fire`` of one sensor (no one to hear) runs in one compiled call
+    (``sensors._fire_alone``); the general path — the multipath mask in numpy, ``echoes``,
+    ``_read`` — is its reference: on the physics world's cone views along a drive through a
+    clutter room (seed 0), with multipath, outliers and dropouts frequent and every surface's critical
+    angle 3 degrees (most edge echoes lost, so their bounces count), each sensor fired alone,
+    the same readings bit for bit and the generator left in the same place. Mutants caught: the
+    edge rays' multipath draws swapped (``u[a, 1 - e]``); the multipath left out of the echoes
+    (``use_multipath`` False)."""
+    sc = config.load_scenario("clutter", {"sensors.ultrasonic.multipath_rate": 0.5,
+                                             "sensors.ultrasonic.outlier_rate": 0.2,
+                                             "sensors.ultrasonic.dropout_rate": 0.2})
+    env = physics.load(sc, seed=3)
+    env.reset()
+    views = []
+    for k in range(120):
+        env.step([3.0, 2.4] if k % 30 < 20 else [1.0, -1.0])
+        if k % 4 == 0:
+            views.append(env.physics.cone_view())
+    critical = [math.radians(3.0)] * len(sc.obstacles)
+    assert sum(np.isfinite(v.edge[:, :, geometry.EDGE_T2]).sum() for v in views) > 20    # bounces to count
+    fast = sensors.UltrasonicSonar(sc.sensors, critical, sc.sensors.cone_half_angle)
+    slow = sensors.UltrasonicSonar(sc.sensors, critical, sc.sensors.cone_half_angle)
+    rf, rs = np.random.default_rng(5), np.random.default_rng(5)
+    compiled = sensors._fire_alone
+    for k, view in enumerate(views):
+        for i in range(fast.n):
+            one = np.arange(fast.n) == i
+            fast.fire(view, one, 0.1 * k, rf)
+            monkeypatch.setattr(sensors, "_fire_alone", lambda *a: False)
+            slow.fire(view, one, 0.1 * k, rs)
+            monkeypatch.setattr(sensors, "_fire_alone", compiled)
+            assert np.array_equal(fast.ranges, slow.ranges) and np.array_equal(fast.taken, slow.taken), (k, i)
+    assert rf.random() == rs.random()

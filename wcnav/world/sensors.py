@@ -169,6 +169,25 @@ def _read(out, ids, u, z, max_range, blind, noise_std, resolution, outlier_rate,
         ranges[ids[a]] = x
 
 
+@numba.njit(cache=True)
+def _fire_alone(near, near_off, near_pt, edge, critical, max_range, half, edge_range, edge_beam, ids, u, z,
+                multipath_rate, blind, noise_std, resolution, outlier_rate, dropout_rate, mp, r, point, ranges):
+    """:meth:`UltrasonicSonar.fire` where no sensor hears another (one fired, or no crosstalk) in one
+    compiled call: the multipath draws, :func:`_echoes`, :func:`_read` — the same kernels on the
+    same values. Returns False, having changed nothing, where a part is NaN (the numpy path's case)."""
+    for i in range(near.shape[0]):
+        for q in range(near.shape[1]):
+            if np.isnan(near[i, q]):
+                return False
+    mp[:] = False
+    for a in range(ids.shape[0]):
+        for e in range(2):
+            mp[ids[a], e] = u[a, e] < multipath_rate
+    _echoes(near, near_off, near_pt, edge, critical, max_range, half, edge_range, edge_beam, mp, True, r, point)
+    _read(r, ids, u, z, max_range, blind, noise_std, resolution, outlier_rate, dropout_rate, ranges)
+    return True
+
+
 class UltrasonicSonar:
     """The ultrasonic model's state in one world: the last reading of each sensor and when it was
     taken. ``critical`` is the critical angle (rad) of each shape of that world's cone views."""
@@ -183,6 +202,11 @@ class UltrasonicSonar:
         self.critical = np.asarray(critical, float)
         self.schedule = FiringSchedule(sensors)
         self.n = len(sensors.layout)
+        c = self.cfg
+        self._edge_beam = float(self.beam_range(self.half))
+        self._rule6 = (float(c.blind_zone), self.noise_std, float(c.resolution), float(c.outlier_rate),
+                       float(c.dropout_rate))
+        self._mp, self._r, self._point = np.zeros((self.n, 2), np.bool_), np.empty(self.n), np.empty((self.n, 2))
         self.reset()
 
     def reset(self):
@@ -204,8 +228,7 @@ class UltrasonicSonar:
         r, point = np.empty(self.n), np.empty((self.n, 2))
         mp = np.zeros((self.n, 2), np.bool_) if multipath is None else np.asarray(multipath, np.bool_)
         _echoes(view.near, view.near_off, view.near_pt, view.edge, self.critical, self.max_range, self.half,
-                float(self.cfg.beam_edge_range), float(self.beam_range(self.half)), mp, multipath is not None,
-                r, point)
+                float(self.cfg.beam_edge_range), self._edge_beam, mp, multipath is not None, r, point)
         return r, point
 
     def echoes_numpy(self, view: ConeView, multipath: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -243,6 +266,12 @@ class UltrasonicSonar:
         c = self.cfg
         u = rng.random((len(ids), self.DRAWS))
         z = rng.standard_normal(len(ids))
+        if self.half > 0.0 and (len(ids) == 1 or c.crosstalk_rate <= 0.0) and _fire_alone(
+                view.near, view.near_off, view.near_pt, view.edge, self.critical, self.max_range, self.half,
+                float(c.beam_edge_range), self._edge_beam, ids, u, z, float(c.multipath_rate), *self._rule6,
+                self._mp, self._r, self._point, self.ranges):
+            self.taken[ids] = t
+            return
         multipath = np.zeros((self.n, 2), bool)
         multipath[ids] = u[:, 0:2] < c.multipath_rate
         r, point = self.echoes(view, multipath)
@@ -264,8 +293,7 @@ class UltrasonicSonar:
                     path = 0.5 * (r[i] + math.hypot(v[0], v[1]))
                     if path < out[j]:
                         out[j] = path
-        _read(out, ids, u, z, self.max_range, float(c.blind_zone), self.noise_std, float(c.resolution),
-              float(c.outlier_rate), float(c.dropout_rate), self.ranges)           # rule 6
+        _read(out, ids, u, z, self.max_range, *self._rule6, self.ranges)           # rule 6
         self.taken[ids] = t
 
     def fire_each(self, view: ConeView, t: float, rng: np.random.Generator) -> None:
