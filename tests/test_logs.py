@@ -153,9 +153,10 @@ def test_particles_match_the_filter(tmp_path):
 def test_a_steps_record_is_a_copy_of_the_agents_arrays(tmp_path):
     """The background writer encodes a step in its child process at the next flush, from the record
     the step made: arrays the agent changes in place afterwards (its particle cloud, zone,
-    estimate) are logged as they were at that step. Bug caught: the record holding the particles
+    estimate) are logged as they were at that step. Bugs caught: the record holding the particles
     as a view of the agent's array (``np.asarray(tel.particles)[pidx]``, the float32 copy left to
-    the encoder), and the zone likewise (``np.asarray`` for ``np.array``)."""
+    the encoder), and the zone as the agent's array (``np.asarray(tel.zone, float)`` without its
+    bytes copy)."""
     import dataclasses
     sc = wcnav.config.load_scenario("paper-fig3", {"time_limit": 2})
     env, agent = wcnav.load(sc, engine="kinematic"), wcnav.make_agent(sc)

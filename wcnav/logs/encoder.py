@@ -1,13 +1,14 @@
 """A control step's log messages from its record, wherever the writer runs.
 
-:class:`~wcnav.logs.writer.RunLogWriter` takes in the run's process only a *record* of each
-step (:meth:`~wcnav.logs.writer.RunLogWriter.step`: the values, copied where the agent or the world may change them
-later, small arrays already as lists) and hands it to the writer; :meth:`StepEncoder.encode` turns
-it into the step's messages — the Foxglove ones in protobuf wire format (:mod:`wcnav.logs.wire`),
-the JSON topics by :func:`wcnav.logs.sink.dumps` — in the child process of
-:mod:`wcnav.logs.sink` (the default) or in-process (``background=False``): the same bytes, in the
-same order, either way. The encoder holds only what is fixed for the run (channel ids, the
-wire-format prefixes): it is pickled once into the child, which imports no more than this module.
+:class:`~wcnav.logs.writer.RunLogWriter` takes in the run's process only a *record* of each step
+(:meth:`~wcnav.logs.writer.RunLogWriter.step`: the values, copied where the agent or the world may
+change them later: small arrays as lists, the particle cloud (float32) and the zone as bytes) and
+hands it to the writer; :meth:`StepEncoder.encode` turns it into the step's messages — the Foxglove
+ones in protobuf wire format (:mod:`wcnav.logs.wire`), the JSON topics by
+:func:`wcnav.logs.sink.dumps` — in the child process of :mod:`wcnav.logs.sink` (the default) or
+in-process (``background=False``): the same bytes, in the same order, either way. The encoder holds
+only what is fixed for the run (channel ids, the wire-format prefixes): it is pickled once into the
+child, which imports no more than this module.
 """
 from __future__ import annotations
 
@@ -77,6 +78,7 @@ class StepEncoder:
 
         # particles, one structured array (float32: ~1 um at 10 m, half the bytes after compression)
         if self.ch_particles is not None and p32 is not None:
+            p32 = np.frombuffer(p32, np.float32).reshape(-1, 3)        # (x, y, theta) rows
             recs = self._precs
             if recs is None or len(recs) != len(p32):
                 recs = self._precs = pose_records(len(p32))
@@ -92,6 +94,7 @@ class StepEncoder:
 
         # the zone: the agent's polygon in the chair frame (the paper's: d = min(rho, d_h), eq. 9)
         if self.ch_zone is not None and zone is not None:
+            zone = np.frombuffer(zone).reshape(-1, 2)                    # float64 (x, y) rows
             if self._zone_recs is None or len(self._zone_recs) != len(zone):
                 self._zone_recs = point_records(len(zone))
             ent = stamp + self.zone_head + line(0, zone, self._zone_recs, self.zone_color, 0.03, 0.04)

@@ -250,8 +250,9 @@ class RunLogWriter:
     def step(self, ts, action, tel, gt) -> None:
         """Log one control step: the observation ``ts`` the agent saw, its ``action``, its
         telemetry ``tel`` and the world's truth ``gt`` (a GroundTruth). Only the step's record is
-        made here (copies, small arrays as lists); its messages are encoded by the writer
-        (:class:`wcnav.logs.encoder.StepEncoder`, in the child process by default)."""
+        made here (copies: small arrays as lists, the particles and the zone as bytes); its
+        messages are encoded by the writer (:class:`wcnav.logs.encoder.StepEncoder`, in the child
+        process by default)."""
         c0 = time.perf_counter()
         obs = ts.observation
         t_ns = int(round(float(obs["time"]) * 1e9))
@@ -281,10 +282,10 @@ class RunLogWriter:
 
         p32 = None
         if self._ch_particles is not None and tel.particles is not None:
-            p32 = np.asarray(tel.particles)[self._pidx].astype(np.float32)     # a copy
+            p32 = np.asarray(tel.particles)[self._pidx].astype(np.float32).tobytes()    # a copy, pickled as bytes
         zone = None
         if self._ch_zone is not None and tel.zone is not None:
-            zone = np.array(tel.zone, float).reshape(-1, 2)                  # a copy
+            zone = np.asarray(tel.zone, float).tobytes()                     # a copy, likewise
         people = None
         if self._ch_people is not None and gt.people:
             people = people_scene(self.scenario, gt.people, t_ns).SerializeToString()
