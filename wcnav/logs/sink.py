@@ -1,10 +1,12 @@
 """Logging off the control loop: a child process that owns the MCAP ``Writer``.
 
-The run's process encodes each message (``wcnav.logs.writer``) and hands the writer calls to
-:class:`Sink`, which queues them and, at every flush (about once per simulated second), sends the
-batch down a pipe in one write. The child (``python -m wcnav.logs.sink FD ...``) replays the
-calls on the ``mcap`` Writer — records, chunking, zstd, file I/O and the JSON encoding of the JSON
-topics — on the other core. The file is the one the in-process writer makes (tests/test_logs.py).
+The run's process makes a record of each control step (``wcnav.logs.writer``) and hands it, with
+the writer's other calls, to :class:`Sink`, which queues them and, at every flush (about once per
+simulated second), sends the batch down a pipe in one write. The child (``python -m
+wcnav.logs.sink FD ...``) encodes each step's messages from its record
+(:class:`wcnav.logs.encoder.StepEncoder`, pickled into it once, before the first step) and replays
+the calls on the ``mcap`` Writer — the messages' encoding, records, chunking, zstd, file I/O — on
+the other core. The file is the one the in-process writer makes (tests/test_logs.py).
 
 Durability is that of a chunk: what was flushed is on disk. If the run's process dies, the
 child reads end-of-file and exits, leaving every flushed chunk and no footer, as a killed

@@ -7,18 +7,21 @@ at the first step has no topic (``/chair/estimate``, ``/chair/odometry``, ``/pf/
 
 Cheap on purpose, because it sits in the control loop: everything static (schemas, the map, the
 sensor frames, the wire-format prefixes of the per-step messages) is encoded once in the
-constructor; per step, the Foxglove messages are written straight in protobuf wire format from
-numpy (the particle cloud is one structured array turned into bytes), and the JSON topics are one
-``json.dumps`` each. Decoding them with the official Foxglove classes gives the same messages
-(tests/test_logs.py checks it).
+constructor; per step, this process only copies what the step's messages need into a record
+(:meth:`RunLogWriter.step`), and the messages are encoded from it by
+:class:`wcnav.logs.encoder.StepEncoder` in the writer's process — the Foxglove messages straight in
+protobuf wire format from numpy (the particle cloud is one structured array turned into bytes),
+the JSON topics one ``json.dumps`` each. Decoding them with the official Foxglove classes gives
+the same messages (tests/test_logs.py checks it).
 
 Durability: the mcap ``Writer`` keeps the open chunk in memory and writes it only when it is
 finalized. We make chunks large enough never to close by size, and close and flush one explicitly
 about once per simulated second (``flush_period``), so a killed process leaves a file that holds
 every message up to the last flush; ``close()`` writes the rest, the ``end`` metadata, the summary
 and the footer. (Flushing does not fsync: a power cut may lose more than the OS has written.)
-By default the ``Writer`` runs in a child process (:mod:`wcnav.logs.sink`): this process only
-encodes; ``background=False`` writes in-process, to the same messages.
+By default the ``Writer`` and the step encoder run in a child process (:mod:`wcnav.logs.sink`):
+this process only makes the records; ``background=False`` encodes and writes in-process, to the
+same messages.
 """
 from __future__ import annotations
 
