@@ -259,6 +259,40 @@ def test_culled_cone_is_the_cone(name, seed):
         kernels.cone_culled(*cols, *args, got)
         assert np.array_equal(got, want)
     assert sonar.read(world, poses).tolist() == want.tolist()                # the filter's path
+    assert sonar.read(world, poses, trig=_trig(poses)).tolist() == want.tolist()   # with its headings' trig
+
+
+def _trig(poses):
+    """The cosines and sines (2, N) of the headings of ``poses``, by numpy."""
+    return np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+
+
+@pytest.mark.parametrize("name, seed, overrides", [("paper-fig5", 0, {}), ("clutter", 0, {}),
+                                                   ("doorways", 7, {"sensors.model": "ultrasonic"})])
+def test_the_filters_shared_trig_is_numpys(name, seed, overrides):
+    """The particle filter takes each particle's cos and sin once (its motion model, the cast, the
+    estimate and the covariance share them, ParticleFilter._heading_trig): at every step of a
+    closed loop (resampling included) they are np.cos / np.sin of the particles' headings, and the
+    estimate is the formula of before (w @ np.sin(th), w @ np.cos(th)), bit for bit. Caught (each
+    planted once): the trig not gathered with the particles at resampling; gathered without
+    np.ascontiguousarray (its rows strided: BLAS sums a strided dot in another order, paper-fig5's
+    heading 1 ulp off at step 13); the moved particles' trig taken before their heading is wrapped
+    (a heading past pi: the same cos and sin but for rounding)."""
+    sc = load_scenario(name, overrides, seed=seed)
+    env, agent = wcnav.load(sc, engine="kinematic", seed=seed), wcnav.make_agent(sc, seed=seed)
+    ts, resampled = env.reset(), 0
+    for _ in range(200):
+        ts = env.step(agent(ts))
+        pf = agent.pf
+        p = pf.particles
+        assert np.array_equal(pf._heading_trig(), _trig(p))
+        w = pf.weights
+        want = np.array([w @ p[:, 0], w @ p[:, 1], np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2]))])
+        assert np.array_equal(pf.estimate(w), want)
+        resampled += pf.resampled
+        if ts.last():
+            break
+    assert resampled > 3
 
 
 def _filter_clouds(name: str, seed: int, steps: int, every: int):
@@ -314,6 +348,7 @@ def test_culled_echo_is_the_echo(name, seed):
         kernels.cone_echo_culled(*cols, *args, got)
         assert np.array_equal(got, want)
         assert np.array_equal(sonar.read(world, poses, sensors=sensors), want)      # the filter's path
+        assert np.array_equal(sonar.read(world, poses, sensors=sensors, trig=_trig(poses)), want)
         cone = sonar.with_cone("exact")
         cone.echo = None
         differ += int((np.abs(cone.read(world, poses, sensors=sensors) - want) > 1e-9).sum())

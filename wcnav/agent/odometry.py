@@ -254,16 +254,28 @@ def dead_reckon(increments, pose0, track: float, integration: str = "euler") -> 
 
 
 @numba.njit(cache=True)
-def _move_wheels(particles, d, std, z, track, out):
-    """Eq. (3) for each particle with its own wheel displacements d + z * std."""
+def heading_trig(poses, cs):
+    """``cs`` (2, N) := the cosines and sines of the headings of ``poses`` (N, 3)."""
+    for i in range(poses.shape[0]):
+        cs[0, i] = math.cos(poses[i, 2])
+        cs[1, i] = math.sin(poses[i, 2])
+
+
+@numba.njit(cache=True)
+def _move_wheels(particles, cs, d, std, z, track, out):
+    """Eq. (3) for each particle with its own wheel displacements d + z * std; ``cs`` holds the
+    cosines and sines of the particles' headings (:func:`heading_trig`) on entry, of the moved
+    particles' on exit."""
     for i in range(particles.shape[0]):
         dl = d[0] + z[i, 0] * std[0]
         dr = d[1] + z[i, 1] * std[1]
         ds = 0.5 * (dr + dl)
         th = particles[i, 2]
-        out[i, 0] = particles[i, 0] + ds * math.cos(th)
-        out[i, 1] = particles[i, 1] + ds * math.sin(th)
+        out[i, 0] = particles[i, 0] + ds * cs[0, i]
+        out[i, 1] = particles[i, 1] + ds * cs[1, i]
         out[i, 2] = wrap_one(th + (dr - dl) / track)
+        cs[0, i] = math.cos(out[i, 2])
+        cs[1, i] = math.sin(out[i, 2])
 
 
 @numba.njit(cache=True)
@@ -320,22 +332,29 @@ class WheelNoise:
         """Each particle's own track factor 1 + e (none without ``track_std``: no draw)."""
         return 1.0 + self.track_std * rng.standard_normal(n) if self.track_std > 0.0 else _NO_GAIN
 
-    def move(self, particles, d_left, d_right, track, rng, integration: str = "euler", gains=_NO_GAIN) -> np.ndarray:
+    def move(self, particles, d_left, d_right, track, rng, integration: str = "euler", gains=_NO_GAIN,
+             trig=None) -> np.ndarray:
         """Eq. (17): each particle moves by its own wheel displacements, ds_i plus a normal draw
         with the variance above (:func:`motion`, compiled), its turn times its ``gains`` factor.
         Without rotation terms, gains and with eq. (3) the draws and arithmetic are the original
-        ones, bit for bit."""
+        ones, bit for bit. ``trig`` (2, N): the cosines and sines of the particles' headings
+        (:func:`heading_trig`), if at hand; overwritten with those of the moved particles'."""
         d = np.array([d_left, d_right])
         std = np.sqrt(self.a * np.abs(d) + self.b * d * d + self.floor ** 2)
         out = np.empty_like(particles)
         D = d[1] - d[0]
         sd = math.sqrt(self.c * abs(D) + self.d * D * D)
         if sd == 0.0 and integration != "arc" and len(gains) == 0:
-            _move_wheels(particles, d, std, rng.standard_normal((len(particles), 2)), track, out)
+            if trig is None:
+                trig = np.empty((2, len(particles)))
+                heading_trig(particles, trig)
+            _move_wheels(particles, trig, d, std, rng.standard_normal((len(particles), 2)), track, out)
             return out
         z = rng.standard_normal((len(particles), 3 if sd > 0.0 else 2))
         _move_wheels_general(particles, d, np.array([std[0], std[1], sd]), z, track, np.asarray(gains, float),
                              integration == "arc", out)
+        if trig is not None:
+            heading_trig(out, trig)
         return out
 
     @staticmethod
@@ -428,9 +447,11 @@ class ThrunNoise:
     def variances(self, d_left, d_right, track, integration: str = "euler") -> np.ndarray:
         return self.covariance(d_left, d_right, track, integration).diagonal()
 
-    def move(self, particles, d_left, d_right, track, rng, integration: str = "euler", gains=_NO_GAIN) -> np.ndarray:
+    def move(self, particles, d_left, d_right, track, rng, integration: str = "euler", gains=_NO_GAIN,
+             trig=None) -> np.ndarray:
         """Table 5.6: x' = x + trans^ cos(th + rot1^), th' = th + rot1^ + rot2^; with ``gains``,
-        each particle's step is decomposed with its own turn gain * dth."""
+        each particle's step is decomposed with its own turn gain * dth. ``trig``: as
+        :meth:`WheelNoise.move` (overwritten with the moved particles' cosines and sines)."""
         rot1, trans, rot2 = decompose(d_left, d_right, track, integration)
         std = np.sqrt(self.variances(d_left, d_right, track, integration))    # variances -> std (navigation#20)
         e = rng.standard_normal((len(particles), 3)) * std[None, :]
@@ -448,6 +469,8 @@ class ThrunNoise:
         out[:, 0] = particles[:, 0] + t * np.cos(h)
         out[:, 1] = particles[:, 1] + t * np.sin(h)
         out[:, 2] = wrap(h + r2)
+        if trig is not None:
+            heading_trig(out, trig)
         return out
 
     @staticmethod

@@ -26,7 +26,7 @@ import numpy as np
 
 from wcnav import geometry
 from wcnav.agent.kinematics import wrap, wrap_one
-from wcnav.agent.odometry import noise_model
+from wcnav.agent.odometry import heading_trig, noise_model
 
 
 def residual_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -210,14 +210,15 @@ def _normalize(log_w, log_sum, w) -> int:
 
 
 @numba.njit(cache=True)
-def _covariance(p, w):
-    """:meth:`ParticleFilter.covariance` in one compiled pass for the means, one for the sums."""
+def _covariance(p, w, cs):
+    """:meth:`ParticleFilter.covariance` in one compiled pass for the means, one for the sums;
+    ``cs`` the cosines and sines of the headings (:func:`~wcnav.agent.odometry.heading_trig`)."""
     mx = my = ms = mc = 0.0
     for i in range(p.shape[0]):
         mx += w[i] * p[i, 0]
         my += w[i] * p[i, 1]
-        ms += w[i] * math.sin(p[i, 2])
-        mc += w[i] * math.cos(p[i, 2])
+        ms += w[i] * cs[1, i]
+        mc += w[i] * cs[0, i]
     th = math.atan2(ms, mc)
     out = np.zeros((3, 3))
     for i in range(p.shape[0]):
@@ -256,6 +257,8 @@ class ParticleFilter:
         self._pred = np.empty((self.n, sonar.n))
         self._rays = np.empty((self.n, len(sonar.ray_x)))
         self._w = np.empty(self.n)
+        self._trig = np.empty((2, self.n))       # cos, sin of the particles' headings (_heading_trig)
+        self._trig_of: np.ndarray | None = None
         free = getattr(cfg, "free_space", None)
         if free is not None and footprint is None:
             raise ValueError("agent.localization.free_space: the particle filter needs the chair's footprint")
@@ -268,6 +271,7 @@ class ParticleFilter:
         std = np.asarray(self.cfg.init_std, dtype=float)
         self.particles = np.asarray(pose0, float)[None, :] + self.rng.standard_normal((self.n, 3)) * std
         self.particles[:, 2] = wrap(self.particles[:, 2])
+        self._trig_of = None
         self.gains = self.noise.draw_gains(self.n, self.rng)     # each particle's track factor, if any
         self.log_w = np.full(self.n, -np.log(self.n))
         self.best = 0
@@ -282,6 +286,17 @@ class ParticleFilter:
         self.inject_rate = 0.0    # its max(0, 1 - w_fast / w_slow) at the last update
         self.w_slow = self.w_fast = 0.0   # its likelihood averages (Table 8.3; 0: not started)
 
+    def _heading_trig(self) -> np.ndarray:
+        """The cosines and sines (2, N) of the particles' headings, once per set of particles: the
+        motion model, the cast, the estimate and the covariance each need them (the same values
+        as ``np.cos``/``np.sin``: both are libm's; tests/test_agent_kernels.py)."""
+        if self._trig_of is not self.particles:
+            if self._trig.shape != (2, len(self.particles)):
+                self._trig = np.empty((2, len(self.particles)))
+            heading_trig(self.particles, self._trig)
+            self._trig_of = self.particles
+        return self._trig
+
     @property
     def weights(self) -> np.ndarray:
         w = np.exp(self.log_w - self.log_w.max())
@@ -292,8 +307,10 @@ class ParticleFilter:
         increments the odometry corrected (its rate-dependent track), each particle's track
         factor if the model has one, integrated by eq. (3) or the exact arc
         (``motion_model.integration``)."""
+        trig = self._heading_trig()              # read and overwritten: the moved particles'
         self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
-                                         self.cfg.motion_model.integration, self.gains)
+                                         self.cfg.motion_model.integration, self.gains, trig)
+        self._trig_of = self.particles
 
     def update(self, ranges: np.ndarray, fresh: np.ndarray | None = None) -> bool:
         """Eqs. (18)-(21) with the readings of ``fresh`` sensors (default: all). Returns False (and
@@ -314,10 +331,12 @@ class ParticleFilter:
         if self._free_poly is not None:
             self._map_prior()
         if self._blur is None:
-            pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use)
+            pred = self.sonar.read(self.map, self.particles, self._rays, self._pred, sensors=use,
+                                   trig=self._heading_trig())
         else:                                        # the soft edge: the narrowed and the widened cone
-            pred = self._blur[0].read(self.map, self.particles, self._rays, self._pred, sensors=use)
-            wide = self._blur[1].read(self.map, self.particles, self._rays, self._wide, sensors=use)
+            trig = self._heading_trig()
+            pred = self._blur[0].read(self.map, self.particles, self._rays, self._pred, sensors=use, trig=trig)
+            wide = self._blur[1].read(self.map, self.particles, self._rays, self._wide, sensors=use, trig=trig)
         w = self._w
         if self.cfg.likelihood == "beam":
             b = self.cfg.beam
@@ -354,7 +373,11 @@ class ParticleFilter:
         if self.n_eff < self.cfg.resample_threshold * self.n or inject > 0.0:
             idx = residual_resample(w, self.rng)
             first = np.flatnonzero(idx == self.best)
+            kept = self._trig_of is self.particles
             self.particles = self.particles[idx]
+            if kept:                                 # the resampled particles' cosines and sines
+                self._trig = np.ascontiguousarray(self._trig[:, idx])   # rows contiguous: np.sin's layout
+                self._trig_of = self.particles
             if len(self.gains):
                 self.gains = self.gains[idx]
             self.log_w = np.full(self.n, -np.log(self.n))
@@ -395,6 +418,7 @@ class ParticleFilter:
             new = est[None, :] + self.rng.standard_normal((m, 3)) * np.asarray(self.cfg.recovery.spread, float)
             new[:, 2] = wrap(new[:, 2])
             self.particles[pick] = new
+            self._trig_of = None
         self.w_slow = self.w_fast = 0.0
 
     def _beam_skip(self, gated: np.ndarray, threshold: float) -> np.ndarray:
@@ -427,11 +451,12 @@ class ParticleFilter:
             return self.particles[self.best].copy()
         w = self.weights if weights is None else weights
         x, y = w @ self.particles[:, 0], w @ self.particles[:, 1]
-        th = np.arctan2(w @ np.sin(self.particles[:, 2]), w @ np.cos(self.particles[:, 2]))
+        c, s = self._heading_trig()
+        th = np.arctan2(w @ s, w @ c)
         return np.array([x, y, th])
 
     def covariance(self, weights: np.ndarray | None = None) -> np.ndarray:
         """Weighted particle covariance sum_i w^i e^i e^i^T, e^i = x^i - mean with the heading
         difference wrapped around the circular mean (the spread of the posterior, whichever
         ``estimate`` is reported); ``weights``: :attr:`weights` if already at hand."""
-        return _covariance(self.particles, self.weights if weights is None else weights)
+        return _covariance(self.particles, self.weights if weights is None else weights, self._heading_trig())

@@ -16,8 +16,10 @@ from wcnav.geometry.kernels import (
     PARALLEL_MIN_POSES,
     cone,
     cone_culled,
+    cone_culled_cs,
     cone_echo,
     cone_echo_culled,
+    cone_echo_culled_cs,
     cone_echo_parallel,
     cone_parallel,
     cone_view,
@@ -105,28 +107,36 @@ class Sonar:
         return other
 
     def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
-             out: np.ndarray | None = None, sensors: np.ndarray | None = None) -> np.ndarray:
+             out: np.ndarray | None = None, sensors: np.ndarray | None = None,
+             trig: np.ndarray | None = None) -> np.ndarray:
         """Noise-free readings (P, S) of every sensor at every pose; with a boolean ``sensors``
-        mask, (P, S_used) of those sensors only."""
+        mask, (P, S_used) of those sensors only. ``trig`` (2, P): the cosines and sines of the
+        poses' headings, if at hand (a culled cast then reads them instead of computing them)."""
         poses = np.asarray(poses, float).reshape(-1, 3)
         if self.cone == "exact":
             use = np.ones(self.n, bool) if sensors is None else np.asarray(sensors, bool)
             n = int(use.sum())
             p = poses.shape[0]
             out = np.empty((p, n)) if out is None else out[:, :n]
+            culled = PARALLEL_MIN_POSES > p >= CULL_MIN_POSES and CULLED
+            px, py, pth = (np.ascontiguousarray(poses[:, k]) for k in range(3))
+            sx, sy, bearing = self.x[use], self.y[use], self.bearing[use]
             if self.echo is not None:
                 crit, edge_range, blind = self.echo
-                echo = (cone_echo_parallel if p >= PARALLEL_MIN_POSES
-                        else cone_echo_culled if p >= CULL_MIN_POSES and CULLED else cone_echo)
-                echo(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
-                     np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
-                     self.half_angle, world.rects, world.circles, crit, self.max_range, edge_range, blind, out)
+                if culled and trig is not None:
+                    cone_echo_culled_cs(px, py, pth, trig[0], trig[1], sx, sy, bearing, self.half_angle, world.rects,
+                                        world.circles, crit, self.max_range, edge_range, blind, out)
+                    return out
+                echo = (cone_echo_parallel if p >= PARALLEL_MIN_POSES else cone_echo_culled if culled else cone_echo)
+                echo(px, py, pth, sx, sy, bearing, self.half_angle, world.rects, world.circles, crit, self.max_range,
+                     edge_range, blind, out)
                 return out
-            kernel = (cone_parallel if p >= PARALLEL_MIN_POSES
-                      else cone_culled if p >= CULL_MIN_POSES and CULLED else cone)
-            kernel(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
-                   np.ascontiguousarray(poses[:, 2]), self.x[use], self.y[use], self.bearing[use],
-                   self.half_angle, world.rects, world.circles, self.max_range, out)
+            if culled and trig is not None:
+                cone_culled_cs(px, py, trig[0], trig[1], sx, sy, bearing, self.half_angle, world.rects, world.circles,
+                               self.max_range, out)
+                return out
+            kernel = cone_parallel if p >= PARALLEL_MIN_POSES else cone_culled if culled else cone
+            kernel(px, py, pth, sx, sy, bearing, self.half_angle, world.rects, world.circles, self.max_range, out)
             return out
         ray_x, ray_y, ray_angle, group, first, n = self._subset(sensors)
         if rays_out is not None:

@@ -134,7 +134,8 @@ def _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, 
 
 
 @numba.njit(cache=True)
-def _trig(ang):
+def cos_sin(ang):
+    """The cosines and sines of the angles ``ang``."""
     ca = np.empty(ang.shape[0])
     sa = np.empty(ang.shape[0])
     for j in range(ang.shape[0]):
@@ -145,7 +146,7 @@ def _trig(ang):
 
 @numba.njit(cache=True)
 def cast(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
-    ca, sa = _trig(ang)
+    ca, sa = cos_sin(ang)
     for i in range(px.shape[0]):
         _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, out)
 
@@ -153,7 +154,7 @@ def cast(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
 @numba.njit(cache=True, parallel=True)
 def cast_parallel(px, py, pth, ox, oy, ang, first, rects, circles, max_range, out):
     """:func:`cast` with the poses split over threads (the same arithmetic per ray)."""
-    ca, sa = _trig(ang)
+    ca, sa = cos_sin(ang)
     for i in numba.prange(px.shape[0]):
         _cast_row(i, px, py, pth, ox, oy, ca, sa, first, rects, circles, max_range, out)
 
@@ -241,7 +242,7 @@ def _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, 
 
 @numba.njit(cache=True)
 def cone(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
-    cb, sb = _trig(bearing)
+    cb, sb = cos_sin(bearing)
     ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
     for i in range(px.shape[0]):
         _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out)
@@ -325,13 +326,16 @@ def cone_culled(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, o
     """:func:`cone` for a cloud of poses (the particle filter's): per sensor, only the shapes
     it can read from some pose of the cloud (:func:`_visible_shapes`), in map order, through
     the same :func:`_cone_one` — the same readings, bit for bit (tests/test_agent_kernels.py)."""
-    cb, sb = _trig(bearing)
+    c, s = cos_sin(pth)
+    cone_culled_cs(px, py, c, s, sx, sy, bearing, half, rects, circles, max_range, out)
+
+
+@numba.njit(cache=True)
+def cone_culled_cs(px, py, c, s, sx, sy, bearing, half, rects, circles, max_range, out):
+    """:func:`cone_culled` given the headings' cosines ``c`` and sines ``s`` (the particle filter
+    keeps them: its motion model, cast, estimate and covariance share one ``cos``/``sin`` a pose)."""
+    cb, sb = cos_sin(bearing)
     ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
-    c = np.empty(px.shape[0])
-    s = np.empty(px.shape[0])
-    for i in range(px.shape[0]):
-        c[i] = math.cos(pth[i])
-        s[i] = math.sin(pth[i])
     for j in range(sx.shape[0]):
         r_j, c_j = _visible_shapes(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
         for i in range(px.shape[0]):
@@ -348,7 +352,7 @@ CULL_MIN_POSES = 32    # fewer poses: the plain loop (culling costs a pass over 
 @numba.njit(cache=True, parallel=True)
 def cone_parallel(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
     """:func:`cone` with the poses split over threads (the same arithmetic per reading)."""
-    cb, sb = _trig(bearing)
+    cb, sb = cos_sin(bearing)
     ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
     for i in numba.prange(px.shape[0]):
         _cone_row(i, px, py, pth, sx, sy, cb, sb, ch, sh, tan_half, rects, circles, max_range, out)
@@ -586,13 +590,18 @@ def cone_echo_culled(px, py, pth, sx, sy, bearing, half, rects, circles, critica
     or behind the cone has no nearest point in the sector and no edge-ray hit within range), in
     map order and with their critical angles, through the same :func:`_echo_one` — the same
     readings, bit for bit (tests/test_agent_kernels.py)."""
+    c, s = cos_sin(pth)
+    cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range,
+                        blind, out)
+
+
+@numba.njit(cache=True)
+def cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range,
+                        blind, out):
+    """:func:`cone_echo_culled` given the headings' cosines ``c`` and sines ``s`` (as
+    :func:`cone_culled_cs`)."""
     tan_half = math.tan(half)
-    cb, sb = _trig(bearing)
-    c = np.empty(px.shape[0])
-    s = np.empty(px.shape[0])
-    for i in range(px.shape[0]):
-        c[i] = math.cos(pth[i])
-        s[i] = math.sin(pth[i])
+    cb, sb = cos_sin(bearing)
     n_r = rects.shape[0]
     crit = np.full(n_r + circles.shape[0], -np.inf)      # a shape without a critical angle: no edge echo
     m = min(crit.shape[0], critical.shape[0])
