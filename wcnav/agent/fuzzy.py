@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from wcnav import paths
-from wcnav.agent.kinematics import wrap
+from wcnav.agent.kinematics import wrap_one
 
 
 def membership(x: np.ndarray, shape: str, pts) -> np.ndarray:
@@ -92,6 +92,11 @@ class FuzzyController:
         self._rd = np.array([self._d_names.index(r[0]) for r in rules.rules])
         self._rp = np.array([self._phi_names.index(r[1]) for r in rules.rules])
         self._out = np.array([[r[2], r[3]] for r in rules.rules])
+        # the rules as plain tuples for infer_one (indexing numpy arrays one value at a time is slow)
+        self._rules_one = tuple((int(i), int(j), float(vl), float(vr))
+                                for i, j, (vl, vr) in zip(self._rd, self._rp, self._out))
+        self._d_one = tuple(rules.d_terms[n] for n in self._d_names)
+        self._phi_one = tuple(rules.phi_terms[n] for n in self._phi_names)
 
     def infer(self, d, phi) -> np.ndarray:
         """(V_L, V_R) in m/s for arrays of d (m) and phi (rad); shape (..., 2)."""
@@ -106,20 +111,20 @@ class FuzzyController:
 
     def infer_one(self, d: float, phi: float) -> tuple[float, float]:
         """The same inference for one (d, phi), in plain floats (the control loop's path)."""
-        mu_d = [_mu(d, *self.rules.d_terms[n]) for n in self._d_names]
-        mu_p = [_mu(phi, *self.rules.phi_terms[n]) for n in self._phi_names]
+        mu_d = [_mu(d, shape, pts) for shape, pts in self._d_one]
+        mu_p = [_mu(phi, shape, pts) for shape, pts in self._phi_one]
         total = vl = vr = 0.0
-        for k in range(len(self._out)):
-            w = mu_d[self._rd[k]] * mu_p[self._rp[k]]
+        for i, j, out_l, out_r in self._rules_one:
+            w = mu_d[i] * mu_p[j]
             total += w
-            vl += w * self._out[k, 0]
-            vr += w * self._out[k, 1]
+            vl += w * out_l
+            vr += w * out_r
         return (vl / total, vr / total) if total > 0 else (0.0, 0.0)
 
     def __call__(self, pose, target) -> tuple[float, float, float, float]:
         """Eqs. (1)-(2): (V_L, V_R, d, phi) from a pose (x, y, theta) and target (X_T, Y_T)."""
         dx, dy = target[0] - pose[0], target[1] - pose[1]
         d = math.hypot(dx, dy)
-        phi = wrap(math.atan2(dy, dx) - pose[2])
+        phi = wrap_one(math.atan2(dy, dx) - pose[2])          # kinematics.wrap, compiled: the same value
         vl, vr = self.infer_one(d, phi)
         return vl, vr, d, phi

@@ -53,6 +53,7 @@ class Navigator:
         self.front = chair.footprint[1]
         self.half_width = max(-chair.footprint[2], chair.footprint[3])
         self.sonar = geometry.Sonar.from_config(spec.sensors)
+        self._ray_cos, self._ray_sin = np.cos(self.sonar.ray_angle), np.sin(self.sonar.ray_angle)   # _blocked's
         self.known_map = geometry.Map.from_obstacles(spec.known_map)
         self.start = np.array([spec.start.x, spec.start.y, spec.start.theta])
         goals: list[Point] = [(w[0], w[1]) for w in spec.waypoints] + [(spec.target.x, spec.target.y)]
@@ -614,8 +615,8 @@ class Navigator:
         grazes a door jamb therefore does not close the door."""
         p = self.cfg.dvz
         r = np.repeat(np.asarray(ranges, float), len(self.sonar.ray_x) // self.sonar.n)
-        x = self.sonar.ray_x + r * np.cos(self.sonar.ray_angle)
-        y = self.sonar.ray_y + r * np.sin(self.sonar.ray_angle)
+        x = self.sonar.ray_x + r * self._ray_cos
+        y = self.sonar.ray_y + r * self._ray_sin
         lateral = np.abs(y) < self.half_width + p.path_margin
         near = (x - self.front < p.stop_clearance) & (r < self.sonar.max_range)
         whole_arc_in_path = np.ones(self.sonar.n, bool)
