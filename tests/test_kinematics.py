@@ -18,10 +18,12 @@ def test_wrap_is_in_range_and_equivalent(a):
     assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-9) and math.isclose(math.sin(w), math.sin(a), abs_tol=1e-9)
 
 
-@given(st.one_of(angles, st.sampled_from([0.0, -0.0, math.pi, -math.pi, 3 * math.pi, -3 * math.pi,
-                                           math.nextafter(math.pi, 4), math.nextafter(-math.pi, -4)])))
+@given(st.one_of(angles, st.floats(-5 * math.pi, 5 * math.pi),
+                 st.sampled_from([0.0, -0.0, math.pi, -math.pi, 3 * math.pi, -3 * math.pi,
+                                  math.nextafter(math.pi, 4), math.nextafter(-math.pi, -4)])))
 @settings(deadline=None)          # the first call compiles
 def test_compiled_wrap_is_bit_for_bit_the_numpy_wrap(a):
+    """Also within a few turns, where wrap_one skips the fmod (caught: skipped for |a + pi| < 4 pi)."""
     assert math.copysign(1, kinematics.wrap_one(a)) == math.copysign(1, kinematics.wrap(a))
     assert kinematics.wrap_one(a) == kinematics.wrap(a)
     assert -math.pi < kinematics.wrap_one(a) <= math.pi

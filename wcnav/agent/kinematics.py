@@ -27,7 +27,7 @@ def wrap_one(angle: float) -> float:
     moved to the divisor's sign)."""
     b = 2.0 * math.pi
     a = angle + math.pi
-    mod = np.fmod(a, b)
+    mod = a if -b < a < b else np.fmod(a, b)     # fmod(a, b) is a itself when |a| < b (C99 7.12.10.1)
     if mod == 0.0:
         mod = 0.0
     elif mod < 0.0:
