@@ -90,7 +90,7 @@ def _array(name: str, value: object, shape: tuple, step: int, n: dict) -> None:
         ok = True
         for got, want in zip(value.shape, shape):
             ok = ok and (n.setdefault("N", got) == got if want == "N" else want is None or got == want)
-        if ok and np.isfinite(value.sum()):       # a NaN or inf makes the sum non-finite (exact check below)
+        if ok and math.isfinite(value.sum()):     # a NaN or inf makes the sum non-finite (exact check below)
             return
     field = f"telemetry.{name}"
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
@@ -135,6 +135,8 @@ def check_telemetry(tel: object, step: int, first: set[str] | None) -> Telemetry
     if not isinstance(tel.scalars, dict):
         raise AgentFault(AGENT_ERROR, "telemetry.scalars", f"{short(tel.scalars)} is not a dict", step)
     for k, v in tel.scalars.items():
+        if type(k) is str and type(v) is float and math.isfinite(v):    # the usual case, at once
+            continue
         if not isinstance(k, str) or isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
             raise AgentFault(AGENT_ERROR, "telemetry.scalars", f"{short(k)}: {short(v)} is not name -> number", step)
         if not math.isfinite(v):

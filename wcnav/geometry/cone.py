@@ -114,13 +114,15 @@ class Sonar:
         poses' headings, if at hand (a culled cast then reads them instead of computing them)."""
         poses = np.asarray(poses, float).reshape(-1, 3)
         if self.cone == "exact":
-            use = np.ones(self.n, bool) if sensors is None else np.asarray(sensors, bool)
-            n = int(use.sum())
+            if sensors is None:
+                n, (sx, sy, bearing) = self.n, (self.x, self.y, self.bearing)
+            else:
+                use = np.asarray(sensors, bool)
+                n, (sx, sy, bearing) = int(use.sum()), (self.x[use], self.y[use], self.bearing[use])
             p = poses.shape[0]
             out = np.empty((p, n)) if out is None else out[:, :n]
             culled = PARALLEL_MIN_POSES > p >= CULL_MIN_POSES and CULLED
             px, py, pth = (np.ascontiguousarray(poses[:, k]) for k in range(3))
-            sx, sy, bearing = self.x[use], self.y[use], self.bearing[use]
             if self.echo is not None:
                 crit, edge_range, blind = self.echo
                 if culled and trig is not None:
