@@ -7,6 +7,7 @@ from filterpy.monte_carlo import residual_resample as filterpy_residual
 
 import wcnav
 from wcnav import config, geometry
+from wcnav.agent import particle_filter
 from wcnav.agent.particle_filter import ParticleFilter, residual_resample
 from wcnav.config import load_scenario
 
@@ -367,3 +368,24 @@ def test_recovery_follows_table_8_3_and_redraws_around_the_estimate():
     assert pf.w_slow == pf.w_fast == 0.0
     far = np.hypot(pf.particles[:, 0] - pose[0], pf.particles[:, 1] - pose[1]) > 0.2   # > 10 sigma of init
     assert abs(far.sum() - pf.injected * math.exp(-0.5 * (0.2 / 0.4) ** 2)) < 5 * math.sqrt(pf.injected)
+
+
+def test_the_normalizers_erf_is_libms_erf():
+    """The beam model's normalizer takes erf = +-1 at once for |x| >= 6 (particle_filter._erf): libm's
+    value there, so the weights are unchanged. Checked against math.erf (libm) on a dense grid and
+    at the threshold's neighbours, and the likelihood with the shortcut against the mixture computed
+    with math.erf in Python. Caught: the shortcut from |x| >= 5 (erf(5) = 1 - 1.5e-12)."""
+    xs = np.concatenate([np.linspace(-40.0, 40.0, 200001), [6.0, -6.0, math.nextafter(6.0, 0.0),
+                                                             math.nextafter(-6.0, 0.0), 5.87, -5.87]])
+    for x in xs:
+        assert particle_filter._erf(float(x)) == math.erf(float(x))
+    beam, max_range = config.BeamModel(), 4.0
+    rng = np.random.default_rng(3)
+    z, zs = rng.uniform(0.0, max_range, 2000), rng.uniform(-0.5, max_range + 0.5, 2000)
+    s2 = beam.sigma_hit * math.sqrt(2.0)
+    for a, b in zip(z, zs):
+        mass = 0.5 * (math.erf((max_range - b) / s2) - math.erf(-b / s2))
+        e = (a - b) / beam.sigma_hit
+        want = beam.z_rand / max_range + (beam.z_hit * math.exp(-0.5 * e * e)
+                                          / (beam.sigma_hit * math.sqrt(2.0 * math.pi) * mass) if mass > 0.0 else 0.0)
+        assert particle_filter.beam_density(a, b, beam, max_range)[()] == want

@@ -71,6 +71,18 @@ def _weigh(ranges, pred, sigma, product, log_w, w):
 
 
 @numba.njit(cache=True, inline="always")
+def _erf(x):
+    """``math.erf``, its value +-1 given at once for |x| >= 6, where libm's erf is +-(1 - tiny) = +-1.0
+    too (glibc's s_erf.c; the exact erf is within erfc(6) = 2e-17 of 1, below half an ulp):
+    the hit component's normalizer needs no call for an expected range 6 sigma from 0 and z_max."""
+    if x >= 6.0:
+        return 1.0
+    if x <= -6.0:
+        return -1.0
+    return math.erf(x)
+
+
+@numba.njit(cache=True, inline="always")
 def _beam_parts(z, zs, z_hit, z_short, z_max, z_rand, sigma, lam, max_range):
     """Table 6.1: p(z | z*) = z_hit p_hit + z_short p_short + z_max p_max + z_rand p_rand, with p_max a
     unit mass at z_max and the others densities on [0, z_max): a max-range reading has the same
@@ -81,8 +93,8 @@ def _beam_parts(z, zs, z_hit, z_short, z_max, z_rand, sigma, lam, max_range):
     short = 0.0
     if not at_max:
         e = (z - zs) / sigma
-        mass = 0.5 * (math.erf((max_range - zs) / (sigma * math.sqrt(2.0))) -
-                      math.erf(-zs / (sigma * math.sqrt(2.0))))                # eta of p_hit on [0, z_max]
+        mass = 0.5 * (_erf((max_range - zs) / (sigma * math.sqrt(2.0))) -
+                      _erf(-zs / (sigma * math.sqrt(2.0))))                    # eta of p_hit on [0, z_max]
         if mass > 0.0:
             p += z_hit * math.exp(-0.5 * e * e) / (sigma * math.sqrt(2.0 * math.pi) * mass)
         if z_short != 0.0 and z <= zs and zs > 0.0:       # without a short component its term is 0
