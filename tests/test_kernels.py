@@ -193,10 +193,12 @@ def test_memory_sweep_is_the_numpy_sweep():
         qx, qy = p[None, :, 0] - rel[:, None, 0], p[None, :, 1] - rel[:, None, 1]
         local = np.stack([c[:, None] * qx + s[:, None] * qy, -s[:, None] * qx + c[:, None] * qy], axis=-1)
         d = safety.rect_distance(local, mon.rect)
-        want = ((d < cfg.margin) & (d < d[0][None, :] - cfg.epsilon)).any(axis=1)
-        got = np.zeros(len(rel), bool)
-        safety._memory_hits(p, rel, c, s, mon.rect, cfg.margin, cfg.epsilon, got)
+        hits = (d < cfg.margin) & (d < d[0][None, :] - cfg.epsilon)
+        want = hits.any(axis=1)
+        got, inside = np.zeros(len(rel), bool), np.zeros(len(rel), bool)
+        safety._memory_hits(p, rel, c, s, mon.rect, cfg.margin, cfg.epsilon, got, inside)
         assert np.array_equal(got, want)
+        assert np.array_equal(inside, (hits & (d[0][None, :] < cfg.margin)).any(axis=1))
 
 
 def test_compiled_echoes_are_the_numpy_echoes():

@@ -134,6 +134,33 @@ def test_moving_away_from_a_close_obstacle_is_allowed():
     assert mon.check(0.3, -0.3, np.zeros(3), np.zeros(3)).action != "pass"
 
 
+@pytest.mark.parametrize("u", [-0.1, -0.03, 0.05])
+def test_a_slow_command_closing_in_within_the_margin_stops(u):
+    """Within the margin of a wall already (shapely: 1.5 cm, margin 2 cm, the door's), a slow
+    command that closes in has time to collision 0, and is stopped or turned, never slowed: the
+    sweep's first sample is a sixth of a second away at 0.1 m/s, so a time taken from the samples
+    alone kept the scale t / time_before_collision above min_scale and the chair backed at a third
+    of its speed into the box behind it (clutter-unknown seed 3295, in a door's realignment).
+    Held through the monitor, the footprint never touches the wall. Caught: the first hit's sample
+    time returned whether or not the obstacle was within the margin at the start."""
+    gap = 0.015
+    if u < 0:                                              # the wall behind the chair's rear
+        wall = [Box(center=[FOOTPRINT[0] - gap - 0.1, 0.0], size=[0.2, 3.0])]
+    else:                                                  # ... or ahead of its front
+        wall = [Box(center=[FOOTPRINT[1] + gap + 0.1, 0.0], size=[0.2, 3.0])]
+    assert footprint_at((0, 0, 0)).distance(shapes(wall)) == pytest.approx(gap)
+    mon = monitor(wall, margin=0.02)
+    assert mon.time_to_collision(u, 0.0, mon.cfg.horizon, np.zeros(3), np.zeros(3)) == 0.0
+    assert mon.check(u, 0.0, np.zeros(3), np.zeros(3)).action not in ("pass", "slow")
+    poses = drive(monitor(wall, margin=0.02), u, 0.0, 5.0)
+    assert min(footprint_at(p).distance(shapes(wall)) for p in poses) > 0.0
+    # the same wall known only by echoes (the remembered points' part of the sweep)
+    mem = monitor([], margin=0.02)
+    x = FOOTPRINT[0] - gap if u < 0 else FOOTPRINT[1] + gap
+    mem.remember(np.column_stack([np.full(41, x), np.linspace(-1.0, 1.0, 41)]), np.zeros(3), 0.0)
+    assert mem.time_to_collision(u, 0.0, mem.cfg.horizon, np.zeros(3), np.zeros(3)) == 0.0
+
+
 @settings(max_examples=40, deadline=None)
 @given(u=st.floats(-0.8, 0.8), r=st.floats(-1.2, 1.2), cx=st.floats(-2.0, 2.5), cy=st.floats(-2.0, 2.0),
        rad=st.floats(0.1, 0.5))

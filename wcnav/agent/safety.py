@@ -109,11 +109,12 @@ def rect_distance(points: np.ndarray, rect) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _memory_hits(p, rel, c, s, rect, margin, epsilon, hit):
+def _memory_hits(p, rel, c, s, rect, margin, epsilon, hit, inside):
     """The remembered points' part of :meth:`CollisionMonitor.time_to_collision`, compiled: sample k
     of the sweep (relative pose ``rel[k]``, ``c``/``s`` its heading's cosine and sine) is a hit when
     some point ``p[q]`` (current chair frame) is within ``margin`` of the footprint ``rect`` and
-    closer than at the start by more than ``epsilon`` (:func:`rect_distance`'s arithmetic)."""
+    closer than at the start by more than ``epsilon`` (:func:`rect_distance`'s arithmetic);
+    ``inside[k]``: one of those points was within the margin already at the start."""
     x0, x1, y0, y1 = rect
     n = p.shape[0]
     d0 = np.empty(n)
@@ -128,6 +129,8 @@ def _memory_hits(p, rel, c, s, rect, margin, epsilon, hit):
                 d0[q] = d
             if d < margin and d < d0[q] - epsilon:
                 hit[k] = True
+                if d0[q] < margin:
+                    inside[k] = True
 
 
 # the compiled sweep (geometry.kernels.sweep_first_hit); False: the numpy sweep, kept as its reference (tests/test_agent_kernels.py)
@@ -178,7 +181,10 @@ class CollisionMonitor:
                           inflation: float = 0.0) -> float:
         """First time (s) along the sweep of (u, r) held for ``horizon`` at which the footprint comes
         within the margin of an obstacle (known map placed with ``estimate``, footprint inflated by
-        ``inflation``; remembered echoes); ``inf`` when the whole sweep is free."""
+        ``inflation``; remembered echoes); 0 when an obstacle so hit was within the margin already
+        at the start (too close, and closing in: a slow command's first sample can be a tenth of a
+        second away, and its scale t / ``time_before_collision`` would never reach ``min_scale``);
+        ``inf`` when the whole sweep is free."""
         cfg = self.cfg
         reach = abs(u) + abs(r) * self.corner_radius            # fastest footprint point, m/s
         n = int(min(cfg.max_samples, max(2, math.ceil(reach * horizon / cfg.resolution))))
@@ -193,17 +199,23 @@ class CollisionMonitor:
         tau = np.linspace(0.0, horizon, n + 1)
         rel = arc(u, r, tau)
         hit = np.zeros(len(tau), bool)
+        inside = np.zeros(len(tau), bool)         # a hit on an obstacle within the margin at the start
 
         if len(self.map.rects) or len(self.map.circles):
             d = self.map_clearances(compose(np.asarray(estimate, float), rel), inflation)
-            hit |= (d < cfg.margin) & (d < d[0] - cfg.epsilon)
+            map_hit = (d < cfg.margin) & (d < d[0] - cfg.epsilon)
+            hit |= map_hit
+            inside |= map_hit & (d[0] < cfg.margin)
 
         if len(self.memory):
             p = self._chair_points(odom_pose)                     # (N, 2), current chair frame
-            _memory_hits(p, rel, np.cos(rel[:, 2]), np.sin(rel[:, 2]), self.rect, cfg.margin, cfg.epsilon, hit)
+            _memory_hits(p, rel, np.cos(rel[:, 2]), np.sin(rel[:, 2]), self.rect, cfg.margin, cfg.epsilon, hit,
+                         inside)
 
         first = np.flatnonzero(hit)
-        return float(tau[first[0]]) if len(first) else math.inf
+        if not len(first):
+            return math.inf
+        return 0.0 if inside[first[0]] else float(tau[first[0]])
 
     def map_clearances(self, poses: np.ndarray, inflation: float) -> np.ndarray:
         """Clearances (K,) to the known map along a sweep's ``poses`` of the footprint grown by

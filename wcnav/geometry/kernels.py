@@ -755,7 +755,9 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
     The footprint against the map is ``CollisionMonitor.map_clearances``'s: grown by ``inflation``
     or, when that overlaps the map at the start, the first of the nominal and the nominal shrunk by
     ``shrink`` (m, each below ``inflation``) that is clear there, else the last of them.
-    Returns the first hit's time, inf when none."""
+    Returns the first hit's time — 0 when an obstacle it hits was within the margin already at the
+    start (the chair is too close and the command closes in: the time to the margin is 0, however
+    coarse the samples) — inf when none."""
     x0, x1, y0, y1 = rect
     cap = 2.0 * (margin + epsilon) + 1.0
     local = np.empty((4, 2))
@@ -789,6 +791,8 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
     npts = pts.shape[0]
     d0m = np.empty(npts)
     for k in range(n + 1):
+        hit = False
+        inside = False
         t = horizon if k == n else k * step + 0.0
         a = r * t
         if straight:
@@ -805,7 +809,8 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
                 poly[v, 1] = py + sp * local[v, 0] + cp * local[v, 1]
             d = clearance_below(poly, rects, rect_polys, circles, cap)
             if d < margin and d < d0 - epsilon:
-                return t
+                hit = True
+                inside = d0 < margin
         if npts:
             ck, sk = math.cos(a), math.sin(a)
             for q in range(npts):
@@ -820,7 +825,10 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
                     continue
                 dq = math.hypot(ex, ey)
                 if dq < margin and dq < d0m[q] - epsilon:
-                    return t
+                    hit = True
+                    inside = inside or d0m[q] < margin
+        if hit:
+            return 0.0 if inside else t
     return np.inf
 
 
