@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from shapely.geometry import Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
 import wcnav
@@ -129,3 +129,39 @@ def test_the_monitor_forgets_a_person_who_walked_away():
         ts = env.step(action)
     assert max(v for t, v in remembered.items() if t < 1.5) > 0          # it was remembered
     assert all(v == 0 for t, v in remembered.items() if t >= 2.5)       # and forgotten
+
+
+def test_a_box_seen_on_its_face_is_remembered_as_deep_as_echo_depth():
+    """A box 0.4 m deep 1.5 m ahead of sensor s2, read as the exact cone reads it (its face): the
+    arc alone lies on the face, outside the box's far half (shapely); with the layers behind it
+    (``safety.echo_depth`` 0.3 m, ``echo_layer`` 0.1 m) points lie up to 0.3 m deep inside it, each
+    on its own ray at the reading plus a layer from the sensor, and a reading at a layer's range
+    through the same sensor keeps it (a reading never erases what lies behind it). Caught: the
+    layers dropped (``behind`` ignored), and the layers laid behind the sensor's origin instead
+    of along the rays (points at the reading minus the layer)."""
+    s = sonar()
+    j = 1
+    face = 1.5
+    cx = s.x[j] + (face + 0.2) * math.cos(s.bearing[j])
+    cy = s.y[j] + (face + 0.2) * math.sin(s.bearing[j])
+    th = s.bearing[j]
+    c, si = math.cos(th), math.sin(th)
+    corners = [(cx + c * a - si * b, cy + si * a + c * b) for a, b in ((-0.2, -0.6), (0.2, -0.6), (0.2, 0.6), (-0.2, 0.6))]
+    box = Polygon(corners)
+    ob = config.Box(center=(cx, cy), size=(0.4, 1.2), yaw=th)
+    r = geometry.Sonar.from_config(config.Sensors()).read(geometry.Map.from_obstacles([ob]), np.zeros(3))[0]
+    assert r[j] == pytest.approx(face, abs=0.02)
+    keep = np.arange(s.n) == j
+    arc = echoes.arc_points(s, r, keep)
+    deep = echoes.arc_points(s, r, keep, echoes.depths(0.3, 0.1))
+    assert echoes.depths(0.3, 0.1) == pytest.approx((0.1, 0.2, 0.3)) and echoes.depths(0.0, 0.1) == ()
+    assert len(deep) == 4 * len(arc)
+    far_half = Polygon([(cx + c * a - si * b, cy + si * a + c * b) for a, b in ((0.0, -0.6), (0.2, -0.6), (0.2, 0.6), (0.0, 0.6))])
+    assert not any(far_half.contains(Point(p)) for p in arc)
+    inside = [p for p in deep if box.contains(Point(p))]
+    near_face = LineString(corners[:1] + corners[3:])
+    assert max(near_face.distance(Point(p)) for p in inside) > 0.25     # 0.3 m behind the face, inside it
+    rho = np.hypot(deep[:, 0] - s.x[j], deep[:, 1] - s.y[j])
+    want = np.concatenate([np.full(len(arc), r[j] + d) for d in (0.0, 0.1, 0.2, 0.3)])
+    assert np.allclose(rho, want)
+    assert not echoes.seen_through(s, deep, r, keep, MARGIN, EDGE).any()

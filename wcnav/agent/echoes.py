@@ -9,6 +9,12 @@ nothing lies in the cone nearer than r.
   understates a near obstacle's extent by r·tan(alpha) to each side), sampled at the centres of
   ``rays_per_cone`` (k) equal parts of it — at off-axis angles alpha·(2i + 1 - k)/k, so every
   written point lies inside its cone, alpha/k from its edges.
+- **What lies behind it** (``arc_points``' ``behind``): an obstacle is as deep as it is wide, and a
+  cone sees only its near face; the face it did not see (the far side of a box passed on one side,
+  its corner the chair turns into when it has gone round) is remembered as layers of the same arc
+  ``safety.echo_layer`` apart up to ``safety.echo_depth`` behind the reading. A reading never
+  erases what lies behind its own range, so a layer is forgotten only when another reading sees
+  through it — from a place where the obstacle does not stand in the way.
 - **What a reading erases** (``seen_through``, the one rule for every memory of echoes): a
   remembered point at range rho and off-axis angle theta from a sensor that read r this step is
   erased when it lies in that sensor's cone (|theta| <= alpha) and
@@ -51,8 +57,15 @@ def axis_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
                             sonar.y[keep] + r[keep] * np.sin(sonar.bearing[keep])])
 
 
-def arc_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
-    """The arcs (chair frame, (M, 2)) of the readings ``ranges`` of the sensors where ``keep``."""
+def depths(depth: float, layer: float) -> tuple[float, ...]:
+    """The layers behind an echo (module docstring): ``layer``, 2·``layer``, ... up to ``depth``."""
+    n = int(math.floor(depth / layer + 1e-9)) if depth > 0.0 else 0
+    return tuple(layer * (i + 1) for i in range(n))
+
+
+def arc_points(sonar: geometry.Sonar, ranges, keep, behind=()) -> np.ndarray:
+    """The arcs (chair frame, (M, 2)) of the readings ``ranges`` of the sensors where ``keep``, and
+    the same arcs each distance of ``behind`` (m) farther along their rays."""
     ranges = np.asarray(ranges, float)
     sel = np.asarray(keep, bool) & (ranges < sonar.max_range)
     if not sel.any():
@@ -61,8 +74,12 @@ def arc_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
     k = len(off)
     ang = (sonar.bearing[sel][:, None] + off[None, :]).ravel()
     r = np.repeat(ranges[sel], k)
-    return np.column_stack([np.repeat(sonar.x[sel], k) + r * np.cos(ang),
-                            np.repeat(sonar.y[sel], k) + r * np.sin(ang)])
+    sx, sy = np.repeat(sonar.x[sel], k), np.repeat(sonar.y[sel], k)
+    if len(behind):
+        m = len(behind) + 1
+        r = (r[None, :] + np.array([0.0, *behind])[:, None]).ravel()
+        ang, sx, sy = np.tile(ang, m), np.tile(sx, m), np.tile(sy, m)
+    return np.column_stack([sx + r * np.cos(ang), sy + r * np.sin(ang)])
 
 
 def reach(sonar: geometry.Sonar, off_axis, edge_range: float) -> np.ndarray:

@@ -536,7 +536,8 @@ class Navigator:
     def _remember(self, raw: Array, fresh: NDArray[np.bool_], t: float) -> None:
         """The collision monitor's memory: what the fresh perceived readings see through is erased
         (wcnav.agent.echoes.seen_through, the one rule), then the unexplained echoes are added — as
-        the readings' axis points (``safety.echoes = "axis"``) or their arcs (``"arc"``)."""
+        the readings' axis points (``safety.echoes = "axis"``) or their arcs (``"arc"``), with the
+        layers behind them to ``safety.echo_depth``."""
         sc = self.cfg.safety
         mon = self.monitor
         assert mon is not None
@@ -550,7 +551,8 @@ class Navigator:
             mon.remember(self._unexplained_echoes(raw, fresh), self.odometry.pose, t)
             return
         keep = ~self._explained & fresh
-        mon.remember(echoes.arc_points(self.sonar, self._ranges, keep), self.odometry.pose, t, cell=sc.memory_cell)
+        mon.remember(echoes.arc_points(self.sonar, self._ranges, keep, echoes.depths(sc.echo_depth, sc.echo_layer)),
+                     self.odometry.pose, t, cell=sc.memory_cell)
 
     def _obstacle_points(self, ranges: Array, t: float,
                          fresh: NDArray[np.bool_] | None = None) -> tuple[Array, Array]:

@@ -197,7 +197,8 @@ class Safety(Strict):
     reverse_distance: PosFloat = Field(0.3, description="m behind the chair that must be free to back up")
     memory_time: NonNeg = Field(20.0, description="s an echo is remembered (odometry frame)")
     memory_radius: PosFloat = Field(3.0, description="m; remembered echoes farther than this are forgotten")
-    memory_points: Annotated[int, Field(ge=1, le=100_000)] = Field(600, description="most echoes remembered")
+    memory_points: Annotated[int, Field(ge=1, le=100_000)] = Field(
+        600, description="most echoes remembered (with echo_depth, raise it: its layers write several points for one)")
     resolution: PosFloat = Field(0.02, description="m the fastest footprint point moves between sweep samples")
     max_samples: Annotated[int, Field(ge=2, le=100_000)] = Field(200, description="most samples of one sweep")
     epsilon: NonNeg = Field(1e-3, description="m; closer than the margin, only a sweep that gets closer still is a hit")
@@ -217,6 +218,11 @@ class Safety(Strict):
                          "reading erases the remembered echoes in its cone nearer than min(reading, max_range * "
                          "this^((theta/alpha)^2)) - carve_margin (wcnav.agent.echoes; a beam is weak at its edges)")
     memory_cell: NonNeg = Field(0.05, description="m; echoes = arc: one remembered point per cell of this size")
+    echo_depth: NonNeg = Field(
+        0.0, description="m; echoes = arc: an unexplained echo's arc is also remembered this far behind it, in layers "
+                         "echo_layer apart (an obstacle has a depth the cone does not see: wcnav.agent.echoes); 0: "
+                         "the arc alone (0.3 tried, with memory_points 2400: docs/paper-notes.md)")
+    echo_layer: PosFloat = Field(0.1, description="m between the layers of an echo's depth (echo_depth)")
     lost_time: PosFloat = Field(20.0, description="s arrival may stay withheld (looking for a landmark) before "
                                                   "the chair stops, lost, without declaring it")
     agreement: Annotated[float, Field(ge=0, le=1)] = Field(

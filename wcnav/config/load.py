@@ -20,6 +20,7 @@ from wcnav.config.scenario import NAVIGATION_CRITERIA, MetricsParams, Scenario
 from wcnav.config.suite import Suite
 
 AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_echoes")
+ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
 
 
 def parse_value(text: str) -> Any:
@@ -140,8 +141,8 @@ def config_hash(scenario: Scenario) -> str:
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
-    ``beam.skip_window``, ``beam.edge_blur`` and ``safety.agreement*`` at their defaults (they
-    came later too)."""
+    ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*`` and ``safety.echo_depth`` /
+    ``echo_layer`` at their defaults (they came later too)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -170,7 +171,7 @@ def config_hash(scenario: Scenario) -> str:
     if beam["edge_blur"] == BeamModel.model_fields["edge_blur"].default:   # the soft edge came later too
         del beam["edge_blur"]
     safety = data["agent"]["safety"]
-    for k in AGREEMENT:                                  # the arrival's map agreement came later too
+    for k in (*AGREEMENT, *ECHO_DEPTH):                  # the arrival's map agreement, an echo's depth came later too
         if safety[k] == Safety.model_fields[k].default:
             del safety[k]
     for k in ("people", "behaviour"):
