@@ -146,7 +146,10 @@ def test_a_box_seen_on_its_face_is_remembered_as_deep_as_echo_depth():
     cy = s.y[j] + (face + 0.2) * math.sin(s.bearing[j])
     th = s.bearing[j]
     c, si = math.cos(th), math.sin(th)
-    corners = [(cx + c * a - si * b, cy + si * a + c * b) for a, b in ((-0.2, -0.6), (0.2, -0.6), (0.2, 0.6), (-0.2, 0.6))]
+    def world(a, b):                                           # box frame -> sensor frame
+        return cx + c * a - si * b, cy + si * a + c * b
+
+    corners = [world(a, b) for a, b in ((-0.2, -0.6), (0.2, -0.6), (0.2, 0.6), (-0.2, 0.6))]
     box = Polygon(corners)
     ob = config.Box(center=(cx, cy), size=(0.4, 1.2), yaw=th)
     r = geometry.Sonar.from_config(config.Sensors()).read(geometry.Map.from_obstacles([ob]), np.zeros(3))[0]
@@ -156,7 +159,7 @@ def test_a_box_seen_on_its_face_is_remembered_as_deep_as_echo_depth():
     deep = echoes.arc_points(s, r, keep, echoes.depths(0.3, 0.1))
     assert echoes.depths(0.3, 0.1) == pytest.approx((0.1, 0.2, 0.3)) and echoes.depths(0.0, 0.1) == ()
     assert len(deep) == 4 * len(arc)
-    far_half = Polygon([(cx + c * a - si * b, cy + si * a + c * b) for a, b in ((0.0, -0.6), (0.2, -0.6), (0.2, 0.6), (0.0, 0.6))])
+    far_half = Polygon([world(a, b) for a, b in ((0.0, -0.6), (0.2, -0.6), (0.2, 0.6), (0.0, 0.6))])
     assert not any(far_half.contains(Point(p)) for p in arc)
     inside = [p for p in deep if box.contains(Point(p))]
     near_face = LineString(corners[:1] + corners[3:])
