@@ -601,6 +601,13 @@ class Navigator:
             elif self._turn == 0.0:
                 self._turn = math.copysign(1.0, wanted)
             r = self._turn * max(abs(r_dvz), p.min_turn_rate)
+        elif abs(phi) > 0.5 * math.pi:
+            # the goal behind (|phi| > 90 deg): turn towards it on the spot; never drive away from
+            # it, whatever intrudes (people walking on ahead would lead the chair off, its back -
+            # where it has no sensor - towards the people it fled; docs/people.md)
+            self._turn = 0.0
+            u = 0.0
+            r = math.copysign(max(abs(r), p.min_turn_rate), phi)
         else:
             self._turn = 0.0
             u = max(u, p.creep_speed)
