@@ -54,3 +54,49 @@ def test_the_navigator_drives_its_lane_only_when_asked():
     on = wcnav.make_agent("hallway-people", seed=2001, overrides={"agent.lane.enabled": True}, engine="kinematic")
     assert [tuple(g) for g in off.goals] == [(10.0, 0.0)]
     assert len(on.goals) == 3 and tuple(on.goals[-1]) == (10.0, 0.0) and on.goals[0][1] < -0.3
+
+
+def test_the_left_lane_is_the_mirror_image_keeping_the_left_side_wall_gap_from_the_left_wall():
+    """side = +1: shapely's distance from the leg to the nearest wall on its left, minus the
+    half-width and the gap, is the shift (to the left: positive), for legs on and off the middle.
+    Seen to fail with the rooms not swapped for the left."""
+    sc, known = _map("hallway-people")
+    a, b = (sc.start.x, sc.start.y), (sc.target.x, sc.target.y)
+    polys = [shapely.Polygon(p) for p in known.rect_polygons]
+    for y in (0.0, 0.1, -0.1):
+        leg = LineString([(a[0], y), (b[0], y)])
+        left = min(leg.distance(p) for p in polys if p.centroid.y > sc.start.y + 0.5)
+        got = lane.offset(known, (a[0], y), (b[0], y), HALF_WIDTH, GAP, CORRIDOR, LEAD, side=1.0)
+        assert math.isclose(got, left - HALF_WIDTH - GAP, abs_tol=1e-9)
+
+
+def _person(leg, s, lateral, radius=0.25, n=9):
+    """Points on the near half of a person's disc, ``s`` along the leg and ``lateral`` to its left
+    (the echoes a chair coming along the leg would get), in the world."""
+    ang = np.linspace(0.5 * math.pi, 1.5 * math.pi, n)
+    return np.array([leg.point(s + radius * math.cos(t), lateral + radius * math.sin(t)) for t in ang])
+
+
+def test_the_chair_gives_way_on_the_other_side_to_what_is_ahead_in_its_lane():
+    """wcnav.agent.lane.give_way on hallway-people's lanes, from its definition: a person ahead in
+    the chair's lane (on its side of the corridor, 0.35-0.63 m off the middle as the family's
+    oncoming people walk) -> the other side's lane; the same person with the chair already on the
+    other side, a person in the middle (as near to either lane), or behind the chair -> None.
+    Planted bugs: the comparison's sides swapped (the chair moves into the person), and the
+    points behind the chair kept; each seen failing."""
+    sc, known = _map("hallway-people")
+    a, b = (sc.start.x, sc.start.y), (sc.target.x, sc.target.y)
+    _, ends = lane.lanes(known, a, [b], HALF_WIDTH, GAP, CORRIDOR, LEAD)
+    (leg, right), = ends.values()
+    assert right < 0.0 < leg.left and math.isclose(leg.left, -right, abs_tol=1e-9)   # the corridor is symmetric
+    for lateral in (0.35, 0.5, 0.63):
+        for side in (1.0, -1.0):                  # the person on the chair's right, then its left
+            ahead = _person(leg, 6.0, -side * lateral)
+            mine, theirs = (right, leg.left) if side > 0 else (leg.left, right)
+            assert lane.give_way(leg, mine, 4.0, ahead) == theirs
+            assert lane.give_way(leg, theirs, 4.0, ahead) is None
+            assert lane.give_way(leg, mine, 7.0, ahead) is None          # behind the chair
+    assert lane.give_way(leg, right, 4.0, _person(leg, 6.0, 0.0)) is None
+    assert lane.give_way(leg, right, 4.0, np.zeros((0, 2))) is None
+    one_sided = lane.Leg(leg.a, leg.b, leg.lead, right, 0.0)               # no lane on the left
+    assert lane.give_way(one_sided, right, 4.0, _person(leg, 6.0, right)) is None

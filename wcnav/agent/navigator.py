@@ -58,11 +58,11 @@ class Navigator:
         goals: list[Point] = [(w[0], w[1]) for w in spec.waypoints] + [(spec.target.x, spec.target.y)]
         if self.cfg.route:
             goals = self._route(goals)
-        self._lane_ends: set[Point] = set()       # the goals that end a lane (wcnav.agent.lane)
+        self._lanes0: dict[Point, tuple[lane.Leg, float]] = {}   # the goals that end a lane (wcnav.agent.lane)
         if self.cfg.lane.enabled:
             ln = self.cfg.lane
-            goals, self._lane_ends = lane.keep_right(self.known_map, (spec.start.x, spec.start.y), goals,
-                                                     self.half_width, ln.wall_gap, ln.corridor, ln.lead)
+            goals, self._lanes0 = lane.lanes(self.known_map, (spec.start.x, spec.start.y), goals,
+                                             self.half_width, ln.wall_gap, ln.corridor, ln.lead)
         self.doors: list[doors.Door] = []
         if self.cfg.safety.enabled and self.cfg.doors.enabled:
             goals = self._door_goals(goals)
@@ -116,6 +116,8 @@ class Navigator:
         self._anchor: tuple[float, np.ndarray] | None = None
         self._updated_at: Array | None = None     # odometry pose of the last sonar update (update_min)
         self._yield_since: float | None = None    # the chair stands in its lane since (lane.yield_time)
+        self._lanes = dict(self._lanes0)          # giving way adds lanes' ends
+        self._gave_way_at = -math.inf
         self.goals = list(self._goals0)           # a re-plan changed them
         self.u = 0.0
         self.r = 0.0
@@ -149,7 +151,7 @@ class Navigator:
     @property
     def _in_lane(self) -> bool:
         """Is the chair driving a lane (its goal ends one; wcnav.agent.lane)?"""
-        return bool(self._lane_ends) and (float(self.target[0]), float(self.target[1])) in self._lane_ends
+        return bool(self._lanes) and (float(self.target[0]), float(self.target[1])) in self._lanes
 
     @property
     def final_goal(self) -> bool:
@@ -219,6 +221,7 @@ class Navigator:
         else:                                     # some sensors did not fire: their readings are old
             self.localizer.update(obs["ranges"], fresh=fresh)
         self._ranges = self.perception(obs["ranges"], fresh)      # what the DVZ and the blocked test act on
+        self._fresh = fresh
         self.estimate = self.localizer.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 
@@ -306,6 +309,8 @@ class Navigator:
                 self._below_since = None
 
         ln = self.cfg.lane
+        if self._in_lane and ln.give_way and t - self._gave_way_at >= ln.yield_time:
+            self._give_way(t)
         if self._in_lane and self.mode == AVOID and ln.yield_time > 0.0:
             if self._yield_since is None:
                 self._yield_since = t
@@ -328,6 +333,31 @@ class Navigator:
             return self._command(vl, vr, prefer_turn=phi)
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
         return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed, prefer_turn=phi)
+
+    def _give_way(self, t: float) -> None:
+        """``lane.give_way`` (wcnav.agent.lane.give_way): the fresh echoes the map does not explain,
+        placed with the estimate (those within ``safety.explained`` of the known map left out: a
+        wall), nearer sideways to the chair's lane than to the other side's: the way goes on along
+        the other side's lane, re-entered ``lead`` ahead of the chair."""
+        leg, shift = self._lanes[(float(self.target[0]), float(self.target[1]))]
+        keep = ~self._explained & self._fresh & (self._ranges < self.sonar.max_range)
+        if not keep.any():
+            return
+        pts = echoes.axis_points(self.sonar, self._ranges, keep)
+        x, y, th = self.estimate
+        c, s = math.cos(th), math.sin(th)
+        world = np.column_stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]])
+        world = world[self.known_map.points_distance(world) > self.cfg.safety.explained]
+        s_here = float(leg.frame(np.asarray(self.estimate[None, :2], float))[0][0])
+        other = lane.give_way(leg, shift, s_here, world)
+        if other is None:
+            return
+        end = leg.length - leg.lead
+        p, q = leg.point(min(s_here + leg.lead, end), other), leg.point(end, other)
+        self._lanes[p] = self._lanes[q] = (leg, other)
+        self.goals[self.goal_index:self.goal_index + 1] = [np.array(p), np.array(q)]
+        self._gave_way_at = t
+        self.events.append(f"lane: giving way on the {'left' if other > 0.0 else 'right'}")
 
     def _seen(self) -> np.ndarray:
         """The collision monitor's remembered echoes (what the map does not know) in the world

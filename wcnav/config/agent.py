@@ -268,6 +268,8 @@ class Lane(Strict):
     yield_time: NonNeg = Field(10.0, description="s the chair keeps to its lane, slowly, while what the map does not "
                                                  "hold intrudes its zone, before it avoids it (0: never yields)")
     yield_speed: NonNeg = Field(0.05, description="m/s, most forward speed while it yields")
+    give_way: bool = Field(True, description="move to the corridor's other side when what the map does not hold is "
+                                             "ahead in the chair's lane (at most once per yield_time)")
 
 
 class AgentSettings(Strict):
