@@ -411,27 +411,32 @@ def test_remembered_echoes_are_placed_in_the_world_with_the_estimate():
 
 
 @pytest.mark.parametrize("phi", [0.5 * math.pi + 0.01, 2.0, math.pi, -0.5 * math.pi - 0.01, -2.5])
-def test_in_avoidance_with_the_goal_behind_the_chair_turns_towards_it_on_the_spot(phi):
-    """Not blocked, the goal more than 90 deg off the heading: u = 0 and the turn is towards the
-    goal (the sign of phi), at least min_turn_rate — whatever eq. (14) and the creep speed would
-    say. The bug it guards against (hallway-people social seeds 3, 11, 27 of the shipped suite):
-    the creep speed drove the chair away from its goal behind people walking on, for 8 m, until
-    its back, where it has no sensor, met a person. Planted: the creep branch for every phi (the
-    former rule) — u = creep_speed, and the turn follows the DVZ away from the goal; seen failing."""
+def test_in_avoidance_with_the_goal_behind_eq_14_has_no_creep_floor_and_the_target_its_full_pull(phi):
+    """Not blocked, the goal more than 90 deg off the heading: u = clip(u_meas + dt * du/dt, 0,
+    max_speed) (no creep floor), r = clip(r_dvz + r_goal, +-max_yaw_rate) (the target's pull not
+    faded), with (du/dt, r_dvz) eq. (14)'s. The bug it guards against (hallway-people social
+    seeds 3, 11, 27 of the shipped suite): the creep speed drove the chair away from its goal
+    behind people walking on, for 8 m, until its back, where it has no sensor, met a person.
+    Planted: the creep branch for every phi (the former rule); seen failing."""
     nav = navigator(**{"agent.safety.enabled": False})
     p = nav.cfg.dvz
     rng = np.random.default_rng(12)
-    for _ in range(100):
+    slow = 0
+    for _ in range(200):
         n = rng.integers(1, 6)
         ang = rng.uniform(0.6, 2.2, n) * rng.choice([-1.0, 1.0], n)
         dist = rng.uniform(0.4, 1.5, n)
-        df = deformation(nav, dist * np.cos(ang), dist * np.sin(ang), 0.3)
+        u_meas = rng.uniform(0.0, 0.45)
+        df = deformation(nav, dist * np.cos(ang), dist * np.sin(ang), u_meas)
         nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
         nav._turn = 0.0
-        u, r = nav._avoid(df, 0.3, 0.1, phi, rng.uniform(-1.5, 1.5), np.zeros(0), np.zeros(0))
-        assert u == 0.0
-        assert math.copysign(1.0, r) == math.copysign(1.0, phi)
-        assert p.min_turn_rate <= abs(r) <= p.max_yaw_rate
+        r_goal = rng.uniform(-1.5, 1.5)
+        u, r = nav._avoid(df, u_meas, 0.1, phi, r_goal, np.zeros(0), np.zeros(0))
+        u_dot, r_dvz = dvz.control_law(df, u_meas, p)
+        assert u == pytest.approx(min(max(u_meas + 0.1 * u_dot, 0.0), p.max_speed), rel=1e-12, abs=1e-15)
+        assert r == pytest.approx(min(max(r_dvz + r_goal, -p.max_yaw_rate), p.max_yaw_rate), rel=1e-12, abs=1e-15)
+        slow += u < p.creep_speed
+    assert slow > 50                            # the floor would have lifted these
 
 
 @pytest.mark.parametrize("phi", [0.5 * math.pi - 0.01, -0.5 * math.pi + 0.01])
@@ -439,7 +444,7 @@ def test_in_avoidance_with_the_goal_ahead_the_creep_speed_still_applies(phi):
     """The goal within 90 deg of the heading: the paper's avoidance (eq. 14 with the creep floor),
     unchanged. Planted: the goal-behind rule at |phi| > 45 deg; seen failing."""
     nav = navigator(**{"agent.safety.enabled": False})
-    df = deformation(nav, [0.8], [0.9], 0.3)
+    df = deformation(nav, [0.8], [0.9], 0.0)
     nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
-    u, _ = nav._avoid(df, 0.3, 0.1, phi, 0.0, np.zeros(0), np.zeros(0))
+    u, _ = nav._avoid(df, 0.0, 0.1, phi, 0.0, np.zeros(0), np.zeros(0))
     assert u >= nav.cfg.dvz.creep_speed

@@ -632,12 +632,11 @@ class Navigator:
                 self._turn = math.copysign(1.0, wanted)
             r = self._turn * max(abs(r_dvz), p.min_turn_rate)
         elif abs(phi) > 0.5 * math.pi:
-            # the goal behind (|phi| > 90 deg): turn towards it on the spot; never drive away from
-            # it, whatever intrudes (people walking on ahead would lead the chair off, its back -
-            # where it has no sensor - towards the people it fled; docs/people.md)
+            # the goal behind (|phi| > 90 deg): eq. (14)'s speed without the creep floor, and the
+            # target's full pull (people walking on ahead would lead the chair off at creep speed,
+            # its back - where it has no sensor - towards the people it fled; docs/people.md)
             self._turn = 0.0
-            u = 0.0
-            r = math.copysign(max(abs(r), p.min_turn_rate), phi)
+            r = r_dvz + r_goal
         else:
             self._turn = 0.0
             u = max(u, p.creep_speed)
