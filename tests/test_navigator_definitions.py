@@ -92,6 +92,15 @@ def deformation(nav: Navigator, px, py, u: float) -> dvz.Deformation:
     return dvz.deformation(rho, beta, u, nav.cfg.dvz)
 
 
+def to_the_side(nav: Navigator, rng, u: float) -> dvz.Deformation:
+    """The zone with 1-5 obstacles drawn 0.4-1.5 m away to the sides (0.6-2.2 rad off the
+    heading either way), so that nothing blocks."""
+    n = rng.integers(1, 6)
+    ang = rng.uniform(0.6, 2.2, n) * rng.choice([-1.0, 1.0], n)
+    dist = rng.uniform(0.4, 1.5, n)
+    return deformation(nav, dist * np.cos(ang), dist * np.sin(ang), u)
+
+
 @pytest.mark.parametrize("u_meas", [0.0, 0.2, 0.45])
 def test_avoidance_integrates_eq_14_over_the_period_within_the_limits(u_meas):
     """Not blocked: u = max(creep, clip(u_meas + dt * du/dt, 0, max_speed)), r = clip(r_dvz +
@@ -102,11 +111,7 @@ def test_avoidance_integrates_eq_14_over_the_period_within_the_limits(u_meas):
     rng = np.random.default_rng(11)
     done = 0
     for _ in range(300):
-        n = rng.integers(1, 6)
-        ang = rng.uniform(0.6, 2.2, n) * rng.choice([-1.0, 1.0], n)
-        dist = rng.uniform(0.4, 1.5, n)
-        px, py = dist * np.cos(ang), dist * np.sin(ang)
-        df = deformation(nav, px, py, u_meas)
+        df = to_the_side(nav, rng, u_meas)
         dt, phi, r_goal = 0.1, rng.uniform(-1, 1), rng.uniform(-1.5, 1.5)
         nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
         nav._turn = 0.0
@@ -423,11 +428,8 @@ def test_in_avoidance_with_the_goal_behind_eq_14_has_no_creep_floor_and_the_targ
     rng = np.random.default_rng(12)
     slow = 0
     for _ in range(200):
-        n = rng.integers(1, 6)
-        ang = rng.uniform(0.6, 2.2, n) * rng.choice([-1.0, 1.0], n)
-        dist = rng.uniform(0.4, 1.5, n)
         u_meas = rng.uniform(0.0, 0.45)
-        df = deformation(nav, dist * np.cos(ang), dist * np.sin(ang), u_meas)
+        df = to_the_side(nav, rng, u_meas)
         nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
         nav._turn = 0.0
         r_goal = rng.uniform(-1.5, 1.5)
