@@ -107,8 +107,49 @@ class Recovery(Strict):
         return self
 
 
+# The per-wheel odometry noise (a in m, b, floor std in m per step: variance a|ds| + b ds^2 + floor^2
+# of each wheel's step, eq. 17) the particle filter trusts, per floor: the maximum-likelihood fit to
+# the odometry's error against contact physics by ``wcnav odometry`` on each floor's even seeds
+# (suites/odometry/terrain.toml with the nominal chair; docs/odometry.md, section 7.2). A floor's name:
+# the odometry as the agent has it by default (no corrections); "_calibrated": after UMBmark's
+# corrections on the flat floor (an agent whose motion_model applies them); "flat_fig5_chair": the
+# flat floor, uncorrected, with paper-fig5's chair errors (radii 1.004 / 0.998, track 1.02);
+# "paper": wcnav's setting before (docs/paper-notes.md).
+MEASURED_WHEEL_NOISE: dict[str, tuple[float, float, float]] = {
+    "flat": (2.44e-11, 0.0, 1.92e-3),
+    "cross_slope": (1.81e-13, 0.0, 1.82e-3),
+    "ramp": (1.02e-11, 0.0, 1.84e-3),
+    "high_pile": (1e-10, 0.0, 2.69e-3),
+    "wet_tile": (2.48e-4, 2.79e-13, 3.58e-3),
+    "flat_calibrated": (0.0, 1.85e-11, 4.74e-4),
+    "cross_slope_calibrated": (3.76e-12, 0.0, 8.99e-4),
+    "ramp_calibrated": (2.34e-5, 0.0, 4.78e-4),
+    "high_pile_calibrated": (6.68e-13, 0.0, 1.17e-3),
+    "wet_tile_calibrated": (4.46e-4, 0.0, 6.89e-6),
+    "flat_fig5_chair": (8.78e-11, 0.0, 3.25e-3),
+    "paper": (0.001, 0.0005, 0.001),
+}
+NoiseSource = Literal["flat", "cross_slope", "ramp", "high_pile", "wet_tile", "flat_calibrated",
+                      "cross_slope_calibrated", "ramp_calibrated", "high_pile_calibrated", "wet_tile_calibrated",
+                      "flat_fig5_chair", "paper"]
+
+
 class Localization(Strict):
     """Particle filter (paper sec. 4)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _measured_noise(cls, data: Any) -> Any:
+        """``motion_noise`` and ``motion_floor_std`` left unset take ``motion_noise_from``'s row of
+        MEASURED_WHEEL_NOISE (an unknown name keeps the flat row here and fails as a Literal)."""
+        if not isinstance(data, dict):
+            return data
+        a, b, f = MEASURED_WHEEL_NOISE.get(data.get("motion_noise_from", "flat"), MEASURED_WHEEL_NOISE["flat"])
+        data = dict(data)
+        data.setdefault("motion_noise", (a, b))
+        data.setdefault("motion_floor_std", f)
+        return data
+
     particles: Annotated[int, Field(ge=1, le=200000)] = Field(1000, description="N, eq. 16")
     init_std: tuple[NonNeg, NonNeg, NonNeg] = Field(
         (0.1, 0.1, 0.05), description="m, m, rad: spread of the initial particles (eq. 16)")
@@ -128,9 +169,16 @@ class Localization(Strict):
                               "docs/sensors.md; with an ideal sonar the cone)")
     resample_threshold: Annotated[float, Field(gt=0, le=1)] = Field(
         0.5, description="resample when N_eff < this * N (N_th)")
+    motion_noise_from: NoiseSource = Field(
+        "flat", description="the floor whose odometry error, measured against contact physics (wcnav odometry), "
+                            "sets motion_noise and motion_floor_std when they are unset; 'paper': the setting "
+                            "wcnav had before (0.001 m, 0.0005; 0.001 m), far wider (docs/odometry.md, 7.2)")
     motion_noise: tuple[NonNeg, NonNeg] = Field(
-        (0.001, 0.0005), description="(a in m, b): per-wheel variance a|ds| + b ds^2 of each step's displacement ds")
-    motion_floor_std: NonNeg = Field(0.001, description="m, per-wheel noise floor per step")
+        MEASURED_WHEEL_NOISE["flat"][:2],
+        description="(a in m, b): per-wheel variance a|ds| + b ds^2 of each step's displacement ds "
+                    "(unset: motion_noise_from's)")
+    motion_floor_std: NonNeg = Field(
+        MEASURED_WHEEL_NOISE["flat"][2], description="m, per-wheel noise floor per step (unset: motion_noise_from's)")
     motion_model: MotionModel = Field(default_factory=MotionModel, description="odometry error model and corrections")
     free_space: NonNeg | None = Field(
         None, description="m; the map prior p(x | m): a particle whose footprint, shrunk by this on every side, "

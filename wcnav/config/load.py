@@ -141,7 +141,8 @@ def config_hash(scenario: Scenario) -> str:
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur`` and ``safety.agreement*`` at their defaults (they
-    came later too)."""
+    came later too); ``agent.localization.motion_noise_from`` is never hashed (the values it sets
+    are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -154,6 +155,8 @@ def config_hash(scenario: Scenario) -> str:
         del data["floor"]["regions"]
     if not data["people"]:
         del data["people"]
+    # the motion noise's values are what a run computes with; where they came from is not hashed
+    del data["agent"]["localization"]["motion_noise_from"]
     if data["agent"]["localization"]["free_space"] is None:   # the map prior came later too
         del data["agent"]["localization"]["free_space"]
     if data["agent"]["localization"]["recovery"] is None:   # augmented MCL came later too

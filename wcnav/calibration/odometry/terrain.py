@@ -110,6 +110,7 @@ def run_terrain(cfg: OdometryConfig, out: Path, progress=print) -> dict:
             executor.shutdown()
     model = odo.Systematic(*scales)
     cand = analysis.Candidate("constant", model, "wheel")
+    raw = analysis.Candidate("constant", odo.Systematic(1.0, 1.0, 1.0), "wheel")   # no corrections: the default agent
     naive = np.array([*_naive(cfg)])
     flat = per["flat"]["runs"]
     ev_flat = analysis.evaluate(flat, cand)
@@ -128,12 +129,22 @@ def run_terrain(cfg: OdometryConfig, out: Path, progress=print) -> dict:
         for k in analysis.classes(runs):
             ki = [i for i in idx if runs[i].name == k]
             by_class[k] = error_model.consistency(ev.errors[ki], P[ki], conf)
+        own_fit, own_test = analysis.split(runs)
+        own = error_model.fit(ev.errors[own_fit], ev.B[own_fit], x0, free=free)
+        ev_raw = analysis.evaluate(runs, raw)
+        own_raw = error_model.fit(ev_raw.errors[own_fit], ev_raw.B[own_fit], x0, free=free)
         um = per[name]["umbmark"]
         E_d, E_b = umbmark.compose(um)
         rows[name] = {"regions": per[name]["regions"], "E_d": E_d, "E_b": E_b,
                       "umbmark_scales": list(um[-1].scales), "e_max_before": um[0].e_max, "e_max_after": um[-1].e_max,
                       "drift": drift(runs, model),
                       "fitted": error_model.consistency(ev.errors[idx], P[idx], conf),
+                      "own_noise": [float(v) for v in own[:3]],
+                      "own_noise_uncorrected": [float(v) for v in own_raw[:3]],
+                      "own_uncorrected": error_model.consistency(
+                          ev_raw.errors[own_test], error_model.covariances(own_raw, ev_raw.B)[own_test], conf),
+                      "own": error_model.consistency(ev.errors[own_test], error_model.covariances(own, ev.B)[own_test],
+                                                     conf),
                       "naive": error_model.consistency(ev.errors[idx], Pn[idx], conf),
                       "per_class": by_class,
                       "terminations": sorted({str(r.termination) for r in runs})}
@@ -155,7 +166,8 @@ def _jsonable(row: dict) -> dict:
     def cons(c: error_model.Consistency) -> dict:
         return {"anees": float(c.anees), "lo": float(c.lo), "hi": float(c.hi), "n": int(c.n), "verdict": c.verdict}
     out = dict(row)
-    out["fitted"], out["naive"] = cons(row["fitted"]), cons(row["naive"])
+    out["fitted"], out["naive"], out["own"] = cons(row["fitted"]), cons(row["naive"]), cons(row["own"])
+    out["own_uncorrected"] = cons(row["own_uncorrected"])
     out["per_class"] = {k: cons(v) for k, v in row["per_class"].items()}
     out["E_d"], out["E_b"] = float(row["E_d"]), float(row["E_b"])
     out["e_max_before"], out["e_max_after"] = float(row["e_max_before"]), float(row["e_max_after"])
@@ -165,7 +177,7 @@ def _jsonable(row: dict) -> dict:
 
 def markdown(cfg: OdometryConfig, res: dict) -> list[str]:
     """``terrain.md``: the per-terrain table and the manoeuvre classes' NEES."""
-    rows, cls_rows = [], []
+    rows, cls_rows, own_rows = [], [], []
     for name, r in res["terrain"].items():
         d = r["drift"]
         f = r["fitted"]
@@ -178,6 +190,10 @@ def markdown(cfg: OdometryConfig, res: dict) -> list[str]:
                      f"{f['anees']:.2f} [{f['lo']:.2f}, {f['hi']:.2f}] {f['verdict']}",
                      f"{f['anees'] / f['hi']:.1f}", r["naive"]["verdict"]])
         cls_rows.append([name] + [f"{c['anees']:.2f} {c['verdict']}" for c in r["per_class"].values()])
+        for key, odometry in (("own", "after the flat UMBmark"), ("own_uncorrected", "uncorrected")):
+            o, p = r[key], r[key.replace("own", "own_noise")]
+            own_rows.append([name, odometry, *(f"{v:.3g}" for v in p), f"{math.sqrt(p[2]) * 1e3:.3g}",
+                             f"{o['anees']:.2f} [{o['lo']:.2f}, {o['hi']:.2f}] {o['verdict']}"])
     classes = list(next(iter(res["terrain"].values()))["per_class"])
     t = cfg.terrain
     noise = ", ".join(f"{v:.3g}" for v in res["motion_noise_fitted_on_flat"])
@@ -197,4 +213,8 @@ def markdown(cfg: OdometryConfig, res: dict) -> list[str]:
                            "scenario's own model"], rows), "",
             "Per manoeuvre class (ANEES, flat-fitted model):", "",
             *report.table(["terrain", *classes], cls_rows), "",
+            "Each terrain's own per-wheel model (fitted on its even seeds, tested on its odd seeds; what the particle "
+            "filter should trust there, agent.localization.motion_noise_from):", "",
+            *report.table(["terrain", "odometry", "a (m)", "b", "floor² (m²)", "floor (mm)", "NEES, own model"],
+                          own_rows), "",
             f"Wall time {res['wall_time_s']:.0f} s."]

@@ -1,0 +1,67 @@
+"""The particle filter's motion noise (eq. 17) is the odometry error measured against contact
+physics (``agent.localization.motion_noise_from``, docs/odometry.md section 7.2), and the paper's
+setting is one switch away."""
+
+import numpy as np
+import pytest
+from test_golden import RUNS, TRACES, compute, expected, golden, problems
+
+from wcnav import config
+from wcnav.agent import odometry as odo
+from wcnav.calibration import error_model
+from wcnav.config.agent import MEASURED_WHEEL_NOISE
+
+
+def test_the_ml_floor_is_the_mean_squared_mahalanobis_distance_per_dimension():
+    """With only the per-step floor f² free, P_j = f² B_j and the negative log-likelihood
+    sum_j log det(f² B_j) + e_j' B_j^-1 e_j / f² is least at f² = sum_j e_j' B_j^-1 e_j / (3 N):
+    the derivation of a measured row by hand. Drawn errors from real manoeuvres' bases (a line,
+    a turn on the spot, a square), with a known floor. (Caught: the log-determinant left out of
+    ``error_model.nll`` -> the fit ran to its upper bound.)"""
+    rng = np.random.default_rng(7)
+    track, ds = 0.56, 0.04
+    line = np.full((120, 2), ds)
+    spin = np.column_stack([-np.full(90, 0.03), np.full(90, 0.03)])
+    square = np.concatenate([np.full((75, 2), ds), np.column_stack([-np.full(22, 0.02), np.full(22, 0.02)])] * 4)
+    model = odo.WheelNoise(0.0, 0.0, 1.0)
+    B = np.stack([odo.covariance_basis(model, inc, (0.0, 0.0, 0.3), track)[-1]
+                  for inc in (line, spin, square) for _ in range(20)])
+    true_f2 = 3.7e-7
+    errors = np.stack([rng.multivariate_normal(np.zeros(3), true_f2 * b[2]) for b in B])
+    by_hand = np.mean([e @ np.linalg.solve(b[2], e) for e, b in zip(errors, B)]) / 3.0
+    fitted = error_model.fit(errors, B, [0.0, 0.0, 1e-8, 0.0, 0.0, 0.0], free=[0, 0, 1, 0, 0, 0])
+    assert fitted[2] == pytest.approx(by_hand, rel=1e-3)
+    assert 0.5 * true_f2 < by_hand < 2.0 * true_f2          # and the drawn errors carry the floor they were drawn with
+
+
+def test_the_default_noise_is_the_measured_flat_floor_and_paper_gives_the_old_setting():
+    """Unset, motion_noise and motion_floor_std are the flat floor's measured row; 'paper' is the
+    setting wcnav had (docs/paper-notes.md: 0.001 m, 0.0005 and a 1 mm floor, written here from
+    the docs, not from the table); a value the user sets wins over the source. (Caught: the
+    source's row applied over an explicit motion_floor_std.)"""
+    loc = config.load_scenario("paper-fig3", {}).agent.localization
+    assert loc.motion_noise_from == "flat"
+    assert (*loc.motion_noise, loc.motion_floor_std) == MEASURED_WHEEL_NOISE["flat"]
+    paper = config.load_scenario("paper-fig3", {"agent.localization.motion_noise_from": "paper"}).agent.localization
+    assert (*paper.motion_noise, paper.motion_floor_std) == (0.001, 0.0005, 0.001)
+    mixed = config.load_scenario("paper-fig3", {"agent.localization.motion_noise_from": "paper",
+                                                "agent.localization.motion_floor_std": 0.002}).agent.localization
+    assert (*mixed.motion_noise, mixed.motion_floor_std) == (0.001, 0.0005, 0.002)
+
+
+@pytest.mark.parametrize("index", [0, len(RUNS) - 1])
+def test_the_papers_noise_gives_the_golden_runs_back(index):
+    """``motion_noise_from = "paper"`` is the behaviour of before: a golden run (written with
+    the old default) comes back with the same discrete outcomes and config hash, and bit for bit
+    where the environment is the golden one. (Caught: the source hashed into config_sha256.)"""
+    from wcnav import environment
+    g = golden()
+    with np.load(TRACES) as z:
+        poses = {k: z[k] for k in z.files}
+    scenario, seed, engine, overrides = RUNS[index]
+    got, got_poses = compute(scenario, seed, engine, {**overrides, "agent.localization.motion_noise_from": "paper"})
+    got["overrides"] = overrides
+    want, want_poses = expected(index, g, poses)
+    assert problems(got, got_poses, want, want_poses) == []
+    if g["environment"]["fingerprint"] == environment.describe()["fingerprint"]:
+        assert got["trace_sha256"] == want["trace_sha256"]
