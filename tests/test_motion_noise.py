@@ -65,3 +65,21 @@ def test_the_papers_noise_gives_the_golden_runs_back(index):
     assert problems(got, got_poses, want, want_poses) == []
     if g["environment"]["fingerprint"] == environment.describe()["fingerprint"]:
         assert got["trace_sha256"] == want["trace_sha256"]
+
+
+def test_the_default_covers_the_kinematic_worlds_slip_in_every_shipped_scenario():
+    """The kinematic world's only random odometry error is wheel_slip_std = s per substep: a
+    per-wheel variance s² ds² / n_sub per control step (a = 0, b = s² / n_sub;
+    test_odometry's kinematic fit), its encoder counts add at most one tick, not a random walk.
+    At the motors' limit (chair.max_wheel_speed) the filter's per-wheel variance must be at least
+    that, or the filter is more confident than the world's odometry. (Caught: paper-fig5's
+    wheel_slip_std 0.02 raised to 0.1.)"""
+    from wcnav.paths import shipped_names
+    for name in shipped_names("scenario"):
+        sc = config.load_scenario(name, {})
+        loc, chair = sc.agent.localization, sc.chair
+        n_sub = max(1, round(sc.agent.control_period / sc.kinematic_substep))
+        ds = chair.max_wheel_speed * chair.wheel_radius * sc.agent.control_period
+        world = chair.errors.wheel_slip_std ** 2 * ds * ds / n_sub
+        trusted = loc.motion_noise[0] * ds + loc.motion_noise[1] * ds * ds + loc.motion_floor_std ** 2
+        assert trusted >= world, (name, trusted, world)
