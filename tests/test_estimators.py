@@ -28,9 +28,12 @@ def run_offset(kind, dx, seed=0):
     """The hallway with the agent believing a start ``dx`` m along the corridor from the true one."""
     # measured on the paper navigator's path (agent.dvz.perception = "paper", no collision monitor):
     # with the median perception (issue 18) or the monitor (issue 23) the chair takes another path,
-    # on which the 1 m short filter ends 1.2-1.4 m off without reporting itself lost (docs/estimators.md)
+    # on which the 1 m short filter ends 1.2-1.4 m off without reporting itself lost (docs/estimators.md);
+    # and with the paper's motion noise: with the measured one (the default since 2026-12-24, narrower
+    # Q) the +1 m recovery is slower, 0.151 m (EKF) and 0.107 m (UKF) off at the end (docs/estimators.md)
     true_sc = load_scenario("hallway", {"agent.kind": kind, "agent.dvz.perception": "paper",
-                                        "agent.safety.enabled": False}, seed=seed)
+                                        "agent.safety.enabled": False,
+                                        "agent.localization.motion_noise_from": "paper"}, seed=seed)
     believed = load_scenario(true_sc, {"start.x": true_sc.start.x + dx})
     env = wcnav.load(true_sc, engine="kinematic", seed=seed)
     agent = wcnav.make_agent(believed, seed=seed)
