@@ -110,7 +110,7 @@ class Recovery(Strict):
 # The per-wheel odometry noise (a in m, b, floor std in m per step: variance a|ds| + b ds^2 + floor^2
 # of each wheel's step, eq. 17) the particle filter trusts, per floor: the maximum-likelihood fit to
 # the odometry's error against contact physics by ``wcnav odometry`` on each floor's even seeds
-# (suites/odometry/terrain.toml with the nominal chair; docs/odometry.md, section 7.2). A floor's name:
+# (suites/odometry/terrain-nominal.toml: the nominal chair; docs/odometry.md, section 7.2). A floor's name:
 # the odometry as the agent has it by default (no corrections); "_calibrated": after UMBmark's
 # corrections on the flat floor (an agent whose motion_model applies them); "flat_fig5_chair": the
 # flat floor, uncorrected, with paper-fig5's chair errors (radii 1.004 / 0.998, track 1.02);
