@@ -166,8 +166,10 @@ def test_in_physics_the_first_door_is_passed(expected):
     (the filter's model before) the estimate is off by more than the door's slack and the chair
     hits the frame (8.6 s). Bug caught: the physics world's chair not told its sonar's model,
     or the filter's expected reading not the sonar's."""
-    sc = config.load_scenario("doorways", {"generator.door_width": 0.85,
-                                           "agent.localization.expected": expected}, seed=62)
+    # measured with the paper's motion noise: with the measured one (docs/odometry.md, 7.2) the exact
+    # cone's chair no longer hits this frame in this run
+    sc = config.load_scenario("doorways", {"generator.door_width": 0.85, "agent.localization.expected": expected,
+                                           "agent.localization.motion_noise_from": "paper"}, seed=62)
     env = wcnav.load(sc, engine="physics", seed=62)
     nav = wcnav.make_agent(sc, seed=62, engine="physics")
     ts, passed = env.reset(), False

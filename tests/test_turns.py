@@ -120,8 +120,11 @@ def test_an_uncertain_chair_does_not_declare_arrival_where_the_paper_navigator_d
     zero-order controller reaches: without the check the agent declares arrival with a position std
     above the 0.3 m tolerance; with it, it never does while the std exceeds it, says so (event,
     telemetry ``lost``) and turns to a landmark. Bug caught: the declaration not gated by the check (seen failing)."""
+    # the paper's motion noise keeps the cloud wide (with the measured one it shrinks to a declared
+    # std of 0.14 m at arrival: no uncertain chair to test; docs/odometry.md, 7.2)
     over = {"agent.localization.init_std": [0.6, 0.6, 0.02], "chair.errors.initial_pose_std": [0.0, 0.0, 0.0],
-            "agent.safety.lost_time": 5.0, "agent.stop_radius": 0.25, "time_limit": 40.0}
+            "agent.safety.lost_time": 5.0, "agent.stop_radius": 0.25, "time_limit": 40.0,
+            "agent.localization.motion_noise_from": "paper"}
     res = {}
     for check in (True, False):
         sc = config.load_scenario("paper-fig3", {**over, "agent.safety.arrival_check": check})
