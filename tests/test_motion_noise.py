@@ -4,7 +4,6 @@ setting is one switch away."""
 
 import numpy as np
 import pytest
-from test_golden import RUNS, TRACES, compute, expected, golden, problems
 
 from wcnav import config
 from wcnav.agent import odometry as odo
@@ -49,22 +48,23 @@ def test_the_default_noise_is_the_measured_flat_floor_and_paper_gives_the_old_se
     assert (*mixed.motion_noise, mixed.motion_floor_std) == (0.001, 0.0005, 0.002)
 
 
-@pytest.mark.parametrize("index", [0, len(RUNS) - 1])
-def test_the_papers_noise_gives_the_golden_runs_back(index):
-    """``motion_noise_from = "paper"`` is the behaviour of before: a golden run (written with
-    the old default) comes back with the same discrete outcomes and config hash, and bit for bit
-    where the environment is the golden one. (Caught: the source hashed into config_sha256.)"""
-    from wcnav import environment
-    g = golden()
-    with np.load(TRACES) as z:
-        poses = {k: z[k] for k in z.files}
-    scenario, seed, engine, overrides = RUNS[index]
-    got, got_poses = compute(scenario, seed, engine, {**overrides, "agent.localization.motion_noise_from": "paper"})
-    got["overrides"] = overrides
-    want, want_poses = expected(index, g, poses)
-    assert problems(got, got_poses, want, want_poses) == []
-    if g["environment"]["fingerprint"] == environment.describe()["fingerprint"]:
-        assert got["trace_sha256"] == want["trace_sha256"]
+def test_the_noise_is_hashed_by_its_values_not_by_its_source():
+    """A run's config hash is of the values the filter computes with: the paper's source and the
+    same three numbers written out hash alike, and so do the measured flat row set explicitly
+    under another source and the default; the two settings differ. (Caught: the source hashed
+    into config_sha256.)"""
+    loc = "agent.localization."
+    flat = MEASURED_WHEEL_NOISE["flat"]
+    h = {name: config.config_hash(config.load_scenario("paper-fig3", over)) for name, over in {
+        "default": {},
+        "paper": {loc + "motion_noise_from": "paper"},
+        "paper, written out": {loc + "motion_noise": [0.001, 0.0005], loc + "motion_floor_std": 0.001},
+        "flat, under paper": {loc + "motion_noise_from": "paper", loc + "motion_noise": list(flat[:2]),
+                              loc + "motion_floor_std": flat[2]},
+    }.items()}
+    assert h["paper"] == h["paper, written out"]
+    assert h["flat, under paper"] == h["default"]
+    assert h["paper"] != h["default"]
 
 
 def test_the_default_covers_the_kinematic_worlds_slip_in_every_shipped_scenario():

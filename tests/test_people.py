@@ -281,9 +281,7 @@ def test_a_scenario_without_people_hashes_as_before_and_people_change_the_hash()
     from pathlib import Path
     golden = json.loads((Path(__file__).parent / "data" / "golden.json").read_text())
     want = next(r["result"]["config_sha256"] for r in golden["runs"] if r["scenario"] == "hallway")
-    # the golden files were written with the paper's motion noise: drop this override when they are
-    # regenerated with the measured one (docs/odometry.md, 7.2)
-    sc = config.load_scenario("hallway", {"agent.localization.motion_noise_from": "paper"})
+    sc = config.load_scenario("hallway")
     assert config.config_hash(sc) == want                   # written before people existed
     with_people = config.load_scenario("hallway", {"people": [{"start": [3.0, 0.0], "route": [[6.0, 0.0]]}]})
     assert config.config_hash(with_people) != config.config_hash(sc)

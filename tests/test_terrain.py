@@ -83,10 +83,7 @@ def test_an_empty_terrain_leaves_the_config_hash_and_the_model_unchanged():
     assert config.config_hash(again) == config.config_hash(sc)
     golden = json.loads((Path(__file__).parent / "data" / "golden.json").read_text())
     want = {r["scenario"]: r["result"]["config_sha256"] for r in golden["runs"] if not r["overrides"]}
-    # the golden files were written with the paper's motion noise: drop this override when they are
-    # regenerated with the measured one (docs/odometry.md, 7.2)
-    paper_noise = {"agent.localization.motion_noise_from": "paper"}
-    assert config.config_hash(config.load_scenario("hallway", paper_noise)) == want["hallway"]
+    assert config.config_hash(config.load_scenario("hallway")) == want["hallway"]
 
 
 def _check(tmp_path, regions, capsys, **over):
