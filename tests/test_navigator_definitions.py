@@ -423,7 +423,7 @@ def test_in_avoidance_with_the_goal_behind_eq_14_has_no_creep_floor_and_the_targ
     seeds 3, 11, 27 of the shipped suite): the creep speed drove the chair away from its goal
     behind people walking on, for 8 m, until its back, where it has no sensor, met a person.
     Planted: the creep branch for every phi (the former rule); seen failing."""
-    nav = navigator(**{"agent.safety.enabled": False})
+    nav = navigator(**{"agent.safety.enabled": False, "agent.dvz.goal_behind": True})
     p = nav.cfg.dvz
     rng = np.random.default_rng(12)
     slow = 0
@@ -444,9 +444,15 @@ def test_in_avoidance_with_the_goal_behind_eq_14_has_no_creep_floor_and_the_targ
 @pytest.mark.parametrize("phi", [0.5 * math.pi - 0.01, -0.5 * math.pi + 0.01])
 def test_in_avoidance_with_the_goal_ahead_the_creep_speed_still_applies(phi):
     """The goal within 90 deg of the heading: the paper's avoidance (eq. 14 with the creep floor),
-    unchanged. Planted: the goal-behind rule at |phi| > 45 deg; seen failing."""
-    nav = navigator(**{"agent.safety.enabled": False})
-    df = deformation(nav, [0.8], [0.9], 0.0)
-    nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
-    u, _ = nav._avoid(df, 0.0, 0.1, phi, 0.0, np.zeros(0), np.zeros(0))
+    unchanged, with `agent.dvz.goal_behind` on or off; off (the default) the floor applies with the
+    goal behind too. Planted: the goal-behind rule at |phi| > 45 deg; the rule on whatever the
+    setting; each seen failing."""
+    for on in (True, False):
+        nav = navigator(**{"agent.safety.enabled": False, "agent.dvz.goal_behind": on})
+        df = deformation(nav, [0.8], [0.9], 0.0)
+        nav._ranges = np.full(nav.sonar.n, nav.sonar.max_range)
+        u, _ = nav._avoid(df, 0.0, 0.1, phi, 0.0, np.zeros(0), np.zeros(0))
+        assert u >= nav.cfg.dvz.creep_speed
+    # off (the default), the creep floor applies with the goal behind too
+    u, _ = nav._avoid(df, 0.0, 0.1, math.copysign(2.5, phi), 0.0, np.zeros(0), np.zeros(0))
     assert u >= nav.cfg.dvz.creep_speed

@@ -634,7 +634,7 @@ class Navigator:
             elif self._turn == 0.0:
                 self._turn = math.copysign(1.0, wanted)
             r = self._turn * max(abs(r_dvz), p.min_turn_rate)
-        elif abs(phi) > 0.5 * math.pi:
+        elif p.goal_behind and abs(phi) > 0.5 * math.pi:
             # the goal behind (|phi| > 90 deg): eq. (14)'s speed without the creep floor, and the
             # target's full pull (people walking on ahead would lead the chair off at creep speed,
             # its back - where it has no sensor - towards the people it fled; docs/people.md)

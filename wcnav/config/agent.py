@@ -212,6 +212,9 @@ class DVZ(Strict):
     max_speed: PosFloat = Field(0.5, description="m/s, linear speed limit in avoidance mode")
     max_yaw_rate: PosFloat = Field(1.0, description="rad/s, yaw-rate limit in avoidance mode")
     creep_speed: NonNeg = Field(0.3, description="m/s, least forward speed in avoidance while the front is clear")
+    goal_behind: bool = Field(False, description="in avoidance with the goal more than 90 deg off the heading: eq. (14)'s "
+                                                 "speed without the creep floor and the target's yaw rate unfaded (off: "
+                                                 "the creep floor always; docs/people.md)")
     stop_clearance: NonNeg = Field(0.2, description="m, front clearance below which avoidance stops and turns")
     goal_fade: PosFloat = Field(0.3, description="in avoidance the go-to-goal yaw rate is added, scaled by max(0, 1 - I/goal_fade)")
     path_margin: NonNeg = Field(0.05, description="m added to the chair's half-width for the blocked-ahead test")

@@ -142,8 +142,8 @@ def config_hash(scenario: Scenario) -> str:
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*`` and ``safety.echo_depth`` /
-    ``echo_layer`` at their defaults (they came later too); ``agent.localization.motion_noise_from``
-    is never hashed (the values it sets are)."""
+    ``echo_layer`` and ``dvz.goal_behind`` at their defaults (they came later too);
+    ``agent.localization.motion_noise_from`` is never hashed (the values it sets are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
         del data["agent"]["kind"], data["agent"]["params"]
@@ -173,6 +173,8 @@ def config_hash(scenario: Scenario) -> str:
         del beam["skip_window"]
     if beam["edge_blur"] == BeamModel.model_fields["edge_blur"].default:   # the soft edge came later too
         del beam["edge_blur"]
+    if not data["agent"]["dvz"]["goal_behind"]:          # the goal-behind rule came later too
+        del data["agent"]["dvz"]["goal_behind"]
     safety = data["agent"]["safety"]
     for k in (*AGREEMENT, *ECHO_DEPTH):                  # the arrival's map agreement, an echo's depth came later too
         if safety[k] == Safety.model_fields[k].default:
