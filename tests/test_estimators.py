@@ -54,16 +54,14 @@ def test_hallway_started_1_m_off(kind):
     """Measured: believing itself 1 m further down the corridor, the filter recovers (the door
     jamb's echoes pull it back: under 0.1 m at the end, never lost); believing itself 1 m short,
     it does not recover — the side walls say nothing along the corridor and the jamb and end wall
-    are gated — and ends more than 1 m off. Until the navigator's goal-behind rule (24 Dec 2026)
-    it also reported itself lost on this path; on the path it takes now it comes to rest at its
-    believed target first, without a report (a silent failure: docs/estimators.md), so a report,
-    if any, is only checked to be right."""
+    are gated — and reports itself lost, with the estimate then more than 1 m off."""
     err, events = run_offset(kind, +1.0)
     assert err[0] == pytest.approx(1.0, abs=0.05) and err[-1] < 0.1 and not events
     err, events = run_offset(kind, -1.0)
     assert err[-1] > 1.0
-    for t, what in events:
-        assert what == "localization lost" and err[int(round(t / 0.1))] > 1.0   # the report is right
+    assert events and events[0][1] == "localization lost"
+    lost_at = int(round(events[0][0] / 0.1))
+    assert err[lost_at] > 1.0                     # the report is right
 
 
 def test_odometry_agent_is_dead_reckoning_with_a_covariance():
