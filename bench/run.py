@@ -615,6 +615,17 @@ def compare_table(cmp: dict) -> str:
     return "\n".join(lines)
 
 
+def read_output(p: argparse.ArgumentParser, path: str) -> dict:
+    """An earlier ``python -m bench`` output, or the parser's one-line error (exit 2) naming the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        p.error(f"{path}: not a bench output ({e})")
+    if not isinstance(data, dict):
+        p.error(f"{path}: not a bench output (a JSON {type(data).__name__}, not an object)")
+    return data
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m bench")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -628,10 +639,12 @@ def main(argv=None):
                    help="with --compare: compare this output instead of measuring")
     args = p.parse_args(argv)
     rep = 3 if args.quick else 7
+    if args.against and not args.compare:
+        p.error("--against needs --compare")
+    # read the earlier outputs before measuring: a bad file is one line now, not a lost run later
+    old = read_output(p, args.compare) if args.compare else None
     if args.against:
-        if not args.compare:
-            p.error("--against needs --compare")
-        new = json.loads(Path(args.against).read_text())
+        new = read_output(p, args.against)
     elif args.profile:
         from bench import profile
         prof = profile.profile()
@@ -639,8 +652,8 @@ def main(argv=None):
         new = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "profile": prof}
     else:
         new = measure(args.only, args.long, rep)
-    if args.compare:
-        cmp = compare(new, json.loads(Path(args.compare).read_text()))
+    if old is not None:
+        cmp = compare(new, old)
         print(compare_table(cmp), file=sys.stderr)
         new = {**new, "compare": {"against": args.compare, "figures": cmp}}
     print(json.dumps(new, indent=2))
