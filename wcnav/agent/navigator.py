@@ -344,10 +344,7 @@ class Navigator:
         keep = ~self._explained & self._fresh & (self._ranges < self.sonar.max_range)
         if not keep.any():
             return
-        pts = echoes.axis_points(self.sonar, self._ranges, keep)
-        x, y, th = self.estimate
-        c, s = math.cos(th), math.sin(th)
-        world = np.column_stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]])
+        world = self._at_estimate(echoes.axis_points(self.sonar, self._ranges, keep))
         world = world[self.known_map.points_distance(world) > self.cfg.safety.explained]
         s_here = float(leg.frame(np.asarray(self.estimate[None, :2], float))[0][0])
         other = lane.give_way(leg, shift, s_here, world)
@@ -363,7 +360,11 @@ class Navigator:
     def _seen(self) -> np.ndarray:
         """The collision monitor's remembered echoes (what the map does not know) in the world
         frame, placed with the estimate (the memory is kept in the odometry frame)."""
-        p = self.monitor._chair_points(self.odometry.pose)     # type: ignore[union-attr]
+        return self._at_estimate(self.monitor._chair_points(self.odometry.pose))   # type: ignore[union-attr]
+
+    def _at_estimate(self, p: np.ndarray) -> np.ndarray:
+        """Chair-frame points (M, 2) in the world frame, the chair at the estimate:
+        p_world = estimate_xy + R(estimate_theta) p."""
         x, y, th = self.estimate
         c, s = math.cos(th), math.sin(th)
         return np.column_stack([x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]])
