@@ -115,6 +115,126 @@ def test_compiled_echo_memories_are_the_numpy_ones():
     assert erased > 1000
 
 
+def test_the_monitors_memory_in_one_pass_is_erase_then_remember():
+    """echoes.remember_arcs (the navigator's monitor memory, one compiled pass) against its
+    reference, the numpy steps it replaces: seen_through, arc_points with the layers behind,
+    CollisionMonitor.remember with the cell and the caps, on a random drive. Caught (each planted
+    once): the erasure's margin 5 cm wide; the arcs in sensor-first order (the layers
+    inside); the cap keeping the oldest points."""
+    sc = load_scenario("clutter", seed=0)
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    mon = safety.CollisionMonitor(sc.chair.footprint, geometry.Map.from_obstacles([]),
+                                  sc.agent.safety.model_copy(update={"memory_points": 90}))
+    rng = np.random.default_rng(11)
+    memory, pose, longest, erased, cells = np.zeros((0, 3)), np.zeros(3), 0, 0, 0
+    for k in range(800):
+        ranges = np.where(rng.random(sonar.n) < 0.3, sonar.max_range, rng.uniform(0.1, sonar.max_range, sonar.n))
+        fresh = rng.random(sonar.n) < 0.8
+        keep = fresh & (rng.random(sonar.n) < 0.6)
+        behind = echoes.depths(0.3, 0.1) if k % 3 == 0 else ()
+        cell = 0.0 if k % 4 == 0 else 0.05
+        pose = pose + rng.normal(0.0, [0.04, 0.04, 0.08])
+        t = 0.1 * k
+        mon.memory = memory.copy()
+        if len(mon.memory):
+            seen = echoes.seen_through_numpy(sonar, mon._chair_points(pose), ranges, fresh, 0.1, 0.5)
+            erased += int(seen.sum())
+            mon.memory = mon.memory[~seen]
+        n_before = len(mon.memory)
+        mon.remember(echoes.arc_points(sonar, ranges, keep, behind), pose, t, cell=cell)
+        want = mon.memory
+        got = echoes.remember_arcs(memory, sonar, pose, ranges, fresh, keep, behind, t, cell, 0.1, 0.5,
+                                   mon.cfg.memory_time, mon.cfg.memory_radius, mon.cfg.memory_points)
+        assert got.shape == want.shape and np.array_equal(got, want), k
+        cells += cell > 0.0 and len(want) < n_before + len(echoes.arc_points(sonar, ranges, keep, behind))
+        memory = want
+        longest = max(longest, len(memory))
+    assert longest == 90 and erased > 200 and cells > 50       # the cap, the erasure, points forgotten
+
+
+@numba.njit(cache=False)   # fresh: numba caches do not see a change of echoes.py
+def _seen_through_every_angle(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, out):
+    """echoes._seen_through as it was before issue 27's round 6: every angle and edge range computed."""
+    for j in range(sx.shape[0]):
+        if not fresh[j]:
+            continue
+        cb, sb = math.cos(bearing[j]), math.sin(bearing[j])
+        for q in range(pts.shape[0]):
+            if out[q]:
+                continue
+            dx, dy = pts[q, 0] - sx[j], pts[q, 1] - sy[j]
+            rho = math.hypot(dx, dy)
+            if rho >= ranges[j] - margin or dx * cb + dy * sb <= 0.0:
+                continue
+            off = abs((math.atan2(dy, dx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
+            free = min(ranges[j], max_range * edge_range ** ((min(off, half) / half) ** 2)) - margin
+            if off <= half and rho < free:
+                out[q] = True
+
+
+def test_seen_through_skips_only_points_provably_out_of_the_cone():
+    """The compiled seen_through's shortcut (a point whose cosine to the axis is below cos(alpha +
+    1e-6) is out of the cone, its angle not computed) erases what the kernel computing every
+    angle erases, on points crowded at the cones' edges (within 1e-12 to 1e-5 rad of them) and
+    at the erasing range. Caught (each planted once): the slack 0 (edge points whose computed
+    angle is within the cone skipped); the slack's sign reversed."""
+    sc = load_scenario("clutter", seed=0)
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    rng = np.random.default_rng(8)
+    erased = edge = 0
+    for k in range(300):
+        j = rng.integers(0, sonar.n, 400)
+        side = rng.choice([-1.0, 1.0], 400)
+        eps = side * rng.choice([0.0, 1e-12, 1e-10, 1e-8, 1e-7, 1e-6, 3e-6, 1e-5, 0.1], 400) * rng.choice([-1, 1], 400)
+        ang = sonar.bearing[j] + side * sonar.half_angle + eps
+        rho = rng.uniform(0.05, 2.5, 400)
+        pts = np.column_stack([sonar.x[j] + rho * np.cos(ang), sonar.y[j] + rho * np.sin(ang)])
+        ranges = np.where(rng.random(sonar.n) < 0.2, sonar.max_range, rng.uniform(0.2, sonar.max_range, sonar.n))
+        fresh = rng.random(sonar.n) < 0.9
+        args = (sonar.x, sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range, ranges, fresh, 0.1, 0.5)
+        got = echoes.seen_through(sonar, pts, ranges, fresh, 0.1, 0.5)
+        want = np.zeros(len(pts), bool)
+        _seen_through_every_angle(pts, *args, want)
+        assert np.array_equal(got, want), k
+        erased += int(want.sum())
+        edge += int((want & (np.abs(eps) <= 1e-8)).sum())
+    assert erased > 5000 and edge > 1000
+
+
+@pytest.mark.parametrize("name, overrides", [("paper-fig5", {}), ("clutter", {"sensors.cone": "rays"})])
+def test_compiled_blocked_test_is_the_numpy_one(name, overrides):
+    """navigator._blocked (the way ahead closed? one compiled pass) against Navigator._blocked's
+    numpy reference, on random readings crowded at the corridor's and the stop clearance's edges
+    and at the maximum range. Caught (each planted once): a cone counted in the corridor when one
+    of its rays is (all: any); the maximum range's test dropped (no echo counted as near: a
+    reading at the maximum range closed the way of a chair whose front it reaches)."""
+    from wcnav.agent import navigator
+    agent = wcnav.make_agent(load_scenario(name, overrides), seed=0)
+    sonar, rng = agent.sonar, np.random.default_rng(9)
+    seen = {True: 0, False: 0}
+    chair = agent.front, agent.half_width
+    for k in range(6000):
+        # every fifth, a chair whose front and corridor every ray reaches: the range test decides
+        agent.front, agent.half_width = (10.0, 10.0) if k % 5 == 4 else chair
+        ranges = rng.uniform(0.0, 1.2 * sonar.max_range, sonar.n)
+        ranges[rng.random(sonar.n) < 0.2] = sonar.max_range
+        if k % 3 == 0:                   # at the stop clearance: x - front = stop_clearance on the axis
+            j = int(rng.integers(0, sonar.n))
+            ranges[j] = ((agent.front + agent.cfg.dvz.stop_clearance - sonar.x[j]) / math.cos(sonar.bearing[j])
+                         + rng.choice([0.0, 1e-12, -1e-12, 1e-3]))
+        want = None
+        for compiled in (False, True):
+            navigator.COMPILED_BLOCKED = compiled
+            try:
+                got = agent._blocked(ranges)
+            finally:
+                navigator.COMPILED_BLOCKED = True
+            assert want is None or got == want, k
+            want = got
+        seen[want] += 1
+    assert min(seen.values()) > 500
+
+
 def test_compiled_recent_echoes_are_the_numpy_ones():
     """Caught: the oldest `most` kept instead of the newest; the radius test on the squared distance."""
     sc = load_scenario("clutter", seed=0)

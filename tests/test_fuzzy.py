@@ -72,3 +72,47 @@ def test_scalar_path_equals_the_vectorized_one():
     for d in np.linspace(0, 6, 23):
         for phi in np.linspace(-3.1, 3.1, 29):
             assert f.infer_one(d, phi) == pytest.approx(tuple(f.infer(d, phi)), abs=1e-12)
+
+
+def test_compiled_scalar_path_is_the_python_one_to_the_bit():
+    """fuzzy._infer_one (the control loop's compiled inference) against infer_one's Python
+    reference with ``==``, on the shipped rule base and random ones (triangles and trapezoids,
+    shoulders at infinity, degenerate flanks), at random inputs and at every term's corners.
+    Caught (each planted once): the rise's test x < b as x <= b (a vertical flank's corner); the
+    rules' weights mu_d * mu_phi as mu_d + mu_phi."""
+    from wcnav.agent import fuzzy
+    rng = np.random.default_rng(3)
+
+    def random_base(k):
+        def term():
+            p = np.sort(rng.uniform(-4.0, 4.0, 4 if rng.random() < 0.5 else 3))
+            if rng.random() < 0.3:
+                p[1] = p[0]                                # a vertical rising flank
+            if rng.random() < 0.2:
+                p[0] = -np.inf
+            if rng.random() < 0.2:
+                p[-1] = np.inf
+            return ("trapezoid" if len(p) == 4 else "triangle"), tuple(float(v) for v in p)
+        dt = {f"d{i}": term() for i in range(int(rng.integers(1, 5)))}
+        pt = {f"p{i}": term() for i in range(int(rng.integers(1, 6)))}
+        rules = [(a, b, float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1))) for a in dt for b in pt
+                 if rng.random() < 0.8]
+        return RuleBase(dt, pt, rules, f"random {k}", "")
+
+    bases = [RuleBase.load()] + [random_base(k) for k in range(60)]
+    checked = 0
+    for rb in bases:
+        f = FuzzyController(rb)
+        corners = [v for _, pts in [*rb.d_terms.values(), *rb.phi_terms.values()] for v in pts if math.isfinite(v)]
+        xs = [*rng.uniform(-5.0, 5.0, 200), *corners, *np.nextafter(corners, np.inf), *np.nextafter(corners, -np.inf)]
+        for x in xs:
+            for y in (x, *rng.uniform(-5.0, 5.0, 3)):
+                fuzzy.COMPILED = False
+                try:
+                    want = f.infer_one(float(x), float(y))
+                finally:
+                    fuzzy.COMPILED = True
+                got = f.infer_one(float(x), float(y))
+                assert got == want and [math.copysign(1.0, v) for v in got] == [math.copysign(1.0, v) for v in want]
+                checked += 1
+    assert checked > 40000

@@ -219,3 +219,26 @@ def control_law(df: Deformation, u: float, p) -> tuple[float, float]:
     u_dot = -p.k_u * df.J_u * df.I - df.F / (2.0 * p.lambda_cx * df.G)   # F u / J_u, u cancelled
     r = -p.k_r * df.J_theta * df.I
     return u_dot, r
+
+
+@numba.njit(cache=True)
+def blocked(ranges, ray_x, ray_y, ray_cos, ray_sin, group, n, corridor, front, stop_clearance, max_range):
+    """The navigator's blocked test (``Navigator._blocked``) in one compiled pass, with its numpy
+    reference's arithmetic: a sensor blocks when every ray of its cone lies in the corridor
+    (|y| < ``corridor``) and one echo comes within ``stop_clearance`` of the front."""
+    k = ray_x.shape[0] // n
+    whole = np.ones(n, np.bool_)
+    near = np.zeros(n, np.bool_)
+    for i in range(ray_x.shape[0]):
+        r = ranges[i // k]                        # np.repeat's ray of each reading
+        x = ray_x[i] + r * ray_cos[i]
+        y = ray_y[i] + r * ray_sin[i]
+        g = group[i]
+        if not abs(y) < corridor:
+            whole[g] = False
+        if x - front < stop_clearance and r < max_range:
+            near[g] = True
+    for j in range(n):
+        if whole[j] and near[j]:
+            return True
+    return False

@@ -103,12 +103,20 @@ def seen_through(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh, margi
     return out
 
 
+# rad: a point this far outside a cone is out of it without its angle computed (_seen_through)
+_CONE_SLACK = 1e-6
+
+
 @numba.njit(cache=True)
 def _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, out):
     """:func:`seen_through_numpy`'s test per point and fresh sensor, compiled (its result can differ
     only where a point lies on a cone's edge or at the erasing range to the last bit: numpy's
     arctan2 and power are not libm's on every CPU). The angle and the edge's range are computed
-    only for a point nearer than the reading and ahead of the sensor (a half-angle < 90 deg)."""
+    only for a point nearer than the reading and ahead of the sensor (a half-angle < 90 deg), and
+    not for one outside the cone by more than ``_CONE_SLACK`` (its cosine to the axis below
+    cos(alpha + slack): rounding errors of 1e-15 rad cannot bring the computed angle within
+    the cone); the edge's range only for a point within the cone."""
+    outside = math.cos(min(half + _CONE_SLACK, math.pi))
     for j in range(sx.shape[0]):
         if not fresh[j]:
             continue
@@ -118,11 +126,14 @@ def _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, 
                 continue
             dx, dy = pts[q, 0] - sx[j], pts[q, 1] - sy[j]
             rho = math.hypot(dx, dy)
-            if rho >= ranges[j] - margin or dx * cb + dy * sb <= 0.0:
-                continue          # not nearer than the reading (so than min(reading, R)), or behind the sensor
+            along = dx * cb + dy * sb
+            if rho >= ranges[j] - margin or along <= 0.0 or along < rho * outside:
+                continue          # not nearer than the reading (so than min(reading, R)), behind, or out of the cone
             off = abs((math.atan2(dy, dx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
+            if off > half:
+                continue
             free = min(ranges[j], max_range * edge_range ** ((min(off, half) / half) ** 2)) - margin
-            if off <= half and rho < free:
+            if rho < free:
                 out[q] = True
 
 
@@ -153,6 +164,76 @@ def newest_per_cell(mem: np.ndarray, cell: float) -> np.ndarray:
 
 # the compiled seen_through and newest_per_cell; False: their numpy references (tests/test_agent_kernels.py)
 COMPILED = True
+# the navigator's monitor memory in one pass (remember_arcs); False: seen_through, arc_points, then remember
+FUSED = True
+
+
+def remember_arcs(memory: np.ndarray, sonar: geometry.Sonar, odom_pose, ranges, fresh, keep, behind, t: float,
+                  cell: float, margin: float, edge_range: float, memory_time: float, memory_radius: float,
+                  most: int) -> np.ndarray:
+    """The collision monitor's memory (rows x, y in the odometry frame, time) after one step's
+    readings, in one compiled pass: the points the ``fresh`` readings see through erased
+    (:func:`seen_through`), the arcs of the ``keep`` readings and their layers ``behind`` added at
+    ``odom_pose`` (:func:`arc_points`), one point per cell of ``cell`` (:func:`newest_per_cell`;
+    0: every point), those older than ``memory_time`` or further than ``memory_radius`` forgotten,
+    the newest ``most`` kept — what ``CollisionMonitor.remember`` of those arcs after the erasure
+    gives, with numpy's operation order: the same values to the bit (tests/test_agent_kernels.py)."""
+    x, y, th = (float(v) for v in odom_pose)
+    layers = np.array([0.0, *behind]) if len(behind) else _NO_LAYERS
+    return _remember_arcs(np.ascontiguousarray(memory, dtype=float), x, y, math.cos(th), math.sin(th), sonar.x,
+                          sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range, arc_offsets(sonar), layers,
+                          np.asarray(ranges, float), np.asarray(fresh, np.bool_), np.asarray(keep, np.bool_),
+                          float(margin), float(edge_range), float(t), float(cell), float(memory_time),
+                          float(memory_radius), int(most))
+
+
+_NO_LAYERS = np.zeros(0)
+
+
+@numba.njit(cache=True)
+def _remember_arcs(memory, x, y, c, s, sx, sy, bearing, half, max_range, off, layers, ranges, fresh, keep, margin,
+                   edge_range, t, cell, memory_time, memory_radius, most):
+    """:func:`remember_arcs`, compiled; ``layers``: 0 and the depths behind (empty: the arc alone)."""
+    n0 = memory.shape[0]
+    if n0:                                       # erase what the fresh readings see through
+        pts = np.empty((n0, 2))
+        for i in range(n0):
+            dx, dy = memory[i, 0] - x, memory[i, 1] - y
+            pts[i, 0] = c * dx + s * dy
+            pts[i, 1] = -s * dx + c * dy
+        seen = np.zeros(n0, np.bool_)
+        _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, seen)
+        memory = memory[~seen]
+        n0 = memory.shape[0]
+    n, k = ranges.shape[0], off.shape[0]
+    n_sel = 0
+    for j in range(n):
+        if keep[j] and ranges[j] < max_range:
+            n_sel += 1
+    n_layers = max(1, layers.shape[0])
+    m = n0 + n_layers * n_sel * k
+    mem = np.empty((m, 3))
+    mem[:n0] = memory
+    row = n0
+    for lay in range(n_layers):                  # the arcs (arc_points' order: layer, sensor, offset)
+        for j in range(n):
+            if not (keep[j] and ranges[j] < max_range):
+                continue
+            r = ranges[j] + layers[lay] if layers.shape[0] else ranges[j]
+            for i in range(k):
+                a = bearing[j] + off[i]
+                px, py = sx[j] + r * math.cos(a), sy[j] + r * math.sin(a)
+                mem[row, 0] = x + c * px - s * py
+                mem[row, 1] = y + s * px + c * py
+                mem[row, 2] = t
+                row += 1
+    if cell > 0.0 and m > n0:
+        mem = mem[_newest_per_cell(np.ascontiguousarray(mem[:, :2]), cell)]
+    live = np.empty(mem.shape[0], np.bool_)
+    for i in range(mem.shape[0]):
+        live[i] = (t - mem[i, 2] <= memory_time) and (math.hypot(mem[i, 0] - x, mem[i, 1] - y) <= memory_radius)
+    kept = mem[live]
+    return kept[max(0, kept.shape[0] - most):].copy()
 
 
 def seen_through_numpy(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh, margin: float,

@@ -12,6 +12,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from wcnav import paths
@@ -45,6 +46,54 @@ def _mu(x: float, shape: str, pts) -> float:
     if x > c:
         return 1.0 if math.isinf(d) else (max(0.0, (d - x) / (d - c)) if d > c else 0.0)
     return 1.0
+
+
+def _points4(shape: str, pts) -> tuple[float, float, float, float]:
+    """A term's four corners (a triangle [a, b, c] is the trapezoid [a, b, b, c])."""
+    a, b, c, d = (pts[0], pts[1], pts[1], pts[2]) if shape == "triangle" else pts
+    return float(a), float(b), float(c), float(d)
+
+
+@numba.njit(cache=True)
+def _mu4(x, a, b, c, d):
+    """:func:`_mu` of the corners (a, b, c, d), compiled: the same arithmetic and tests."""
+    if x < b:
+        if math.isinf(a):
+            return 1.0
+        if not b > a:
+            return 0.0
+        v = (x - a) / (b - a)
+        return v if v > 0.0 else 0.0          # max(0.0, v): the first of equals, 0.0 for NaN
+    if x > c:
+        if math.isinf(d):
+            return 1.0
+        if not d > c:
+            return 0.0
+        v = (d - x) / (d - c)
+        return v if v > 0.0 else 0.0
+    return 1.0
+
+
+@numba.njit(cache=True)
+def _infer_one(d, phi, d_pts, phi_pts, rule_d, rule_phi, out):
+    """:meth:`FuzzyController.infer_one`'s sums, compiled, in its order (the same values)."""
+    mu_d = np.empty(d_pts.shape[0])
+    for i in range(d_pts.shape[0]):
+        mu_d[i] = _mu4(d, d_pts[i, 0], d_pts[i, 1], d_pts[i, 2], d_pts[i, 3])
+    mu_p = np.empty(phi_pts.shape[0])
+    for j in range(phi_pts.shape[0]):
+        mu_p[j] = _mu4(phi, phi_pts[j, 0], phi_pts[j, 1], phi_pts[j, 2], phi_pts[j, 3])
+    total = vl = vr = 0.0
+    for k in range(rule_d.shape[0]):
+        w = mu_d[rule_d[k]] * mu_p[rule_phi[k]]
+        total += w
+        vl += w * out[k, 0]
+        vr += w * out[k, 1]
+    return (vl / total, vr / total) if total > 0 else (0.0, 0.0)
+
+
+# the compiled inference of one (d, phi); False: its Python reference (tests/test_fuzzy.py)
+COMPILED = True
 
 
 @dataclass(frozen=True)
@@ -97,6 +146,10 @@ class FuzzyController:
                                 for i, j, (vl, vr) in zip(self._rd, self._rp, self._out))
         self._d_one = tuple(rules.d_terms[n] for n in self._d_names)
         self._phi_one = tuple(rules.phi_terms[n] for n in self._phi_names)
+        self._d_pts = np.array([_points4(*t) for t in self._d_one], float).reshape(-1, 4)   # _infer_one's
+        self._phi_pts = np.array([_points4(*t) for t in self._phi_one], float).reshape(-1, 4)
+        self._rd_one, self._rp_one = self._rd.astype(np.int64), self._rp.astype(np.int64)
+        self._out_one = np.ascontiguousarray(self._out, dtype=float).reshape(-1, 2)
 
     def infer(self, d, phi) -> np.ndarray:
         """(V_L, V_R) in m/s for arrays of d (m) and phi (rad); shape (..., 2)."""
@@ -110,7 +163,12 @@ class FuzzyController:
         return np.moveaxis(out, 0, -1)
 
     def infer_one(self, d: float, phi: float) -> tuple[float, float]:
-        """The same inference for one (d, phi), in plain floats (the control loop's path)."""
+        """The same inference for one (d, phi), in plain floats (the control loop's path); compiled
+        unless ``COMPILED`` is off."""
+        if COMPILED:
+            vl, vr = _infer_one(float(d), float(phi), self._d_pts, self._phi_pts, self._rd_one, self._rp_one,
+                                self._out_one)
+            return vl, vr
         mu_d = [_mu(d, shape, pts) for shape, pts in self._d_one]
         mu_p = [_mu(phi, shape, pts) for shape, pts in self._phi_one]
         total = vl = vr = 0.0

@@ -37,6 +37,10 @@ if TYPE_CHECKING:
 Point = tuple[float, float]
 
 
+# the compiled blocked test; False: its numpy reference (tests/test_agent_kernels.py)
+COMPILED_BLOCKED = True
+
+
 class Navigator:
     """``agent(timestep) -> action``: [left, right] wheel speeds in rad/s.
 
@@ -574,6 +578,12 @@ class Navigator:
         mon = self.monitor
         assert mon is not None
         fresh = np.asarray(fresh, bool)
+        if sc.echoes == "arc" and echoes.FUSED:      # the steps below in one compiled pass, the same values
+            mon.memory = echoes.remember_arcs(mon.memory, self.sonar, self.odometry.pose, self._ranges, fresh,
+                                              ~self._explained & fresh, echoes.depths(sc.echo_depth, sc.echo_layer),
+                                              t, sc.memory_cell, sc.carve_margin, sc.carve_edge_range,
+                                              mon.cfg.memory_time, mon.cfg.memory_radius, mon.cfg.memory_points)
+            return
         if len(mon.memory):
             seen = echoes.seen_through(self.sonar, mon._chair_points(self.odometry.pose), self._ranges, fresh,
                                        sc.carve_margin, sc.carve_edge_range)
@@ -653,6 +663,10 @@ class Navigator:
         (|y| < half-width + path_margin) and comes within stop_clearance of its front. A wide beam that
         grazes a door jamb therefore does not close the door."""
         p = self.cfg.dvz
+        if COMPILED_BLOCKED:
+            return bool(dvz.blocked(np.asarray(ranges, float), self.sonar.ray_x, self.sonar.ray_y, self._ray_cos,
+                                 self._ray_sin, self.sonar.group, self.sonar.n, self.half_width + p.path_margin,
+                                 self.front, p.stop_clearance, self.sonar.max_range))
         r = np.repeat(np.asarray(ranges, float), len(self.sonar.ray_x) // self.sonar.n)
         x = self.sonar.ray_x + r * self._ray_cos
         y = self.sonar.ray_y + r * self._ray_sin
