@@ -117,7 +117,7 @@ def _import(*names):
 
 def _wrap_all(p: Profiler) -> None:
     from wcnav import config, geometry
-    from wcnav.agent import dvz, fuzzy, navigator, odometry, particle_filter, perception, safety
+    from wcnav.agent import dvz, echoes, fuzzy, navigator, odometry, particle_filter, perception, safety
     from wcnav.world import kinematic, physics, sensors
     rollout = _import("wcnav.execution.rollout", "wcnav.evaluation.rollout")
     families = _import("wcnav.config.families", "wcnav.world.generators")
@@ -148,11 +148,15 @@ def _wrap_all(p: Profiler) -> None:
     p.wrap(nav, "_obstacle_points", "perception")
     p.wrap_function(dvz.polar_bins, "dvz")
     p.wrap_function(dvz.deformation, "dvz")
+    if hasattr(dvz, "bins_and_deformation"):              # both in one call (round 6)
+        p.wrap_function(dvz.bins_and_deformation, "dvz")
     p.wrap(nav, "_avoid", "dvz")
     p.wrap(nav, "_blocked", "dvz")
     p.wrap(nav, "_unexplained_echoes", "monitor")
     p.wrap(nav, "_monitored", "monitor")
     p.wrap(safety.CollisionMonitor, "remember", "monitor")
+    if hasattr(echoes, "remember_arcs"):                  # the monitor's memory in one pass (round 6)
+        p.wrap_function(echoes.remember_arcs, "monitor")
     p.wrap(safety.CollisionMonitor, "check", "monitor")
     p.wrap(odometry.Odometry, "observe", "controller")
     p.wrap(fuzzy.FuzzyController, "__call__", "controller")

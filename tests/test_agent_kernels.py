@@ -235,6 +235,68 @@ def test_compiled_blocked_test_is_the_numpy_one(name, overrides):
     assert min(seen.values()) > 500
 
 
+def test_sectors_and_deformation_in_one_call_are_the_two_calls():
+    """dvz.bins_and_deformation (the navigator's one compiled call) against polar_bins then
+    deformation, every field with ``==``, on random scans (points behind the chair, at inf, NaN,
+    none) at random speeds and sector counts. Caught (each planted once): the sector centres
+    filled in place (the cached centres of the next scan wrong); the zone sized for the speed's
+    square root."""
+    from wcnav.agent import dvz
+    p = load_scenario("paper-fig5").agent.dvz
+    rng = np.random.default_rng(12)
+    intruded = 0
+    for k in range(3000):
+        q = p.model_copy(update={"sectors": int(rng.choice([p.sectors, 7, 31, 128]))})
+        m = int(rng.integers(0, 60))
+        px, py = rng.uniform(-1.0, 3.0, m), rng.uniform(-2.0, 2.0, m)
+        if m and k % 5 == 0:
+            px[rng.integers(0, m)], py[rng.integers(0, m)] = np.inf, np.nan
+        u = float(rng.uniform(0.0, 1.0))
+        rho, beta = dvz.polar_bins(px, py, q.sectors)
+        want = dvz.deformation(rho, beta, u, q)
+        got_rho, got_beta, got = dvz.bins_and_deformation(px, py, u, q)
+        assert np.array_equal(got_rho, rho) and np.array_equal(got_beta, beta)
+        edges = np.linspace(-math.pi / 2, math.pi / 2, q.sectors + 1)        # an empty sector: its centre
+        empty = ~np.isfinite(got_rho)
+        assert np.array_equal(got_beta[empty], (0.5 * (edges[:-1] + edges[1:]))[empty])
+        assert got.zone == want.zone
+        for f in ("beta", "d_h", "d", "intruded"):
+            assert np.array_equal(getattr(got, f), getattr(want, f)), (k, f)
+        for f in ("I", "J_u", "J_theta", "F", "G"):
+            assert getattr(got, f) == getattr(want, f), (k, f)
+        intruded += int(want.intruded.any())
+    assert intruded > 1000
+
+
+def test_recent_unseen_echoes_are_recent_echoes_then_seen_through():
+    """perception.recent_unseen_echoes (the DVZ's memory and the erasure in one compiled call)
+    against recent_echoes then seen_through and the rows dropped, on a random drive. Caught (each
+    planted once): the erasure judged by the readings of every sensor (fresh ignored); the rows
+    kept where seen (the mask inverted)."""
+    sc = load_scenario("clutter", seed=0)
+    sonar = geometry.Sonar.from_config(sc.sensors)
+    rng = np.random.default_rng(13)
+    memory, pose, erased, longest = np.zeros((0, 4)), np.zeros(3), 0, 0
+    for k in range(800):
+        ranges = np.where(rng.random(sonar.n) < 0.3, sonar.max_range, rng.uniform(0.2, sonar.max_range, sonar.n))
+        fresh = rng.random(sonar.n) < 0.7
+        echo = (ranges < sonar.max_range) & fresh
+        explained = rng.random(sonar.n) < 0.5
+        pose = pose + rng.normal(0.0, [0.05, 0.05, 0.1])
+        mem, lx, ly = perception.recent_echoes(memory, sonar, ranges, echo, explained, pose, 0.05 * k, 6.0, 2.5,
+                                               most=6)
+        seen = echoes.seen_through(sonar, np.column_stack([lx, ly]), ranges, fresh, 0.1, 0.5)
+        want = mem[~seen], lx[~seen], ly[~seen]
+        got = perception.recent_unseen_echoes(memory, sonar, ranges, echo, explained, pose, 0.05 * k, 6.0, 2.5,
+                                              fresh, 0.1, 0.5, most=6)
+        for a, b in zip(got, want):
+            assert np.array_equal(a, b), k
+        erased += int(seen.sum())
+        memory = want[0]
+        longest = max(longest, len(memory))
+    assert erased > 200 and longest == 6
+
+
 def test_compiled_recent_echoes_are_the_numpy_ones():
     """Caught: the oldest `most` kept instead of the newest; the radius test on the squared distance."""
     sc = load_scenario("clutter", seed=0)
@@ -282,12 +344,18 @@ def test_scalar_odometry_is_eq3_and_wrap():
 def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
     """A kinematic closed loop in a clutter room with a third of the obstacles unknown (the monitor,
     its memory and the re-planner's at work) with the compiled sweep, echo memories and recent
-    echoes against their numpy references: every action and telemetry equal. Caught: the newest
+    echoes, the fused memories and DVZ call, the fuzzy inference and the blocked test against their
+    references: every action and telemetry equal. Caught: the newest
     point of a cell replaced by the oldest (the sweep's and the recent echoes' mutants above do
     not change these two runs: their own tests catch them)."""
+    from wcnav.agent import dvz, fuzzy, navigator
+    flags = [(safety, "COMPILED_SWEEP"), (echoes, "COMPILED"), (echoes, "FUSED"), (perception, "COMPILED"),
+             (perception, "FUSED"), (dvz, "FUSED"), (fuzzy, "COMPILED"), (navigator, "COMPILED_BLOCKED")]
+
     def run(compiled):
-        old = safety.COMPILED_SWEEP, echoes.COMPILED, perception.COMPILED
-        safety.COMPILED_SWEEP = echoes.COMPILED = perception.COMPILED = compiled
+        old = [getattr(m, f) for m, f in flags]
+        for m, f in flags:
+            setattr(m, f, compiled)
         try:
             sc = load_scenario("clutter", {"time_limit": 30.0, "generator.unknown_fraction": 0.333}, seed=seed)
             env, agent = wcnav.load(sc, engine="kinematic", seed=seed), wcnav.make_agent(sc, seed=seed)
@@ -302,7 +370,8 @@ def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
                     return rows, remembered
                 ts = env.step(a)
         finally:
-            safety.COMPILED_SWEEP, echoes.COMPILED, perception.COMPILED = old
+            for (m, f), v in zip(flags, old):
+                setattr(m, f, v)
 
     want, remembered = run(False)
     got, _ = run(True)

@@ -92,6 +92,31 @@ def polar_bins(px, py, n_bins: int):
     return rho, beta
 
 
+def bins_and_deformation(px, py, u: float, p) -> tuple[np.ndarray, np.ndarray, Deformation]:
+    """:func:`polar_bins` of the points (px, py) into ``p.sectors`` sectors and their
+    :func:`deformation` at speed u, in one compiled call when there are at most 128 sectors
+    (a sector's rho is never NaN: no test for it): (rho, beta, deformation), the same values."""
+    n = p.sectors
+    if n > 128 or not FUSED:
+        rho, beta = polar_bins(px, py, n)
+        return rho, beta, deformation(rho, beta, u, p)
+    z = Zone.for_speed(u, p)
+    rho, beta = np.full(n, np.inf), _sector_centres(n).copy()
+    out = _bins_deform(np.asarray(px, float), np.asarray(py, float), rho, beta, *_zone_terms(z, p))
+    return rho, beta, _deformation_of(z, beta, u, p, *out)
+
+
+@numba.njit(cache=True)
+def _bins_deform(px, py, rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance):
+    """:func:`_nearest_per_sector` then :func:`_deform`."""
+    _nearest_per_sector(px, py, rho, beta)
+    return _deform(rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance)
+
+
+# polar_bins and deformation in one compiled call (bins_and_deformation); False: one after the other
+FUSED = True
+
+
 @functools.cache
 def _sector_centres(n_bins: int) -> np.ndarray:
     edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
@@ -185,21 +210,27 @@ def _deform(rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_dist
     return dh, d, intruded, _pairwise_sum(t_i), _pairwise_sum(t_g), _pairwise_sum(t_j), _pairwise_sum(t_f)
 
 
+def _zone_terms(z: Zone, p) -> tuple:
+    """The scalar terms of :func:`_deform` after ``rho, beta``, computed as numpy computes them."""
+    cx, cy, ax, ay = z.cx, z.cy, z.ax, z.ay
+    C = (ax * cy) ** 2 + (ay * cx) ** 2 - cx ** 2 * cy ** 2
+    C_cx, C_cy = 2 * ay ** 2 * cx - 2 * cx * cy ** 2, 2 * ax ** 2 * cy - 2 * cx ** 2 * cy
+    C_ax, C_ay = 2 * ax * cy ** 2, 2 * ay * cx ** 2
+    C_t = C_cx + p.cy_ratio * C_cy + p.ax_ratio * C_ax + 0.0 * C_ay
+    return cx, cy, ax, ay, cx ** 2, cy ** 2, C, C_t, p.cy_ratio, p.ax_ratio, 0.0, p.min_distance
+
+
+def _deformation_of(z: Zone, beta, u: float, p, dh, d, intruded, I_raw, G, J_theta, F) -> Deformation:
+    return Deformation(z, beta, dh, d, intruded, min(I_raw, p.max_intrusion), 2.0 * p.lambda_cx * u * G,
+                       J_theta, F, G)
+
+
 def deformation(rho, beta, u: float, p) -> Deformation:
     """Saturation (eq. 9), intrusion (eq. 10), Jacobians and F (eqs. 11-12)."""
     z = Zone.for_speed(u, p)
     beta = np.asarray(beta, float)
     if len(beta) <= 128 and not np.isnan(rho).any():       # compiled, the same values (see _deform)
-        cx, cy, ax, ay = z.cx, z.cy, z.ax, z.ay
-        C = (ax * cy) ** 2 + (ay * cx) ** 2 - cx ** 2 * cy ** 2
-        C_cx, C_cy = 2 * ay ** 2 * cx - 2 * cx * cy ** 2, 2 * ax ** 2 * cy - 2 * cx ** 2 * cy
-        C_ax, C_ay = 2 * ax * cy ** 2, 2 * ay * cx ** 2
-        C_t = C_cx + p.cy_ratio * C_cy + p.ax_ratio * C_ax + 0.0 * C_ay
-        dh, d, intruded, I_raw, G, J_theta, F = _deform(
-            np.asarray(rho, float), beta, cx, cy, ax, ay, cx ** 2, cy ** 2, C, C_t, p.cy_ratio, p.ax_ratio,
-            0.0, p.min_distance)
-        return Deformation(z, beta, dh, d, intruded, min(I_raw, p.max_intrusion), 2.0 * p.lambda_cx * u * G,
-                           J_theta, F, G)
+        return _deformation_of(z, beta, u, p, *_deform(np.asarray(rho, float), beta, *_zone_terms(z, p)))
     dh, dd_dcx, dd_db = d_h_partials(beta, z, p.cy_ratio, p.ax_ratio)
     d = np.minimum(np.maximum(rho, p.min_distance), dh)              # eq. (9), floored
     intruded = rho < dh

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcnav import config, geometry
-from wcnav.agent import doors, dvz, echoes, lane, route
+from wcnav.agent import doors, dvz, echoes, lane, perception, route
 from wcnav.agent.arbiter import TurnArbiter
 from wcnav.agent.arrival import ArrivalCheck, MapAgreement
 from wcnav.agent.fuzzy import FuzzyController, RuleBase
@@ -259,8 +259,7 @@ class Navigator:
             sc = self.cfg.safety
             self.sightings.update(self.sonar, self.estimate, self._ranges, ~self._explained & fresh, fresh, t,
                                   sc.carve_margin, sc.carve_edge_range)
-        rho, beta = dvz.polar_bins(px, py, p.sectors)
-        df = dvz.deformation(rho, beta, u_meas, p)
+        rho, beta, df = dvz.bins_and_deformation(px, py, u_meas, p)
         self.deformation, self.intrusion = df, df.I
 
         if self.cfg.route and self.monitor is not None and self.cfg.replan:
@@ -578,7 +577,7 @@ class Navigator:
         mon = self.monitor
         assert mon is not None
         fresh = np.asarray(fresh, bool)
-        if sc.echoes == "arc" and echoes.FUSED:      # the steps below in one compiled pass, the same values
+        if sc.echoes == "arc" and echoes.FUSED and echoes.COMPILED:   # the steps below in one compiled pass
             mon.memory = echoes.remember_arcs(mon.memory, self.sonar, self.odometry.pose, self._ranges, fresh,
                                               ~self._explained & fresh, echoes.depths(sc.echo_depth, sc.echo_layer),
                                               t, sc.memory_cell, sc.carve_margin, sc.carve_edge_range,
@@ -605,7 +604,13 @@ class Navigator:
         echo = ranges < self.sonar.max_range
         if fresh is not None and p.memory_time > 0:
             echo &= fresh
-        if p.memory_time > 0:
+        if (p.memory_time > 0 and perception.FUSED and perception.COMPILED and echoes.COMPILED
+                and self.monitor is not None and self.cfg.safety.echoes == "arc"):
+            self._memory, lx, ly = perception.recent_unseen_echoes(   # what a reading sees through dropped
+                self._memory, self.sonar, ranges, echo, self._explained, self.odometry.pose, t, p.memory_time,
+                p.memory_radius, fresh if fresh is not None else np.ones(self.sonar.n, bool),
+                self.cfg.safety.carve_margin, self.cfg.safety.carve_edge_range)
+        elif p.memory_time > 0:
             self._memory, lx, ly = recent_echoes(self._memory, self.sonar, ranges, echo, self._explained,
                                                  self.odometry.pose, t, p.memory_time, p.memory_radius)
             if self.monitor is not None and self.cfg.safety.echoes == "arc" and len(self._memory):
@@ -614,6 +619,7 @@ class Navigator:
                                            self.cfg.safety.carve_margin, self.cfg.safety.carve_edge_range)
                 if seen.any():
                     self._memory, lx, ly = self._memory[~seen], lx[~seen], ly[~seen]
+        if p.memory_time > 0:
             if self.door is not None or self._in_lane:     # the zone ignores the map (the monitor guards it)
                 off_map = self._memory[:, 3] == 0.0
                 return lx[off_map], ly[off_map]

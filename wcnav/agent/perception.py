@@ -14,6 +14,8 @@ import math
 import numba
 import numpy as np
 
+from wcnav.agent.echoes import _seen_through
+
 
 class RangePerception:
     """Per-sensor range filter: ``__call__(ranges, fresh) -> ranges`` for the DVZ and the blocked test."""
@@ -121,5 +123,38 @@ def recent_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory
     return mem, c * dx + s * dy, -s * dx + c * dy
 
 
+def recent_unseen_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory_time: float,
+                         memory_radius: float, fresh, margin: float, edge_range: float, most: int = 400):
+    """:func:`recent_echoes`, then the points the ``fresh`` readings see through dropped
+    (:func:`wcnav.agent.echoes.seen_through` with ``margin`` and ``edge_range``), in one compiled
+    call: the same values as the two calls."""
+    x, y, th = (float(v) for v in pose)
+    return _recent_unseen_echoes(memory, sonar.x, sonar.y, sonar.bearing, np.asarray(ranges, float),
+                                 np.asarray(echo, np.bool_), np.asarray(explained, np.bool_), x, y, math.cos(th),
+                                 math.sin(th), float(t), float(memory_time), float(memory_radius), int(most),
+                                 sonar.half_angle, sonar.max_range, np.asarray(fresh, np.bool_), float(margin),
+                                 float(edge_range))
+
+
+@numba.njit(cache=True)
+def _recent_unseen_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time, memory_radius,
+                          most, half, max_range, fresh, margin, edge_range):
+    """:func:`recent_unseen_echoes`, compiled."""
+    mem, lx, ly = _recent_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time,
+                                 memory_radius, most)
+    n = mem.shape[0]
+    if n == 0:
+        return mem, lx, ly
+    pts = np.empty((n, 2))
+    pts[:, 0] = lx
+    pts[:, 1] = ly
+    seen = np.zeros(n, np.bool_)
+    _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, seen)
+    keep = ~seen
+    return mem[keep], lx[keep], ly[keep]
+
+
 # the compiled recent_echoes; False: its numpy reference (tests/test_agent_kernels.py)
 COMPILED = True
+# recent_echoes and seen_through in one call (recent_unseen_echoes); False: one after the other
+FUSED = True
