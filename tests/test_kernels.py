@@ -288,7 +288,8 @@ def test_compiled_substeps_are_the_python_loop():
 @pytest.mark.skipif(not mjc.AVAILABLE, reason="no libmujoco found")
 def test_compiled_cone_view_is_the_python_loop():
     """Caught: the edge rays' directions taken in the other order; the sensor mask ignored (every
-    sensor computed); a shape's gap written to the row of the one before."""
+    sensor computed); a shape's gap written to the row of the one before; in the one-call view
+    (``_cone_view``), the origins' y taken from x, and the view left unblanked."""
     import wcnav
     from wcnav.world import physics
     for name, ov in (("clutter", {}), ("hallway", {"sensors.ultrasonic.multipath_rate": 0.5})):

@@ -160,6 +160,19 @@ def _cone_parts(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max
         _edge_parts(dist[j], gid[j], vec[j], nrm[j], o, shape_of_geom, max_range, edge[j])
 
 
+
+@numba.njit(cache=True)
+def _cone_view(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max_range, probe_radius, geomgroup,
+               shape_of_geom, gaps, fromtos, vec, dist, gid, nrm, near, off, pt, edge, origin):
+    """:meth:`Physics.cone_view` in one compiled call: the view blanked (:func:`_blank_view`), each
+    sensor's origin (its probe's x, y) into ``origin``, then :func:`_cone_parts` for the sensors
+    ``which`` (the same values as the separate calls: copies and the same kernels)."""
+    _blank_view(near, off, pt, edge)
+    for j in range(probes.shape[0]):
+        origin[j, 0], origin[j, 1] = geom_xpos[probes[j], 0], geom_xpos[probes[j], 1]
+    _cone_parts(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max_range, probe_radius, geomgroup,
+                shape_of_geom, gaps, fromtos, vec, dist, gid, nrm, near, off, pt, edge)
+
 # the task's per-physics-step truth, in one array (one compiled call per physics step)
 MAX_SLIP, SKIP, CLEARANCE, MIN_CLEARANCE, STEP_BOUND, SLIP = range(6)   # SLIP: 2 scratch slots
 
@@ -270,6 +283,7 @@ class Physics(mujoco.Physics):
         self.max_range = float(s.max_range)
         self.cone = s.cone
         self.half_angle = float(s.cone_half_angle)
+        self._tan_half = math.tan(self.half_angle)
         self._bearing = np.array([sensor.bearing for sensor in s.layout], float)
         self._probe = np.array([name(mj.mjtObj.mjOBJ_GEOM, arena.sonar_probe_name(i)) for i in range(len(s.layout))])
         # people's geoms are shapes of the cone view after the obstacles (their critical angles follow)
@@ -481,21 +495,21 @@ class Physics(mujoco.Physics):
         m, d = self.model.ptr, self.data.ptr
         n, k = len(self._probe), len(self._obstacles)
         near, off, pt, edge = np.empty((n, k)), np.empty((n, k)), np.empty((n, k, 2)), np.empty((n, 2, EDGE_COLS))
-        _blank_view(near, off, pt, edge)
+        origin = np.empty((n, 2))
         R = d.xmat[self._base].reshape(3, 3)
         heading = math.atan2(R[1, 0], R[0, 0])
-        origin = np.empty((n, 2))
         vec, dist, gid, nrm = self._edge_vec, self._edge_dist, self._edge_geom, self._edge_normal
-        tan_half = math.tan(self.half_angle)
         frames = self._sensor_frames @ R.T                 # per sensor: axis, lateral, +alpha, -alpha edges
-        origin[:] = d.geom_xpos[self._probe, :2]
         gaps, rows = self._gaps, self._fromtos
         which = self._all_sensors if sensors is None else np.flatnonzero(sensors)
-        if COMPILED_CONE:
-            _cone_parts(*mjc.addresses(m, d), which, self._probe, self._obstacles, d.geom_xpos, frames, tan_half,
-                        self.max_range, arena.PROBE_RADIUS, _GEOMGROUP, self._shape_of_geom, gaps, rows, vec, dist,
-                        gid, nrm, near, off, pt, edge)
+        if COMPILED_CONE:        # blank view, origins and the loop in one call
+            _cone_view(*mjc.addresses(m, d), which, self._probe, self._obstacles, d.geom_xpos, frames, self._tan_half,
+                       self.max_range, arena.PROBE_RADIUS, _GEOMGROUP, self._shape_of_geom, gaps, rows, vec, dist,
+                       gid, nrm, near, off, pt, edge, origin)
         else:                    # the same in Python (the compiled loop's reference)
+            tan_half = self._tan_half
+            _blank_view(near, off, pt, edge)
+            origin[:] = d.geom_xpos[self._probe, :2]
             for j in which:
                 o = d.geom_xpos[self._probe[j]]
                 probe = int(self._probe[j])
@@ -700,9 +714,10 @@ class Navigate(base.Task):
         if self.termination is not None:
             return
         t = self._truth
-        t[CLEARANCE] = self.map.clearance(self.footprint, physics.chair_pose())
+        pose = physics.chair_pose()
+        t[CLEARANCE] = self.map.clearance(self.footprint, pose)
         t[MIN_CLEARANCE] = min(t[MIN_CLEARANCE], t[CLEARANCE])
-        x, y, _ = physics.chair_pose()
+        x, y, _ = pose
         self._inside = ending.inside_target(x, y, self.scenario.target)
         settled = self._settling.update(float(physics.data.time), *physics.chair_velocity())
         if physics.divergence is not None:
