@@ -409,3 +409,24 @@ def test_dask_workers_fork_from_the_warm_server():
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split()[-1] == "True"
+
+
+def _worker_timers(dask_worker):
+    return "profile" in dask_worker.periodic_callbacks, dask_worker._tick_interval
+
+
+def test_dask_workers_run_without_the_profiler_and_the_20_ms_tick():
+    """A LocalCluster's worker carries out runs without Dask's statistical profiler (a stack
+    sample every 10 ms) and with the event loop's health tick at 1 s, not 20 ms: on the runs'
+    cores each took CPU from the runs (docs/performance.md, round 6: a worker's process used 30 %
+    more CPU than its run's thread, 12 % without them). Caught (each planted once): the profiler
+    left on; the tick left at Dask's 20 ms."""
+    pytest.importorskip("dask.distributed")
+    from wcnav.execution.executors import make_executor
+    ex, close = make_executor("dask", 1, None)
+    try:
+        (profiled, tick), = ex._client.run(_worker_timers).values()
+    finally:
+        close()
+    assert not profiled
+    assert tick >= 1.0
