@@ -160,7 +160,6 @@ def _cone_parts(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max
         _edge_parts(dist[j], gid[j], vec[j], nrm[j], o, shape_of_geom, max_range, edge[j])
 
 
-
 @numba.njit(cache=True)
 def _cone_view(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max_range, probe_radius, geomgroup,
                shape_of_geom, gaps, fromtos, vec, dist, gid, nrm, near, off, pt, edge, origin):
@@ -172,6 +171,7 @@ def _cone_view(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max_
         origin[j, 0], origin[j, 1] = geom_xpos[probes[j], 0], geom_xpos[probes[j], 1]
     _cone_parts(m, d, which, probes, obstacles, geom_xpos, frames, tan_half, max_range, probe_radius, geomgroup,
                 shape_of_geom, gaps, fromtos, vec, dist, gid, nrm, near, off, pt, edge)
+
 
 # the task's per-physics-step truth, in one array (one compiled call per physics step)
 MAX_SLIP, SKIP, CLEARANCE, MIN_CLEARANCE, STEP_BOUND, SLIP = range(6)   # SLIP: 2 scratch slots
