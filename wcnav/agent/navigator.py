@@ -569,7 +569,8 @@ class Navigator:
         """The collision monitor's memory: what the fresh perceived readings see through is erased
         (wcnav.agent.echoes.seen_through, the one rule), then the unexplained echoes are added — as
         the readings' axis points (``safety.echoes = "axis"``) or their arcs (``"arc"``), with the
-        layers behind them to ``safety.echo_depth``."""
+        layers behind them to ``safety.echo_depth``; with ``safety.tracks.enabled`` the same
+        readings' axis points feed the monitor's tracks."""
         sc = self.cfg.safety
         mon = self.monitor
         assert mon is not None
@@ -579,6 +580,9 @@ class Navigator:
                                        sc.carve_margin, sc.carve_edge_range)
             if seen.any():
                 mon.memory = mon.memory[~seen]
+        if mon.tracker is not None:                 # the moving echoes' tracks (wcnav.agent.tracks)
+            mon.track(echoes.axis_points(self.sonar, self._ranges, ~self._explained & fresh
+                                         & (self._ranges < self.sonar.max_range)), self.odometry.pose, t)
         if sc.echoes == "axis":
             mon.remember(self._unexplained_echoes(raw, fresh), self.odometry.pose, t)
             return

@@ -12,7 +12,10 @@ knows:
   ``max_inflation``: a filter's spread in open space can be tens of centimetres while its error
   is a few — the cap is how far the map is distrusted at most);
 - the remembered echoes (each sonar reading at its cone's axis, kept in the odometry frame for
-  ``memory_time``), for what the map does not hold.
+  ``memory_time``), for what the map does not hold;
+- with ``tracks.enabled``, the moving tracks of the unexplained echoes (wcnav.agent.tracks), each
+  a disc of ``tracks.radius`` swept along its estimated velocity (p + v τ at each sample τ): a
+  person walking at the chair is met where it will be, not where it was seen.
 
 A sample of the sweep is a hit when its distance to an obstacle falls below ``margin`` (and, if
 the chair is already that close, when it gets closer still: moving away is always allowed). When
@@ -39,7 +42,7 @@ import numba
 import numpy as np
 
 from wcnav import geometry
-from wcnav.agent import echoes
+from wcnav.agent import echoes, tracks
 from wcnav.agent.protocol import LocalizerTelemetry
 from wcnav.geometry.kernels import sweep_first_hit
 
@@ -149,11 +152,40 @@ class CollisionMonitor:
         self.map = known_map
         x0, x1, y0, y1 = self.rect
         self.corner_radius = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
+        self.tracker = tracks.Tracker(cfg.tracks) if cfg.tracks.enabled else None
         self.reset()
 
     def reset(self) -> None:
         self.memory = np.zeros((0, 3))          # x, y in the odometry frame, time
         self.escape: float | str = 0.0          # the escape under way: +-1 (a turn), "reverse", 0 (none)
+        if self.tracker is not None:
+            self.tracker.reset()
+        self.movers = (_NO_POINTS, _NO_POINTS)  # the moving tracks' positions, velocities (chair frame)
+
+    def track(self, points: np.ndarray, odom_pose, t: float) -> None:
+        """Feed this step's unexplained echoes (chair frame at ``odom_pose``) to the tracker; its
+        moving tracks are swept moving until the next step's (``tracks.enabled``; else nothing)."""
+        if self.tracker is not None:
+            self.tracker.observe(points, odom_pose, t)
+            self.movers = self.tracker.chair_frame(odom_pose)
+
+    def _moving_first_hit(self, u: float, r: float, horizon: float, n: int) -> float:
+        """The moving tracks' part of :meth:`time_to_collision`: the first sample of the sweep at
+        which a track's disc (at p + v τ) is within the margin of the footprint and closer than at
+        the start; 0 when it was within the margin at the start, inf when none. The samples are
+        ``resolution`` apart for the fastest of the footprint (``n`` of them) and the tracks."""
+        cfg = self.cfg
+        p, v = self.movers
+        fastest = float(np.hypot(v[:, 0], v[:, 1]).max())
+        n = int(min(cfg.max_samples, max(n, math.ceil(fastest * horizon / cfg.resolution))))
+        tau = np.linspace(0.0, horizon, n + 1)
+        d = rect_distance(tracks.relative_positions(arc(u, r, tau), tau, p, v), self.rect) - cfg.tracks.radius
+        hit = (d < cfg.margin) & (d < d[0] - cfg.epsilon)
+        rows = np.flatnonzero(hit.any(axis=1))
+        if not len(rows):
+            return math.inf
+        k = rows[0]
+        return 0.0 if (hit[k] & (d[0] < cfg.margin)).any() else float(tau[k])
 
     def remember(self, points: np.ndarray, odom_pose, t: float, cell: float = 0.0):
         """Add echo points given in the chair frame at ``odom_pose``; forget old and far ones; with
@@ -188,6 +220,15 @@ class CollisionMonitor:
         cfg = self.cfg
         reach = abs(u) + abs(r) * self.corner_radius            # fastest footprint point, m/s
         n = int(min(cfg.max_samples, max(2, math.ceil(reach * horizon / cfg.resolution))))
+        if len(self.movers[0]):
+            return min(self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation),
+                       self._moving_first_hit(u, r, horizon, n))
+        return self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation)
+
+    def _static_first_hit(self, u: float, r: float, horizon: float, n: int, estimate, odom_pose,
+                          inflation: float) -> float:
+        """:meth:`time_to_collision` against the known map and the remembered echoes, in ``n`` samples."""
+        cfg = self.cfg
         if COMPILED_SWEEP:
             est = np.asarray(estimate, float)
             pts = self._chair_points(odom_pose) if len(self.memory) else _NO_POINTS

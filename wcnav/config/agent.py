@@ -225,6 +225,23 @@ class DVZ(Strict):
     perception_window: Annotated[int, Field(ge=1, le=9)] = Field(3, description="fresh readings per sensor in the median")
 
 
+class Tracks(Strict):
+    """Tracks of the unexplained echoes (wcnav.agent.tracks): the collision monitor predicts the
+    moving ones along their velocity over its horizon (an addition to the paper)."""
+    enabled: bool = Field(False, description="track the echoes the map does not explain (odometry frame, a "
+                                             "constant-velocity Kalman filter each) and sweep the moving ones moving")
+    sigma: PosFloat = Field(0.1, description="m, std of an echo's position (its point on the cone's axis)")
+    accel: PosFloat = Field(0.5, description="m²/s³, spectral density of a track's white acceleration")
+    gate: PosFloat = Field(9.21, description="chi-square gate of an echo's Mahalanobis distance² to a track "
+                                             "(2 degrees of freedom; 9.21: 99 %)")
+    speed_std: PosFloat = Field(1.0, description="m/s, std of a new track's velocity (it starts at rest)")
+    lost: PosFloat = Field(0.5, description="s a track is kept without an echo")
+    confirm: Annotated[int, Field(ge=1, le=1000)] = Field(3, description="echoes a track needs before it moves")
+    min_speed: NonNeg = Field(0.3, description="m/s; a slower track stands still (the memory's)")
+    significance: NonNeg = Field(1.5, description="a track moves only when its speed is this many of its stds")
+    radius: NonNeg = Field(0.1, description="m; a moving track is a disc of this radius about its echo")
+
+
 class Safety(Strict):
     """Collision monitor (wcnav.agent.safety): an addition to the paper, after Nav2's collision
     monitor; ``enabled = false`` gives the paper's navigator unchanged (no monitor, turn arbiter,
@@ -285,6 +302,8 @@ class Safety(Strict):
                                                            "and still agree")
     agreement_echoes: Annotated[int, Field(ge=1, le=10_000)] = Field(
         8, description="fewest echoes in the window to judge the agreement by (fewer: not judged)")
+    tracks: Tracks = Field(default_factory=Tracks, description="tracks of the unexplained echoes; the moving "
+                                                               "ones are swept moving (wcnav.agent.tracks)")
 
 
 class Doors(Strict):

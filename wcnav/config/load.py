@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from wcnav import paths
 from wcnav.config import families
-from wcnav.config.agent import AgentSettings, BeamModel, Lane, Safety
+from wcnav.config.agent import AgentSettings, BeamModel, Lane, Safety, Tracks
 from wcnav.config.base import ConfigError, one_line
 from wcnav.config.scenario import NAVIGATION_CRITERIA, MetricsParams, Scenario
 from wcnav.config.suite import Suite
@@ -142,7 +142,7 @@ def config_hash(scenario: Scenario) -> str:
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*`` and ``safety.echo_depth`` /
-    ``echo_layer`` and ``dvz.goal_behind`` at their defaults (they came later too);
+    ``echo_layer``, ``safety.tracks`` and ``dvz.goal_behind`` at their defaults (they came later too);
     ``agent.localization.motion_noise_from`` is never hashed (the values it sets are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
@@ -176,6 +176,8 @@ def config_hash(scenario: Scenario) -> str:
     if not data["agent"]["dvz"]["goal_behind"]:          # the goal-behind rule came later too
         del data["agent"]["dvz"]["goal_behind"]
     safety = data["agent"]["safety"]
+    if safety["tracks"] == Tracks().model_dump(mode="json"):   # the tracks came later too
+        del safety["tracks"]
     for k in (*AGREEMENT, *ECHO_DEPTH):                  # the arrival's map agreement, an echo's depth came later too
         if safety[k] == Safety.model_fields[k].default:
             del safety[k]
