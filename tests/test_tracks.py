@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from wcnav import geometry
+import wcnav
+from wcnav import config, geometry
 from wcnav.agent import tracks
 from wcnav.agent.safety import CollisionMonitor
 from wcnav.config import Safety
@@ -192,3 +193,17 @@ def test_without_tracks_nothing_moves():
     assert mon.tracker is None
     mon.track(np.array([[1.0, 0.0]]), np.zeros(3), 0.0)
     assert len(mon.movers[0]) == 0
+
+
+def test_the_tracks_reach_the_closed_loop():
+    """In a whole run (the navigator's compiled memory pass included) a person walking at the
+    chair is tracked, and the chair stops for it sooner than without the tracks: shorter path.
+    Caught at integration: the compiled memory pass (``echoes.remember_arcs``) returned before the
+    tracks were fed, so a run with the tracks on was the run with them off, bit for bit."""
+    def path(on):
+        sc = config.scenario_from_dict({
+            "name": "into", "target": {"x": 6.0, "y": 0.0}, "start": {"x": 0.5}, "time_limit": 15.0,
+            "agent": {"safety": {"tracks": {"enabled": on}}},
+            "people": [{"start": [5.0, 0.4], "route": [[-2.0, 0.4]], "speed": 1.0}]})
+        return wcnav.run(sc, seed=0, engine="kinematic", log=False, plot=False)["metrics"]["path_length_m"]
+    assert path(True) < path(False) - 0.02

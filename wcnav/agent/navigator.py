@@ -578,6 +578,9 @@ class Navigator:
         mon = self.monitor
         assert mon is not None
         fresh = np.asarray(fresh, bool)
+        if mon.tracker is not None:                 # the moving echoes' tracks (wcnav.agent.tracks)
+            mon.track(echoes.axis_points(self.sonar, self._ranges, ~self._explained & fresh
+                                         & (self._ranges < self.sonar.max_range)), self.odometry.pose, t)
         if sc.echoes == "arc" and echoes.FUSED and echoes.COMPILED:   # the steps below in one compiled pass
             mon.memory = echoes.remember_arcs(mon.memory, self.sonar, self.odometry.pose, self._ranges, fresh,
                                               ~self._explained & fresh, echoes.depths(sc.echo_depth, sc.echo_layer),
@@ -589,9 +592,6 @@ class Navigator:
                                        sc.carve_margin, sc.carve_edge_range)
             if seen.any():
                 mon.memory = mon.memory[~seen]
-        if mon.tracker is not None:                 # the moving echoes' tracks (wcnav.agent.tracks)
-            mon.track(echoes.axis_points(self.sonar, self._ranges, ~self._explained & fresh
-                                         & (self._ranges < self.sonar.max_range)), self.odometry.pose, t)
         if sc.echoes == "axis":
             mon.remember(self._unexplained_echoes(raw, fresh), self.odometry.pose, t)
             return
