@@ -2,6 +2,7 @@
 whether a command was right to pass, slow, turn or stop."""
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -227,3 +228,61 @@ def test_an_estimate_in_the_wall_does_not_let_every_command_pass(overlap, inflat
     assert mon.map_clearances(np.zeros((1, 3)), inflation)[0] > 0.0      # a smaller footprint is clear
     assert mon.time_to_collision(-0.1, 0.0, 1.0, np.array([0.0, 0.0, 0.1]), np.zeros(3), inflation) == math.inf
     assert mon.time_to_collision(0.3, 0.0, 1.0, np.zeros(3), np.zeros(3), inflation) == math.inf
+
+
+def _pocket(limit: float | None = None, seconds: float = 30.0, corridor: bool = False):
+    """The navigator holds (0.3, 0) into the pocket of test_a_pivot_between_two_close_obstacles_is_refused
+    (or, ``corridor``, between walls 4 cm beside the chair, where no pivot is ever free): the monitor's
+    commands and the poses, for ``reverse_limit`` = ``limit`` (None: the default)."""
+    wall_y = 0.33 + 0.04 + 0.1                    # the chair's half width, 4 cm, the wall's half thickness
+    side = ([Box(center=[0.0, wall_y], size=[6.0, 0.2]), Box(center=[0.0, -wall_y], size=[6.0, 0.2])]
+            if corridor else [Cylinder(center=[0.35, 0.62], radius=0.12), Cylinder(center=[0.35, -0.62], radius=0.12)])
+    obs = side + [Box(center=[1.0, 0.0], size=[0.2, 3.0])]
+    mon = monitor(obs, **({} if limit is None else {"reverse_limit": limit}))
+    pose, dt = np.zeros(3), 0.05
+    poses, cmds = [pose.copy()], []
+    for _ in range(int(round(seconds / dt))):
+        d = mon.check(0.3, 0.0, pose, pose)
+        cmds.append((d.u, d.r, d.action))
+        pose = unicycle(pose, d.u, d.r, dt, n=5)[-1]
+        poses.append(pose.copy())
+    return np.array(poses), cmds, shapes(obs), mon.cfg
+
+
+def _reversals(cmds) -> int:
+    """How often the commanded speed changes sign (forward <-> backing up), stops skipped."""
+    signs = [math.copysign(1.0, u) for u, _, _ in cmds if abs(u) > 1e-9]
+    return sum(a != b for a, b in zip(signs, signs[1:]))
+
+
+def test_a_backing_up_escape_ends_in_a_full_turn_not_in_the_forward_command():
+    """The navigator drives into a pocket no pivot fits: the monitor backs up, and goes on backing up
+    (the forward command would pass) until a turn is free, then turns ``turn_angle`` in full
+    (issue 30: the chair does not undo what it chose while the reason persists). Planted bug, the
+    escape ending as soon as the forward command passes (as before round 6, ``reverse_limit`` 0):
+    the chair went forward and back to the end, 20+ reversals in 30 s (clutter-unknown 3012, 3054)."""
+    poses, cmds, world, cfg = _pocket()
+    assert min(footprint_at(p).distance(world) for p in poses) > 0.0           # shapely: no contact
+    assert _reversals(cmds) <= 2                                              # back once, then on
+    turned = np.flatnonzero([a.startswith("turn") for _, _, a in cmds])
+    assert len(turned) and abs(poses[turned[-1] + 1][2] - poses[turned[0]][2]) >= cfg.turn_angle - 1e-9
+    assert all(a == "reverse" for _, _, a in cmds[turned[0] - 5:turned[0]])  # backed up straight into the turn
+    old_poses, old_cmds, _, _ = _pocket(limit=0.0)                            # the setting that switches it off
+    assert _reversals(old_cmds) > 10 and max(abs(p[2]) for p in old_poses) < 1e-9
+
+
+def test_a_backing_up_escape_that_finds_no_turn_goes_back_at_most_reverse_limit():
+    """Between walls 4 cm beside the chair no pivot is free: each backing up goes at most
+    ``reverse_limit`` (m, odometry) from where it began before the navigator's command is passed
+    again (planted bug, no limit: the chair backed the whole 3 m corridor at once)."""
+    poses, cmds, world, cfg = _pocket(corridor=True)
+    assert min(footprint_at(p).distance(world) for p in poses) > 0.0
+    assert not any(c[2].startswith("turn") for c in cmds)
+    backed, i = [], 0
+    for action, run in itertools.groupby(cmds, key=lambda c: c[2]):
+        n = len(list(run))
+        if action == "reverse":
+            backed.append(poses[i][0] - poses[i + n][0])
+        i += n
+    step = cfg.reverse_speed * 0.05
+    assert len(backed) >= 2 and all(cfg.reverse_limit - step <= b <= cfg.reverse_limit + step for b in backed)

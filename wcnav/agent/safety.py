@@ -26,8 +26,12 @@ if neither is free it backs up slowly (``reverse_speed``) when its sweep over ``
 behind is free — the way it came, checked against the map and the remembered echoes — until a
 turn is free, and otherwise stays stopped. An escape, once begun, goes on (in its direction) until the navigator's
 command passes untouched, so that a navigator whose wish flips from side to side as the chair
-turns, or who creeps forward again as soon as it has backed up, cannot make it dither. A gap narrower than the footprint plus the margin is
-therefore never entered.
+turns cannot make it dither. A backing up ends only in a turn: it goes on while the navigator's
+forward command would pass, for at most ``reverse_limit`` (m of odometry since it began), until a
+turn on the spot is free, and that turn is made in full (``turn_angle``, while the rest of its
+sweep stays free) — else a navigator who drives in again as soon as the chair has backed a few
+centimetres makes it go forward and back until the time limit (clutter-unknown 3012, 3054). A gap
+narrower than the footprint plus the margin is therefore never entered.
 """
 from __future__ import annotations
 
@@ -154,6 +158,8 @@ class CollisionMonitor:
     def reset(self) -> None:
         self.memory = np.zeros((0, 3))          # x, y in the odometry frame, time
         self.escape: float | str = 0.0          # the escape under way: +-1 (a turn), "reverse", 0 (none)
+        self.reverse_from: tuple[float, float] | None = None   # odometry position where the backing up began
+        self.pivot_from: float | None = None    # odometry heading where the turn that ends a backing up began
 
     def remember(self, points: np.ndarray, odom_pose, t: float, cell: float = 0.0):
         """Add echo points given in the chair frame at ``odom_pose``; forget old and far ones; with
@@ -257,10 +263,19 @@ class CollisionMonitor:
             return Decision(0.0, 0.0, 1.0, math.inf, "pass")
         infl = self.inflation(position_std, heading_std)
         t_c = self.time_to_collision(u, r, cfg.horizon, estimate, odom_pose, infl)
+        turn_time = cfg.turn_angle / cfg.turn_rate
+        if self.pivot_from is not None:
+            if self._pivot_goes_on(odom_pose, estimate, infl):
+                rr = float(self.escape) * cfg.turn_rate
+                return Decision(0.0, rr, 0.0, t_c, "turn left" if rr > 0 else "turn right")
+            self.pivot_from = None                # turned in full: a turn escape that way, as any other
         scale = min(1.0, t_c / cfg.time_before_collision)
+        after_reverse = False                     # the command passes, but the chair has just backed up
         if scale >= 1.0:
-            self.escape = 0.0
-            return Decision(u, r, 1.0, t_c, "pass")
+            if not (self.escape == "reverse" and u > 0.0 and self._backed(odom_pose) < cfg.reverse_limit):
+                self.escape = 0.0
+                return Decision(u, r, 1.0, t_c, "pass")
+            after_reverse = True
         if scale >= cfg.min_scale and not self.escape:
             return Decision(u * scale, r * scale, scale, t_c, "slow")
         if hold_side:
@@ -270,13 +285,14 @@ class CollisionMonitor:
             side = (self.escape if self.escape in (-1.0, 1.0) else
                     math.copysign(1.0, prefer_turn if prefer_turn != 0.0 else (r if r != 0.0 else 1.0)))
             order = (side, -side, "reverse")
-        turn_time = cfg.turn_angle / cfg.turn_rate
         for sign in order:
             if sign == "reverse":
-                if cfg.reverse_speed > 0.0:
+                if cfg.reverse_speed > 0.0 and not (after_reverse and self._backed(odom_pose) >= cfg.reverse_limit):
                     back_time = cfg.reverse_distance / cfg.reverse_speed
                     if self.time_to_collision(-cfg.reverse_speed, 0.0, back_time, estimate, odom_pose,
                                               infl) == math.inf:
+                        if self.escape != "reverse":
+                            self.reverse_from = (float(odom_pose[0]), float(odom_pose[1]))
                         self.escape = "reverse"
                         return Decision(-cfg.reverse_speed, 0.0, 0.0, t_c, "reverse")
                 continue
@@ -284,7 +300,26 @@ class CollisionMonitor:
             if (u, r) == (0.0, rr) and t_c < turn_time:
                 continue                                  # the requested pivot itself is refused
             if self.time_to_collision(0.0, rr, turn_time, estimate, odom_pose, infl) == math.inf:
+                if self.escape == "reverse" and cfg.reverse_limit > 0.0:
+                    self.pivot_from = float(odom_pose[2])  # the turn that ends a backing up is made in full
                 self.escape = sign
                 return Decision(0.0, rr, 0.0, t_c, "turn left" if sign > 0 else "turn right")
         self.escape = 0.0
+        if after_reverse:                                 # backed up as far as it may, and no turn is free
+            return Decision(u, r, 1.0, t_c, "pass")
         return Decision(0.0, 0.0, 0.0, t_c, "stop")
+
+    def _backed(self, odom_pose) -> float:
+        """m the chair has moved (odometry) since the backing-up escape under way began."""
+        if self.reverse_from is None:
+            return 0.0
+        return math.hypot(float(odom_pose[0]) - self.reverse_from[0], float(odom_pose[1]) - self.reverse_from[1])
+
+    def _pivot_goes_on(self, odom_pose, estimate, inflation: float) -> bool:
+        """Does the turn that ends a backing-up escape go on: turned less than ``turn_angle`` (odometry
+        heading) since it began, and its sweep over the rest of that angle still free?"""
+        cfg = self.cfg
+        rest = cfg.turn_angle - abs(math.remainder(float(odom_pose[2]) - float(self.pivot_from or 0.0), 2.0 * math.pi))
+        return (rest > 0.0
+                and self.time_to_collision(0.0, float(self.escape) * cfg.turn_rate, rest / cfg.turn_rate,
+                                           estimate, odom_pose, inflation) == math.inf)

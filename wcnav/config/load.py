@@ -21,6 +21,7 @@ from wcnav.config.suite import Suite
 
 AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_echoes")
 ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
+ESCAPE = ("reverse_limit",)                           # the escape's end after backing up (wcnav.agent.safety)
 
 
 def parse_value(text: str) -> Any:
@@ -141,8 +142,8 @@ def config_hash(scenario: Scenario) -> str:
     ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
-    ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*`` and ``safety.echo_depth`` /
-    ``echo_layer`` and ``dvz.goal_behind`` at their defaults (they came later too);
+    ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*``, ``safety.echo_depth`` /
+    ``echo_layer``, ``safety.reverse_limit`` and ``dvz.goal_behind`` at their defaults (they came later too);
     ``agent.localization.motion_noise_from`` is never hashed (the values it sets are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
@@ -176,7 +177,7 @@ def config_hash(scenario: Scenario) -> str:
     if not data["agent"]["dvz"]["goal_behind"]:          # the goal-behind rule came later too
         del data["agent"]["dvz"]["goal_behind"]
     safety = data["agent"]["safety"]
-    for k in (*AGREEMENT, *ECHO_DEPTH):                  # the arrival's map agreement, an echo's depth came later too
+    for k in (*AGREEMENT, *ECHO_DEPTH, *ESCAPE):   # the map agreement, an echo's depth, the escape's end: later too
         if safety[k] == Safety.model_fields[k].default:
             del safety[k]
     for k in ("people", "behaviour"):
