@@ -20,7 +20,9 @@ import time
 import tomllib
 from pathlib import Path
 
+from mutation.callmap import selection_for
 from mutation.modules import MODULES, audited
+from mutation.runtest import NO_TEST
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / ".mutation"
@@ -71,11 +73,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", action="store_true", help="only summarize the sessions")
     ap.add_argument("--rerun-survivors", action="store_true",
                     help="run the surviving mutants again first (after a test was added for them)")
+    ap.add_argument("--callmap", action="store_true",
+                    help="judge each mutant by the tests that call its function only (mutation/callmap.py; "
+                         "modules without Numba kernels)")
+    ap.add_argument("--count", action="store_true", help="only count the audited mutants of each module")
     args = ap.parse_args(argv)
     unknown = [k for k in args.modules + args.full if k not in MODULES]
     if unknown:
         print(f"python -m mutation: unknown module key(s) {unknown}; known: {sorted(MODULES)}", file=sys.stderr)
         return 2
+    if args.count:
+        return _count(args.modules)
     WORK.mkdir(exist_ok=True)
     if args.fresh:
         for db in WORK.glob("*.sqlite"):
@@ -106,9 +114,13 @@ def main(argv: list[str] | None = None) -> int:
                     db.set_multiple_results([w.job_id for w in rest if w.job_id not in chosen],
                                             WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not sampled"))
             command = f"{sys.executable} -m mutation.runtest {key}"
+            mapped = args.callmap and _mappable(spec)
+            if args.callmap and not mapped:
+                print(f"[{key}] Numba kernels: no call map, every mutant runs the whole selection", flush=True)
+            map_path = db_path.with_suffix(".callmap.json")
             if not args.report and (args.rerun_survivors or any(True for _ in db.pending_work_items)):
                 t0 = time.monotonic()
-                if subprocess.call(command.split()) != 0:
+                if subprocess.call(command.split() + (["--map", str(map_path)] if mapped else [])) != 0:
                     print(f"[{key}] the unmutated tree fails its selection: module skipped", flush=True)
                     summary[key] = _summarize(key, db, judged)
                     continue
@@ -123,15 +135,49 @@ def main(argv: list[str] | None = None) -> int:
                     break
                 m = item.mutations[0]
                 t0 = time.monotonic()
-                result = mutate_and_test(item.mutations, command, spec["timeout"])
+                run, note = command, ""
+                if mapped:
+                    chosen = selection_for(json.loads(map_path.read_text()), str(m.module_path), m.start_pos[0])
+                    if chosen is not None:
+                        select = WORK / f"select-{key}.txt"
+                        select.write_text("".join(t + "\n" for t in chosen))
+                        run, note = f"{command} --select {select}", f", {len(chosen)} tests"
+                result = mutate_and_test(item.mutations, run, spec["timeout"])
                 db.set_result(item.job_id, result)
                 outcome = (result.test_outcome or result.worker_outcome).value
                 print(f"[{key}] {m.module_path}:{m.start_pos[0]} {m.operator_name}#{m.occurrence}: "
-                      f"{outcome} ({time.monotonic() - t0:.0f} s)", flush=True)
+                      f"{outcome} ({time.monotonic() - t0:.0f} s{note})", flush=True)
             summary[key] = _summarize(key, db, judged)
     out = WORK / (f"summary-{args.tag}.json" if args.tag else "summary.json")
     out.write_text(json.dumps(summary, indent=1))
     _print(summary)
+    return 0
+
+
+def _mappable(spec: dict) -> bool:
+    """A call map sees Python code only: not a module with Numba kernels (their lines run compiled)."""
+    return not spec["numba"] and not any("njit" in (ROOT / p).read_text() for p in spec["paths"])
+
+
+def _count(keys: list[str]) -> int:
+    """The audited mutants of each module, per file (Cosmic Ray's init in a scratch database)."""
+    import tempfile
+
+    from cosmic_ray.commands.init import init
+    from cosmic_ray.work_db import WorkDB, use_db
+
+    total = 0
+    with tempfile.TemporaryDirectory() as d:
+        for key in keys:
+            with use_db(str(Path(d) / f"{key}.sqlite"), WorkDB.Mode.create) as db:
+                init([ROOT / p for p in MODULES[key]["paths"]], db, {})
+                per = {p: 0 for p in MODULES[key]["paths"]}
+                for w in db.work_items:
+                    if audited(w.mutations[0].operator_name):
+                        per[str(Path(w.mutations[0].module_path).relative_to(ROOT))] += 1
+            total += sum(per.values())
+            print(f"{key:16s} {sum(per.values()):5d}  " + ", ".join(f"{p} {n}" for p, n in per.items()), flush=True)
+    print(f"total            {total:5d}")
     return 0
 
 
@@ -144,7 +190,7 @@ def _original_line(diff: str | None) -> str | None:
 
 
 def _summarize(key: str, db, judged: list[dict]) -> dict:
-    names = ("killed", "survived", "equivalent", "pending", "sampled_out", "not_audited", "no_test")
+    names = ("killed", "survived", "equivalent", "pending", "sampled_out", "not_audited", "no_test", "uncalled")
     counts = dict.fromkeys(names, 0)
     survivors = []
     results = dict(db.results)
@@ -169,7 +215,10 @@ def _summarize(key: str, db, judged: list[dict]) -> dict:
             counts["equivalent"] += 1
             continue
         counts["survived"] += 1
-        survivors.append({"where": f"{m.module_path}:{m.start_pos[0]}", "operator": m.operator_name,
+        if NO_TEST in (r.output or ""):
+            counts["uncalled"] += 1
+        survivors.append({"uncalled": NO_TEST in (r.output or ""), "where": f"{m.module_path}:{m.start_pos[0]}",
+                          "operator": m.operator_name,
                           "occurrence": m.occurrence, "line": line.strip(),
                           "verdict": j.get("verdict") if j else "unjudged",
                           "reason": j.get("reason") if j else "", "diff": r.diff})
@@ -186,7 +235,9 @@ def _print(summary: dict) -> None:
         print(f"{key:16s} killed {c['killed']:4d}  survived {c['survived']:3d}  equivalent {c['equivalent']:3d}  "
               f"pending {c['pending']:4d}  sampled-out {c['sampled_out']:4d}  score {s['score']}")
         for v in s["survivors"]:
-            print(f"    SURVIVED {v['where']} {v['operator']}#{v['occurrence']} [{v['verdict']}]: {v['line']}")
+            uncalled = " (no test calls it)" if v.get("uncalled") else ""
+            print(f"    SURVIVED{uncalled} {v['where']} {v['operator']}#{v['occurrence']} [{v['verdict']}]: "
+                  f"{v['line']}")
     if k + s_:
         print(f"total: {k} killed of {k + s_} non-equivalent mutants run ({k / (k + s_):.1%}); {e} equivalent")
     return None

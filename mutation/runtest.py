@@ -1,32 +1,55 @@
-"""One mutant's test run: ``python -m mutation.runtest KEY`` (called by ``python -m mutation``).
+"""One mutant's test run: ``python -m mutation.runtest KEY [--map OUT] [--select FILE]`` (called by
+``python -m mutation``).
 
 Runs the module's fast selection in the private tree, with Numba's cache in ``.mutation/numba``
 and the entries of the mutated module and of its dependent kernels deleted first: Numba checks a
 cached kernel against its own file's time stamp only, so a kernel that inlines another file's
 kernel would otherwise run the unmutated code (and a mutant's compilation would outlive it).
+``--map OUT`` (the baseline) also records which tests call which functions (``mutation/callmap.py``);
+``--select FILE`` runs only the test ids listed in FILE, and none if it is empty: the mutant
+survives (no test calls its code), said on stdout.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+from mutation.callmap import FILES, OUT
 from mutation.modules import MODULES
 
 ROOT = Path(__file__).resolve().parent.parent
+NO_TEST = "no test calls the mutated code"
 
 
-def main() -> int:
-    spec = MODULES[sys.argv[1]]
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mutation.runtest")
+    ap.add_argument("key")
+    ap.add_argument("--map", help="write the call map here (runs the whole selection)")
+    ap.add_argument("--select", help="a file of test ids to run instead of the selection")
+    args = ap.parse_args(argv)
+    spec = MODULES[args.key]
     cache = ROOT / ".mutation" / "numba"          # ROOT is the private tree here
     cache.mkdir(parents=True, exist_ok=True)
     for stem in spec["numba"] + [Path(p).stem for p in spec["paths"]]:
         for f in cache.rglob(f"{stem}.*"):
             f.unlink()
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-           "--ignore=tests/test_golden.py", *spec["tests"]]
+    tests = spec["tests"]
+    if args.select is not None:
+        tests = Path(args.select).read_text().split("\n")
+        tests = [t for t in tests if t]
+        if not tests:
+            print(NO_TEST)
+            return 0
+    plugin = []
+    if args.map:
+        plugin = ["-p", "mutation.callmap"]
+        env.update({OUT: str(Path(args.map).resolve()), FILES: os.pathsep.join(spec["paths"])})
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *plugin,
+           "--ignore=tests/test_golden.py", *tests]
     return subprocess.call(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 

@@ -1,0 +1,106 @@
+"""The mutation audit's call map (mutation/callmap.py): which tests judge a mutant."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from mutation.__main__ import _mappable
+from mutation.callmap import FILES, OUT, innermost, selection_for
+from mutation.modules import MODULES
+from mutation.runtest import NO_TEST
+from mutation.runtest import main as runtest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+MOD = '''LIMIT = 2.0
+
+
+class Box:
+    size = 3
+
+    def grow(self, k=1):
+        def inner(v):
+            return v + k
+        return [inner(v) * 2 for v in range(self.size + 1)]
+
+
+def called(x):
+    return x * LIMIT
+
+
+def never(x):
+    return x - 1
+'''
+
+TESTS = '''from mod import Box, called
+
+
+def test_box():
+    assert Box().grow()[0] == 2
+
+
+def test_called():
+    assert called(1.0) == 2.0
+
+
+def test_nothing():
+    assert True
+'''
+
+
+def _line(text: str) -> int:
+    return next(i for i, s in enumerate(MOD.splitlines(), 1) if text in s)
+
+
+def test_a_mutant_is_judged_by_the_innermost_function_that_holds_its_line():
+    """Module and class constants run at import (None: the whole selection); a comprehension's line
+    belongs to its function (its first iterable is evaluated there); a nested function's to itself.
+    A default argument's line is the function's too (the class body evaluates it, but only calls
+    of the function see it). Seen failing with the outermost holder taken (``max`` -> ``min`` of
+    the depth: the default ``k=1`` went to the class body) and with comprehensions kept as their
+    own code (``range(self.size + 1)`` was ``<listcomp>``'s)."""
+    assert innermost(MOD, "mod.py", _line("LIMIT = 2.0")) is None
+    assert innermost(MOD, "mod.py", _line("size = 3")) is None
+    assert innermost(MOD, "mod.py", _line("return v + k")) == (_line("def inner"), "inner")
+    assert innermost(MOD, "mod.py", _line("range(self.size + 1)")) == (_line("def grow"), "grow")
+    assert innermost(MOD, "mod.py", _line("def grow(self, k=1)")) == (_line("def grow"), "grow")
+    assert innermost(MOD, "mod.py", _line("return x - 1")) == (_line("def never"), "never")
+    assert innermost(MOD, "mod.py", 3) is None                       # a blank line: no code holds it
+
+
+def test_the_call_map_names_the_tests_that_call_each_function(tmp_path, monkeypatch):
+    """A real pytest run with the plugin: each function's mutants go to the tests that called it,
+    in run order; a function no test calls gets none (it survives unrun); import-time code the whole
+    selection. Seen failing with the profile hook left on the collecting ``current`` (every call
+    recorded under ``<collect>``: no test for ``called``)."""
+    (tmp_path / "mod.py").write_text(MOD)
+    (tmp_path / "test_mod.py").write_text(TESTS)
+    out = tmp_path / "map.json"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(tmp_path)]), **{OUT: str(out), FILES: "mod.py"})
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "mutation.callmap",
+                           "test_mod.py"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    callmap = json.loads(out.read_text())
+    assert callmap["order"] == ["test_mod.py::test_box", "test_mod.py::test_called", "test_mod.py::test_nothing"]
+    monkeypatch.chdir(tmp_path)
+    assert selection_for(callmap, "mod.py", _line("return x * LIMIT")) == ["test_mod.py::test_called"]
+    assert selection_for(callmap, "mod.py", _line("return v + k")) == ["test_mod.py::test_box"]
+    assert selection_for(callmap, "mod.py", _line("return x - 1")) == []
+    assert selection_for(callmap, "mod.py", _line("LIMIT = 2.0")) is None
+
+
+def test_a_mutant_no_test_calls_survives_and_says_so(tmp_path, capsys):
+    """An empty selection is a survivor (exit 0, "no test calls the mutated code"), never a kill."""
+    empty = tmp_path / "select.txt"
+    empty.write_text("")
+    assert runtest(["arrival", "--select", str(empty)]) == 0
+    assert NO_TEST in capsys.readouterr().out
+
+
+def test_modules_with_numba_kernels_are_never_mapped():
+    """The profile hook cannot see a compiled kernel's lines: a map would call its mutants unrun."""
+    assert not _mappable(MODULES["geometry"]) and not _mappable(MODULES["kinematics"])
+    assert _mappable(MODULES["arbiter"]) and _mappable(MODULES["agent_api"])
