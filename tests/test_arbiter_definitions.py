@@ -24,3 +24,51 @@ def test_every_event_names_the_side_it_is_about():
     assert a.held == -1.0                                  # 1.0 s after the last reason: not yet over
     a.release_if_over(1.51)
     assert a.held == 0.0 and a.take_events() == ["turn: released right (escape)"]
+
+
+def test_a_command_at_exactly_the_pivot_speed_is_driven_and_straightened_not_pivoted():
+    """The definition: a turn on the spot is ``|u| < pivot_speed``; at exactly ``pivot_speed``
+    (either direction) the command drives, and a turn against the held side is straightened
+    (r = 0), never turned the held way round. Mutant caught (whole-module audit, round 6):
+    ``abs(u) < pivot_speed`` -> ``<=``."""
+    for u in (0.05, -0.05):
+        a = TurnArbiter()
+        a.side("blocked", 0.0, wanted=+1.0)
+        assert a.command(u, -0.5, 0.1, free=lambda s: False, pivot_speed=0.05) == (u, 0.0)
+        assert a.command(0.5 * u, -0.5, 0.1, free=lambda s: False, pivot_speed=0.05) == (0.0, 0.5)
+
+
+def test_no_preferred_side_is_the_left_whatever_the_zeros_sign():
+    """``wanted`` = 0 has no side: the arbiter takes the left (+1) — for ``-0.0`` too (a negated zero
+    yaw rate), which ``math.copysign`` alone would call right. Mutant caught (round 6):
+    ``wanted != 0.0`` -> ``wanted <= 0.0`` (copysign(1, -0.0) = -1)."""
+    for zero in (0.0, -0.0):
+        a = TurnArbiter()
+        assert a.side("blocked", 0.0, wanted=zero) == 1.0 and a.held == 1.0
+    b = TurnArbiter()
+    assert b.side("blocked", 0.0, wanted=-0.0, free=lambda s: s < 0) == -1.0      # left not free: the other
+
+
+def test_a_standalone_arbiter_holds_as_long_as_the_scenarios_default_turn_hold():
+    """``TurnArbiter()``'s ``hold`` is the scenario's default ``agent.safety.turn_hold`` (the
+    config's field), and a side is released just after it, not before. Mutant caught (round 6):
+    the default ``hold=1.5`` -> ``2.5``."""
+    from wcnav.config.agent import Safety
+
+    hold = Safety.model_fields["turn_hold"].default
+    a = TurnArbiter()
+    assert a.hold == hold
+    a.side("blocked", 0.0, wanted=+1.0)
+    a.release_if_over(hold)
+    assert a.held == 1.0
+    a.release_if_over(hold + 1e-6)
+    assert a.held == 0.0
+
+
+def test_a_pivot_against_the_held_side_keeps_the_controllers_yaw_rate_magnitude():
+    """Turned the held way round: r -> held * |r| for every |r| (not only 0.5, where 1 - 0.5 is
+    0.5), on either held side. Mutant caught (round 6): ``self.held * abs(r)`` -> ``self.held - abs(r)``."""
+    for wanted, r in ((+1.0, -0.3), (+1.0, -0.8), (-1.0, 0.2), (-1.0, 1.1)):
+        a = TurnArbiter()
+        a.side("blocked", 0.0, wanted=wanted)
+        assert a.command(0.0, r, 0.1, free=lambda s: False) == (0.0, wanted * abs(r))
