@@ -1,5 +1,7 @@
 """The turn arbiter (wcnav.agent.arbiter) against its module docstring, case by case (issue 29's
 mutation audit): the events it logs name the sides it means."""
+import math
+
 from wcnav.agent.arbiter import TurnArbiter
 
 
@@ -72,3 +74,43 @@ def test_a_pivot_against_the_held_side_keeps_the_controllers_yaw_rate_magnitude(
         a = TurnArbiter()
         a.side("blocked", 0.0, wanted=wanted)
         assert a.command(0.0, r, 0.1, free=lambda s: False) == (0.0, wanted * abs(r))
+
+
+def test_a_fresh_arbiter_takes_the_wanted_sign_for_every_wanted_turn():
+    """No side held: ``side`` returns the sign of ``wanted`` (free), for -1 and +1 themselves as for
+    any other rate. Mutant caught (round 6): ``wanted != 0.0`` -> ``wanted != -1.0`` (a wanted -1
+    taken as no preference: left)."""
+    for wanted in (-1.0, -0.3, 0.3, 1.0, -2.0):
+        assert TurnArbiter().side("blocked", 0.0, wanted=wanted) == math.copysign(1.0, wanted)
+
+
+def test_forcing_overrules_the_held_side_either_way_and_the_held_side_itself_is_no_event():
+    """``force`` with the other side releases the held one and holds the forced side, said once,
+    from left to right as from right to left; forcing the side already held changes nothing (no
+    event, the first reason kept). Mutants caught (round 6): ``side != self.held`` -> ``side <
+    self.held`` (right to left not forced) and -> ``side <= self.held`` (the held side "forced")."""
+    a = TurnArbiter()
+    a.side("blocked", 0.0, wanted=-1.0)
+    a.take_events()
+    a.force(+1.0, "escape", 0.1)
+    assert a.held == 1.0 and a.reason == "escape"
+    assert a.take_events() == ["turn: forced left (escape: right not free)", "turn: left (escape)"]
+    for side in (+1.0, -1.0):
+        b = TurnArbiter()
+        b.side("blocked", 0.0, wanted=side)
+        b.take_events()
+        b.force(side, "escape", 0.1)
+        assert b.held == side and b.reason == "blocked" and b.take_events() == []
+
+
+def test_a_persisting_reason_keeps_the_held_side_hold_seconds_past_its_last_time():
+    """``persist`` at t moves the release to t + hold (while a side is held). Mutant caught
+    (round 6): ``if self.held`` -> ``if not self.held`` in ``persist`` (released ``hold`` after the
+    first request instead)."""
+    a = TurnArbiter(hold=1.0)
+    a.side("blocked", 0.0, wanted=+1.0)
+    a.persist("blocked", 2.0)
+    a.release_if_over(2.9)
+    assert a.held == 1.0
+    a.release_if_over(3.01)
+    assert a.held == 0.0
