@@ -88,7 +88,8 @@ def test_forcing_overrules_the_held_side_either_way_and_the_held_side_itself_is_
     """``force`` with the other side releases the held one and holds the forced side, said once,
     from left to right as from right to left; forcing the side already held changes nothing (no
     event, the first reason kept). Mutants caught (round 6): ``side != self.held`` -> ``side <
-    self.held`` (right to left not forced) and -> ``side <= self.held`` (the held side "forced")."""
+    self.held`` (right to left not forced), -> ``side <= self.held`` (the held side "forced") and
+    ``self.held and`` -> ``or`` (a "forced" event with nothing held)."""
     a = TurnArbiter()
     a.side("blocked", 0.0, wanted=-1.0)
     a.take_events()
@@ -101,6 +102,9 @@ def test_forcing_overrules_the_held_side_either_way_and_the_held_side_itself_is_
         b.take_events()
         b.force(side, "escape", 0.1)
         assert b.held == side and b.reason == "blocked" and b.take_events() == []
+    c = TurnArbiter()                                       # nothing held: forcing is holding, no overrule
+    c.force(-1.0, "escape", 0.0)
+    assert c.held == -1.0 and c.take_events() == ["turn: right (escape)"]
 
 
 def test_a_persisting_reason_keeps_the_held_side_hold_seconds_past_its_last_time():
