@@ -118,3 +118,23 @@ def test_a_persisting_reason_keeps_the_held_side_hold_seconds_past_its_last_time
     assert a.held == 1.0
     a.release_if_over(3.01)
     assert a.held == 0.0
+
+
+def test_the_free_test_is_asked_about_a_side_plus_or_minus_one():
+    """``free`` is asked about a side, +1 (left) or -1 (right) — the class's convention — whatever
+    the wanted rate or the controller's yaw rate. Mutant caught (round 6): the pivot's
+    ``free(math.copysign(1.0, r))`` -> ``copysign(2.0, r)`` in ``command`` (a callback that reads
+    the side as a value saw 2)."""
+    asked: list[float] = []
+
+    def free(s: float) -> bool:
+        asked.append(s)
+        return s < 0
+
+    a = TurnArbiter()
+    a.side("blocked", 0.0, wanted=0.37, free=free)              # left not free: right
+    a.command(0.0, 0.8, 0.1, free=free)                         # a left pivot against the held right
+    b = TurnArbiter()
+    b.side("blocked", 0.0, wanted=1.3)
+    b.command(0.0, -0.25, 0.1, free=free)                       # a right pivot against the held left
+    assert asked and set(asked) <= {1.0, -1.0} and set(asked) == {1.0, -1.0}
