@@ -1,12 +1,12 @@
 """Which tests call which functions of the audited files (``python -m mutation --callmap``).
 
-The baseline run loads this as a pytest plugin (``-p mutation.callmap``): a profile hook records,
-for each test, the functions of the audited files it called (``call`` events of their code
+The baseline run loads this as a pytest plugin (``-p mutation.callmap``): a trace hook records,
+for each test, the functions of the audited files it called (the ``call`` events of their code
 objects; collection counts as ``<collect>``). A mutant is then judged by the tests that called the
 innermost function holding its line, in the selection's order; a mutant in code that runs at
 import (a module or class body) by the whole selection; a mutant in a function no test calls by
 no test: it survives without a run. Python code only: a Numba kernel's lines run compiled, where
-no profile hook sees them, so modules with kernels are never mapped. A test that runs the module
+no trace hook sees them, so modules with kernels are never mapped. A test that runs the module
 in a subprocess is not seen either: its mutants are judged by fewer tests, never more.
 """
 from __future__ import annotations
@@ -67,14 +67,14 @@ class _Recorder:
         self.out, self.current = out, "<collect>"
         self.calls: dict[str, set[tuple[str, int, str]]] = {}
         self.order: list[str] = []
-        sys.setprofile(self._profile)
-        threading.setprofile(self._profile)
+        sys.settrace(self._trace)
+        threading.settrace(self._trace)
 
-    def _profile(self, frame, event, arg) -> None:
-        if event == "call":
-            f = self.files.get(frame.f_code.co_filename)
-            if f is not None:
-                self.calls.setdefault(self.current, set()).add((f, frame.f_code.co_firstlineno, frame.f_code.co_name))
+    def _trace(self, frame, event, arg) -> None:
+        """The global trace function: called at each Python call only (it returns None: no line events)."""
+        f = self.files.get(frame.f_code.co_filename)
+        if f is not None:
+            self.calls.setdefault(self.current, set()).add((f, frame.f_code.co_firstlineno, frame.f_code.co_name))
 
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_protocol(self, item, nextitem):
@@ -84,8 +84,8 @@ class _Recorder:
         self.current = "<between>"
 
     def pytest_sessionfinish(self, session, exitstatus) -> None:
-        sys.setprofile(None)
-        threading.setprofile(None)  # type: ignore[arg-type]
+        sys.settrace(None)
+        threading.settrace(None)  # type: ignore[arg-type]
         Path(self.out).write_text(json.dumps({"order": self.order, "calls": {
             t: sorted(list(c) for c in cs) for t, cs in self.calls.items()}}))
 

@@ -74,7 +74,7 @@ def test_a_mutant_is_judged_by_the_innermost_function_that_holds_its_line():
 def test_the_call_map_names_the_tests_that_call_each_function(tmp_path, monkeypatch):
     """A real pytest run with the plugin: each function's mutants go to the tests that called it,
     in run order; a function no test calls gets none (it survives unrun); import-time code the whole
-    selection. Seen failing with the profile hook left on the collecting ``current`` (every call
+    selection. Seen failing with the trace hook left on the collecting ``current`` (every call
     recorded under ``<collect>``: no test for ``called``)."""
     (tmp_path / "mod.py").write_text(MOD)
     (tmp_path / "test_mod.py").write_text(TESTS)
@@ -101,6 +101,6 @@ def test_a_mutant_no_test_calls_survives_and_says_so(tmp_path, capsys):
 
 
 def test_modules_with_numba_kernels_are_never_mapped():
-    """The profile hook cannot see a compiled kernel's lines: a map would call its mutants unrun."""
+    """The trace hook cannot see a compiled kernel's lines: a map would call its mutants unrun."""
     assert not _mappable(MODULES["geometry"]) and not _mappable(MODULES["kinematics"])
     assert _mappable(MODULES["arbiter"]) and _mappable(MODULES["agent_api"])
