@@ -158,3 +158,52 @@ def test_the_map_agreement_is_the_share_of_the_windows_echoes_within_tolerance_a
     for _ in range(7):
         c.add([1.0], [True], right)
     assert c.share() == (1.0, 7)
+
+
+def test_the_short_way_round_wraps_errors_beyond_pi(sonar_map):
+    """The error is wrapped by 2 pi: a landmark 4 rad to the left of the estimate's heading is
+    2 pi - 4 = 2.28 rad to its right (turn right), 4 rad to the right is 2.28 rad left; 2.5 rad
+    needs no wrap. Mutant caught (whole-module audit, round 6): the wrap's ``2.0 * math.pi`` ->
+    ``2.0 ** math.pi`` (8.82: errors up to 4.41 rad went the long way)."""
+    sonar, known, _ = sonar_map
+    c = ArrivalCheck(tolerance=0.3, lost_time=5.0, turn_rate=0.25)
+    pose = np.array([2.0, 0.0, 3.0])
+    c.withhold(1.0, 0.5, sonar, known, pose)
+    h = c.heading
+    assert h is not None
+    for off, rate in ((4.0, -0.25), (-4.0, 0.25), (2.5, 0.25), (-2.5, -0.25)):
+        assert c.withhold(2.0, 0.5, sonar, known, np.array([2.0, 0.0, h - off]))[0] == rate
+
+
+def test_the_withholding_event_says_why(sonar_map):
+    """Withheld for the spread: the event gives the std against the tolerance; for another reason
+    (the map agreement's), that reason, and the lost event the same. Mutant caught (round 6):
+    ``reason or f"position std ..."`` -> ``reason and ...`` ("None" for the spread, the spread for
+    a reason)."""
+    sonar, known, _ = sonar_map
+    pose = np.array([2.0, 0.0, 3.0])
+    c = ArrivalCheck(tolerance=0.3, lost_time=1.0)
+    _, ev = c.withhold(0.0, 0.5, sonar, known, pose)
+    assert ev[0].startswith("arrival withheld: position std 0.50 m > tolerance 0.30 m")
+    d = ArrivalCheck(tolerance=0.3, lost_time=1.0)
+    _, ev = d.withhold(0.0, 0.1, sonar, known, pose, reason="the map explains 20 % of the echoes")
+    assert ev[0].startswith("arrival withheld: the map explains 20 % of the echoes")
+    _, ev = d.withhold(1.0, 0.1, sonar, known, pose, reason="the map explains 20 % of the echoes")
+    assert ev == ["lost: the map explains 20 % of the echoes after 1 s; arrival not declared"]
+
+
+def test_the_map_agreement_judges_from_exactly_fewest_echoes_and_a_window_of_one_step():
+    """``fewest`` echoes are judged (only fewer are not: "below fewest"), and a window of one step
+    (or less: at least one is kept) holds the last step only. Mutants caught (round 6): ``n <
+    self.fewest`` -> ``<=`` and the window's floor ``max(int(window), 1)`` -> ``2``."""
+    sonar, known = one_sensor_box(3.0)                        # the map expects 2.5 m at (0, 0, 0)
+    right = np.array([0.0, 0.0, 0.0])
+    a = MapAgreement(sonar, known, window=20, tolerance=0.3, fewest=8)
+    for _ in range(8):
+        a.add([1.0], [True], right)
+    assert a.share() == (0.0, 8)
+    for window in (1, 0):
+        b = MapAgreement(sonar, known, window=window, tolerance=0.3, fewest=1)
+        b.add([2.5], [True], right)
+        b.add([1.0], [True], right)
+        assert b.share() == (0.0, 1)
