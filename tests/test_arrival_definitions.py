@@ -207,3 +207,21 @@ def test_the_map_agreement_judges_from_exactly_fewest_echoes_and_a_window_of_one
         b.add([2.5], [True], right)
         b.add([1.0], [True], right)
         assert b.share() == (0.0, 1)
+
+
+def test_with_no_landmark_in_range_the_chair_holds_still_and_says_so(sonar_map):
+    """A box 30 m away, beyond every sensor's range at every candidate heading: no landmark, the
+    withheld chair holds still (0 rad/s) and the event says "no landmark in sonar range"; beside
+    the hallway's walls it says "turning to a landmark". Mutants caught (round 6): the no-landmark
+    ``return 0.0`` -> ``1.0``, the event's ``self.heading is not None`` -> ``is None``."""
+    sonar, known = one_sensor_box(30.0)
+    pose = np.array([0.0, 0.0, 0.0])
+    assert landmark_heading(sonar, known, pose) is None
+    c = ArrivalCheck(tolerance=0.3, lost_time=5.0)
+    rate, ev = c.withhold(0.0, 0.5, sonar, known, pose)
+    assert rate == 0.0 and len(ev) == 1 and ev[0].endswith(", no landmark in sonar range")
+    assert c.withhold(1.0, 0.5, sonar, known, pose) == (0.0, [])
+    hall_sonar, hall_map, _ = sonar_map
+    _, ev = ArrivalCheck(tolerance=0.3, lost_time=5.0).withhold(0.0, 0.5, hall_sonar, hall_map,
+                                                                np.array([2.0, 0.0, 3.0]))
+    assert len(ev) == 1 and ev[0].endswith(", turning to a landmark")
