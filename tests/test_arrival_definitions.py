@@ -225,3 +225,16 @@ def test_with_no_landmark_in_range_the_chair_holds_still_and_says_so(sonar_map):
     _, ev = ArrivalCheck(tolerance=0.3, lost_time=5.0).withhold(0.0, 0.5, hall_sonar, hall_map,
                                                                 np.array([2.0, 0.0, 3.0]))
     assert len(ev) == 1 and ev[0].endswith(", turning to a landmark")
+
+
+def test_an_echo_exactly_the_tolerance_from_the_expected_range_agrees():
+    """"Within agreement_tolerance" is inclusive: the map expects exactly 2.5 m; echoes of 2.25 and
+    2.75 m (0.25 m off, all exact in binary) agree at a tolerance of 0.25 m, 2.2 m does not.
+    Mutant caught (round 6): ``<= self.tolerance`` -> ``<``."""
+    sonar, known = one_sensor_box(3.0)
+    right = np.array([0.0, 0.0, 0.0])
+    assert sonar.read(known, right[None, :])[0, 0] == 2.5
+    a = MapAgreement(sonar, known, window=20, tolerance=0.25, fewest=1)
+    for z in (2.25, 2.75, 2.2):
+        a.add([z], [True], right)
+    assert a.share() == (2 / 3, 3)
