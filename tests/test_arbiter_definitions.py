@@ -138,3 +138,15 @@ def test_the_free_test_is_asked_about_a_side_plus_or_minus_one():
     b.side("blocked", 0.0, wanted=1.3)
     b.command(0.0, -0.25, 0.1, free=free)                       # a right pivot against the held left
     assert asked and set(asked) <= {1.0, -1.0} and set(asked) == {1.0, -1.0}
+
+
+def test_a_command_without_a_yaw_rate_is_not_against_the_held_side():
+    """r = 0 turns neither way: it passes untouched (a slow forward speed kept), and a free way does
+    not release the held side. Mutant caught (round 6): ``r * self.held < 0.0`` -> ``<=`` (a slow
+    straight command stopped, or the side released as if turning against it)."""
+    a = TurnArbiter()
+    a.side("blocked", 0.0, wanted=+1.0)
+    a.take_events()
+    assert a.command(0.03, 0.0, 0.1, free=lambda s: False) == (0.03, 0.0)
+    assert a.command(0.0, 0.0, 0.1, free=lambda s: True) == (0.0, 0.0)
+    assert a.held == 1.0 and a.take_events() == []
