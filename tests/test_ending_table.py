@@ -287,3 +287,21 @@ def test_the_episodes_wall_time_lies_within_the_time_around_the_rollout():
     t0 = time.perf_counter()
     ep = rollout(world, ScriptAgent(world), ending=EPISODE)
     assert 0.0 <= ep.wall_time <= time.perf_counter() - t0
+
+
+def test_the_budget_is_the_wall_time_since_start_on_any_clock_origin(monkeypatch):
+    """The budget counts the wall time elapsed since ``start``, whatever the clock's origin: on a
+    clock that reads 10^6 s at the start and moves 1 s a reading, a 100 s budget never stops a
+    6-step script, and a 2 s budget does. No real clock is read. Mutant caught (whole-module
+    audit, round 6): ``perf_counter() - self.wall0`` -> ``+ self.wall0`` (the clock's origin counted)."""
+    import time
+
+    from wcnav.execution.rollout import BudgetObserver, OverBudget
+    clock = iter(range(10**6, 10**6 + 1000))
+    monkeypatch.setattr(time, "perf_counter", lambda: float(next(clock)))
+    script = [Step()] * 5 + [Step(world="time_limit")]
+    world = ScriptWorld(script)
+    assert rollout(world, ScriptAgent(world), [BudgetObserver(100.0, "t")], ending=EPISODE).stop == "time_limit"
+    world = ScriptWorld(script)
+    with pytest.raises(OverBudget):
+        rollout(world, ScriptAgent(world), [BudgetObserver(2.0, "t")], ending=EPISODE)
