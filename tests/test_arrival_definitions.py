@@ -158,3 +158,83 @@ def test_the_map_agreement_is_the_share_of_the_windows_echoes_within_tolerance_a
     for _ in range(7):
         c.add([1.0], [True], right)
     assert c.share() == (1.0, 7)
+
+
+def test_the_short_way_round_wraps_errors_beyond_pi(sonar_map):
+    """The error is wrapped by 2 pi: a landmark 4 rad to the left of the estimate's heading is
+    2 pi - 4 = 2.28 rad to its right (turn right), 4 rad to the right is 2.28 rad left; 2.5 rad
+    needs no wrap. Mutant caught (whole-module audit, round 6): the wrap's ``2.0 * math.pi`` ->
+    ``2.0 ** math.pi`` (8.82: errors up to 4.41 rad went the long way)."""
+    sonar, known, _ = sonar_map
+    c = ArrivalCheck(tolerance=0.3, lost_time=5.0, turn_rate=0.25)
+    pose = np.array([2.0, 0.0, 3.0])
+    c.withhold(1.0, 0.5, sonar, known, pose)
+    h = c.heading
+    assert h is not None
+    for off, rate in ((4.0, -0.25), (-4.0, 0.25), (2.5, 0.25), (-2.5, -0.25)):
+        assert c.withhold(2.0, 0.5, sonar, known, np.array([2.0, 0.0, h - off]))[0] == rate
+
+
+def test_the_withholding_event_says_why(sonar_map):
+    """Withheld for the spread: the event gives the std against the tolerance; for another reason
+    (the map agreement's), that reason, and the lost event the same. Mutant caught (round 6):
+    ``reason or f"position std ..."`` -> ``reason and ...`` ("None" for the spread, the spread for
+    a reason)."""
+    sonar, known, _ = sonar_map
+    pose = np.array([2.0, 0.0, 3.0])
+    c = ArrivalCheck(tolerance=0.3, lost_time=1.0)
+    _, ev = c.withhold(0.0, 0.5, sonar, known, pose)
+    assert ev[0].startswith("arrival withheld: position std 0.50 m > tolerance 0.30 m")
+    d = ArrivalCheck(tolerance=0.3, lost_time=1.0)
+    _, ev = d.withhold(0.0, 0.1, sonar, known, pose, reason="the map explains 20 % of the echoes")
+    assert ev[0].startswith("arrival withheld: the map explains 20 % of the echoes")
+    _, ev = d.withhold(1.0, 0.1, sonar, known, pose, reason="the map explains 20 % of the echoes")
+    assert ev == ["lost: the map explains 20 % of the echoes after 1 s; arrival not declared"]
+
+
+def test_the_map_agreement_judges_from_exactly_fewest_echoes_and_a_window_of_one_step():
+    """``fewest`` echoes are judged (only fewer are not: "below fewest"), and a window of one step
+    (or less: at least one is kept) holds the last step only. Mutants caught (round 6): ``n <
+    self.fewest`` -> ``<=`` and the window's floor ``max(int(window), 1)`` -> ``2``."""
+    sonar, known = one_sensor_box(3.0)                        # the map expects 2.5 m at (0, 0, 0)
+    right = np.array([0.0, 0.0, 0.0])
+    a = MapAgreement(sonar, known, window=20, tolerance=0.3, fewest=8)
+    for _ in range(8):
+        a.add([1.0], [True], right)
+    assert a.share() == (0.0, 8)
+    for window in (1, 0):
+        b = MapAgreement(sonar, known, window=window, tolerance=0.3, fewest=1)
+        b.add([2.5], [True], right)
+        b.add([1.0], [True], right)
+        assert b.share() == (0.0, 1)
+
+
+def test_with_no_landmark_in_range_the_chair_holds_still_and_says_so(sonar_map):
+    """A box 30 m away, beyond every sensor's range at every candidate heading: no landmark, the
+    withheld chair holds still (0 rad/s) and the event says "no landmark in sonar range"; beside
+    the hallway's walls it says "turning to a landmark". Mutants caught (round 6): the no-landmark
+    ``return 0.0`` -> ``1.0``, the event's ``self.heading is not None`` -> ``is None``."""
+    sonar, known = one_sensor_box(30.0)
+    pose = np.array([0.0, 0.0, 0.0])
+    assert landmark_heading(sonar, known, pose) is None
+    c = ArrivalCheck(tolerance=0.3, lost_time=5.0)
+    rate, ev = c.withhold(0.0, 0.5, sonar, known, pose)
+    assert rate == 0.0 and len(ev) == 1 and ev[0].endswith(", no landmark in sonar range")
+    assert c.withhold(1.0, 0.5, sonar, known, pose) == (0.0, [])
+    hall_sonar, hall_map, _ = sonar_map
+    _, ev = ArrivalCheck(tolerance=0.3, lost_time=5.0).withhold(0.0, 0.5, hall_sonar, hall_map,
+                                                                np.array([2.0, 0.0, 3.0]))
+    assert len(ev) == 1 and ev[0].endswith(", turning to a landmark")
+
+
+def test_an_echo_exactly_the_tolerance_from_the_expected_range_agrees():
+    """"Within agreement_tolerance" is inclusive: the map expects exactly 2.5 m; echoes of 2.25 and
+    2.75 m (0.25 m off, all exact in binary) agree at a tolerance of 0.25 m, 2.2 m does not.
+    Mutant caught (round 6): ``<= self.tolerance`` -> ``<``."""
+    sonar, known = one_sensor_box(3.0)
+    right = np.array([0.0, 0.0, 0.0])
+    assert sonar.read(known, right[None, :])[0, 0] == 2.5
+    a = MapAgreement(sonar, known, window=20, tolerance=0.25, fewest=1)
+    for z in (2.25, 2.75, 2.2):
+        a.add([z], [True], right)
+    assert a.share() == (2 / 3, 3)
