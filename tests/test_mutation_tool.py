@@ -7,11 +7,15 @@ import subprocess
 import sys
 from pathlib import Path
 
-from mutation.__main__ import _mappable
-from mutation.callmap import FILES, OUT, innermost, selection_for
-from mutation.modules import MODULES
-from mutation.runtest import NO_TEST
-from mutation.runtest import main as runtest
+# mutation/ is a tool of the repository, not of the installed package: found at the checkout's
+# root, appended so that the installed wcnav still wins (CI installs it non-editable)
+sys.path.append(str(Path(__file__).resolve().parent.parent))
+
+from mutation.__main__ import _mappable  # noqa: E402
+from mutation.callmap import FILES, OUT, innermost, selection_for  # noqa: E402
+from mutation.modules import MODULES  # noqa: E402
+from mutation.runtest import NO_TEST  # noqa: E402
+from mutation.runtest import main as runtest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
