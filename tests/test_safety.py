@@ -230,15 +230,16 @@ def test_an_estimate_in_the_wall_does_not_let_every_command_pass(overlap, inflat
     assert mon.time_to_collision(0.3, 0.0, 1.0, np.zeros(3), np.zeros(3), inflation) == math.inf
 
 
-def _pocket(limit: float | None = None, seconds: float = 30.0, corridor: bool = False):
+def _pocket(limit: float = 0.6, seconds: float = 30.0, corridor: bool = False):
     """The navigator holds (0.3, 0) into the pocket of test_a_pivot_between_two_close_obstacles_is_refused
     (or, ``corridor``, between walls 4 cm beside the chair, where no pivot is ever free): the monitor's
-    commands and the poses, for ``reverse_limit`` = ``limit`` (None: the default)."""
+    commands and the poses, for ``reverse_limit`` = ``limit`` (0.6 m, the option's measured value; the
+    default is 0, the rule before round 6)."""
     wall_y = 0.33 + 0.04 + 0.1                    # the chair's half width, 4 cm, the wall's half thickness
     side = ([Box(center=[0.0, wall_y], size=[6.0, 0.2]), Box(center=[0.0, -wall_y], size=[6.0, 0.2])]
             if corridor else [Cylinder(center=[0.35, 0.62], radius=0.12), Cylinder(center=[0.35, -0.62], radius=0.12)])
     obs = side + [Box(center=[1.0, 0.0], size=[0.2, 3.0])]
-    mon = monitor(obs, **({} if limit is None else {"reverse_limit": limit}))
+    mon = monitor(obs, reverse_limit=limit)
     pose, dt = np.zeros(3), 0.05
     poses, cmds = [pose.copy()], []
     for _ in range(int(round(seconds / dt))):
@@ -267,7 +268,7 @@ def test_a_backing_up_escape_ends_in_a_full_turn_not_in_the_forward_command():
     turned = np.flatnonzero([a.startswith("turn") for _, _, a in cmds])
     assert len(turned) and abs(poses[turned[-1] + 1][2] - poses[turned[0]][2]) >= cfg.turn_angle - 1e-9
     assert all(a == "reverse" for _, _, a in cmds[turned[0] - 5:turned[0]])  # backed up straight into the turn
-    old_poses, old_cmds, _, _ = _pocket(limit=0.0)                            # the setting that switches it off
+    old_poses, old_cmds, _, _ = _pocket(limit=0.0)                            # the default: the option off
     assert _reversals(old_cmds) > 10 and max(abs(p[2]) for p in old_poses) < 1e-9
 
 

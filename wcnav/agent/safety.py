@@ -29,7 +29,8 @@ if neither is free it backs up slowly (``reverse_speed``) when its sweep over ``
 behind is free — the way it came, checked against the map and the remembered echoes — until a
 turn is free, and otherwise stays stopped. An escape, once begun, goes on (in its direction) until the navigator's
 command passes untouched, so that a navigator whose wish flips from side to side as the chair
-turns cannot make it dither. A backing up ends only in a turn: it goes on while the navigator's
+turns cannot make it dither. With ``reverse_limit`` > 0 (an option, off: it drove dead reckoning
+into walls, docs/paper-notes.md) a backing up ends only in a turn: it goes on while the navigator's
 forward command would pass, for at most ``reverse_limit`` (m of odometry since it began), until a
 turn on the spot is free, and that turn is made in full (``turn_angle``, while the rest of its
 sweep stays free) — else a navigator who drives in again as soon as the chair has backed a few

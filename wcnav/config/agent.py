@@ -264,9 +264,10 @@ class Safety(Strict):
     reverse_speed: NonNeg = Field(0.1, description="m/s of the backing-up escape when no turn is free (0: never back up)")
     reverse_distance: PosFloat = Field(0.3, description="m behind the chair that must be free to back up")
     reverse_limit: NonNeg = Field(
-        0.6, description="m the backing-up escape may go on once the navigator's forward command would pass, "
+        0.0, description="m the backing-up escape may go on once the navigator's forward command would pass, "
                          "looking for a free turn on the spot; a turn found after backing up is made in full "
-                         "(turn_angle). 0: the escape ends as soon as the command passes (before round 6)")
+                         "(turn_angle). 0 (the default): the escape ends as soon as the command passes; 0.6 "
+                         "passes more clutter-unknown rooms but drove dead reckoning into walls (docs/paper-notes.md)")
     memory_time: NonNeg = Field(20.0, description="s an echo is remembered (odometry frame)")
     memory_radius: PosFloat = Field(3.0, description="m; remembered echoes farther than this are forgotten")
     memory_points: Annotated[int, Field(ge=1, le=100_000)] = Field(
