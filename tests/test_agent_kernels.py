@@ -154,7 +154,7 @@ def test_the_monitors_memory_in_one_pass_is_erase_then_remember():
 
 @numba.njit(cache=False)   # fresh: numba caches do not see a change of echoes.py
 def _seen_through_every_angle(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, out):
-    """echoes._seen_through as it was before issue 27's round 6: every angle and edge range computed."""
+    """echoes.seen_through_into as it was before issue 27's round 6: every angle and edge range computed."""
     for j in range(sx.shape[0]):
         if not fresh[j]:
             continue

@@ -92,23 +92,23 @@ def seen_through(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh, margi
                  edge_range: float) -> np.ndarray:
     """Which ``points`` (chair frame, (N, 2)) a ``fresh`` reading sees through and so erases: in
     its cone, nearer than min(reading, R(theta)) - ``margin`` (module docstring). Compiled
-    (:func:`_seen_through`) unless ``COMPILED`` is off: then :func:`seen_through_numpy`."""
+    (:func:`seen_through_into`) unless ``COMPILED`` is off: then :func:`seen_through_numpy`."""
     if not COMPILED:
         return seen_through_numpy(sonar, points, ranges, fresh, margin, edge_range)
     pts = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 2))
     out = np.zeros(len(pts), bool)
     if len(pts):
-        _seen_through(pts, sonar.x, sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range,
+        seen_through_into(pts, sonar.x, sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range,
                       np.asarray(ranges, float), np.asarray(fresh, bool), float(margin), float(edge_range), out)
     return out
 
 
-# rad: a point this far outside a cone is out of it without its angle computed (_seen_through)
+# rad: a point this far outside a cone is out of it without its angle computed (seen_through_into)
 _CONE_SLACK = 1e-6
 
 
 @numba.njit(cache=True)
-def _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, out):
+def seen_through_into(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, out):
     """:func:`seen_through_numpy`'s test per point and fresh sensor, compiled (its result can differ
     only where a point lies on a cone's edge or at the erasing range to the last bit: numpy's
     arctan2 and power are not libm's on every CPU). The angle and the edge's range are computed
@@ -202,7 +202,7 @@ def _remember_arcs(memory, x, y, c, s, sx, sy, bearing, half, max_range, off, la
             pts[i, 0] = c * dx + s * dy
             pts[i, 1] = -s * dx + c * dy
         seen = np.zeros(n0, np.bool_)
-        _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, seen)
+        seen_through_into(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, seen)
         memory = memory[~seen]
         n0 = memory.shape[0]
     n, k = ranges.shape[0], off.shape[0]

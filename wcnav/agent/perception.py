@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from wcnav.agent.echoes import _seen_through
+from wcnav.agent.echoes import seen_through_into
 
 
 class RangePerception:
@@ -149,7 +149,7 @@ def _recent_unseen_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y
     pts[:, 0] = lx
     pts[:, 1] = ly
     seen = np.zeros(n, np.bool_)
-    _seen_through(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, seen)
+    seen_through_into(pts, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range, seen)
     keep = ~seen
     return mem[keep], lx[keep], ly[keep]
 
