@@ -578,12 +578,13 @@ class Navigator:
         mon = self.monitor
         assert mon is not None
         fresh = np.asarray(fresh, bool)
+        keep = ~self._explained & fresh             # the fresh readings the map does not explain
         if mon.tracker is not None:                 # the moving echoes' tracks (wcnav.agent.tracks)
-            mon.track(echoes.axis_points(self.sonar, self._ranges, ~self._explained & fresh
-                                         & (self._ranges < self.sonar.max_range)), self.odometry.pose, t)
+            mon.track(echoes.axis_points(self.sonar, self._ranges, keep & (self._ranges < self.sonar.max_range)),
+                      self.odometry.pose, t)
         if sc.echoes == "arc" and echoes.FUSED and echoes.COMPILED:   # the steps below in one compiled pass
             mon.memory = echoes.remember_arcs(mon.memory, self.sonar, self.odometry.pose, self._ranges, fresh,
-                                              ~self._explained & fresh, echoes.depths(sc.echo_depth, sc.echo_layer),
+                                              keep, echoes.depths(sc.echo_depth, sc.echo_layer),
                                               t, sc.memory_cell, sc.carve_margin, sc.carve_edge_range,
                                               mon.cfg.memory_time, mon.cfg.memory_radius, mon.cfg.memory_points)
             return
@@ -595,7 +596,6 @@ class Navigator:
         if sc.echoes == "axis":
             mon.remember(self._unexplained_echoes(raw, fresh), self.odometry.pose, t)
             return
-        keep = ~self._explained & fresh
         mon.remember(echoes.arc_points(self.sonar, self._ranges, keep, echoes.depths(sc.echo_depth, sc.echo_layer)),
                      self.odometry.pose, t, cell=sc.memory_cell)
 

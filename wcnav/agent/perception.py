@@ -16,6 +16,9 @@ import numpy as np
 
 from wcnav.agent.echoes import seen_through_into
 
+# the newest echoes the DVZ memory keeps (recent_echoes, recent_unseen_echoes)
+MOST_ECHOES = 400
+
 
 class RangePerception:
     """Per-sensor range filter: ``__call__(ranges, fresh) -> ranges`` for the DVZ and the blocked test."""
@@ -100,7 +103,7 @@ def _recent_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s,
 
 
 def recent_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory_time: float, memory_radius: float,
-                  most: int = 400):
+                  most: int = MOST_ECHOES):
     """The DVZ's memory of echoes (rows x, y in the odometry frame, time, explained by the map) with the
     ``echo`` readings of ``ranges`` added at ``pose`` (the odometry's), then those older than
     ``memory_time`` or further than ``memory_radius`` forgotten, the newest ``most`` kept; and the
@@ -124,7 +127,7 @@ def recent_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory
 
 
 def recent_unseen_echoes(memory, sonar, ranges, echo, explained, pose, t: float, memory_time: float,
-                         memory_radius: float, fresh, margin: float, edge_range: float, most: int = 400):
+                         memory_radius: float, fresh, margin: float, edge_range: float, most: int = MOST_ECHOES):
     """:func:`recent_echoes`, then the points the ``fresh`` readings see through dropped
     (:func:`wcnav.agent.echoes.seen_through` with ``margin`` and ``edge_range``), in one compiled
     call: the same values as the two calls."""
