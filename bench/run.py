@@ -35,7 +35,8 @@ agent_process_overhead_ms  the cost per control step of the agent in its own pro
                         agent; agent_process_ratio own / in per step; agent_process_start_s the
                         child's start (imports and factory, once per run);
                         boundary_check_us the boundary's checks of one step's action and telemetry
-peak_rss_mb             of one physics run with logging, in a fresh process
+peak_rss_mb             of one physics run with logging, in a fresh process (its VmHWM: the peak
+                        resident memory of that process alone)
 mcap_mb_per_sim_minute  size of that run's log per simulated minute
 physics_overhead_monitor
                         a clutter room (seed 0: the family's defaults, collision monitor and route
@@ -440,9 +441,14 @@ def bench_suite(tmp: Path) -> dict:
 
 
 def bench_memory(tmp: Path) -> dict:
+    # VmHWM is the child's own peak; getrusage's ru_maxrss is not: Linux carries the peak of the
+    # memory the child was forked with (this bench's process, hundreds of MB after the earlier
+    # sections) across exec into the child's figure
     code = (f"import json, resource, wcnav; r = wcnav.run('paper-fig5', engine='physics', out={str(tmp / 'rss')!r}, "
             "plot=False); "
-            "print(json.dumps([r['metrics']['sim_time_s'], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))")
+            "hwm = [int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM:')]; "
+            "print(json.dumps([r['metrics']['sim_time_s'], "
+            "hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     sim, rss_kb = json.loads(res.stdout.strip().splitlines()[-1])
     size = (tmp / "rss" / "run.mcap").stat().st_size / 1e6
