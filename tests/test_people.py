@@ -148,7 +148,7 @@ def _past_a_standing_chair(y_chair, seed):
 def test_in_a_2m_corridor_people_pass_a_chair_that_keeps_right_and_not_one_in_the_middle(seed):
     """The geometry of hallway-people: a 0.66 m chair in the middle leaves 0.6 m on either side
     (a 0.5 m person, and the borders' repulsion) and nobody passes; standing 0.1 m from the right
-    wall it leaves 1.19 m on its left, and every person passes it, those walking towards it and
+    wall it leaves 1.09 m on its left, and every person passes it, those walking towards it and
     those overtaking it. Seen to fail (nobody passes the chair at the side) with the borders'
     force taken from the disc's edge, as before issue 31's fifth round."""
     assert _past_a_standing_chair(0.0, seed) == 0
