@@ -456,3 +456,63 @@ def test_in_avoidance_with_the_goal_ahead_the_creep_speed_still_applies(phi):
     # off (the default), the creep floor applies with the goal behind too
     u, _ = nav._avoid(df, 0.0, 0.1, math.copysign(2.5, phi), 0.0, np.zeros(0), np.zeros(0))
     assert u >= nav.cfg.dvz.creep_speed
+
+
+def _unicycle(pose, u, r, seconds, n=400):
+    """The test's own kinematics: the unicycle in n small steps (midpoint heading)."""
+    x, y, th = (float(v) for v in pose)
+    out, h = [], seconds / n
+    for _ in range(n):
+        mid = th + 0.5 * r * h
+        x, y, th = x + u * h * math.cos(mid), y + u * h * math.sin(mid), th + r * h
+        out.append((x, y, th))
+    return out
+
+
+def _first_within(nav: Navigator, box, u: float, r: float, seconds: float, margin: float) -> float:
+    """shapely: the first time the footprint held on (u, r) from the start comes within ``margin`` of ``box``."""
+    from shapely.geometry import Polygon
+    x0, x1, y0, y1 = nav.spec.chair.footprint
+    for i, (x, y, th) in enumerate(_unicycle(nav.start, u, r, seconds)):
+        c, s = math.cos(th), math.sin(th)
+        foot = Polygon([(x + c * a - s * b, y + s * a + c * b) for a, b in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))])
+        if foot.distance(box) < margin:
+            return (i + 1) * seconds / 400
+    return math.inf
+
+
+@pytest.mark.parametrize("ahead", [1.0, 3.0])
+def test_free_way_lets_go_of_the_held_side_only_when_straight_is_not_free_and_the_controllers_way_is(ahead):
+    """``safety.free_way``: the arbiter holds left; the controller wants (0.3, -1.0), a turn right.
+    With a box ahead-left whose sweep straight ahead comes within the margin sooner than
+    ``time_before_collision`` while the turn right keeps the margin plus the most the monitor
+    inflates the footprint (``max_inflation``) over the horizon (shapely, the test's own unicycle),
+    the held side is let go and the controller's command goes on untouched; with the box 3 m away
+    (both free) the side stays held and the command is straightened, as without the option.
+    Planted bugs, each seen failing: ``_free_way`` always False (r straightened to 0 into the
+    box's sweep: the monitor slowed it, the chair forward-and-back of clutter-unknown 6056, 6280);
+    the straight test dropped (the side let go with the box 3 m away)."""
+    import shapely
+
+    from wcnav.agent.kinematics import inverse
+    box = shapely.box(ahead - 0.1, 0.35, ahead + 0.1, 0.65)
+    over = {"start.theta": 0.0, "obstacles": [{"kind": "box", "center": [ahead, 0.5], "size": [0.2, 0.3]}]}
+    sc = load_scenario("paper-fig3", {**OPEN, **over})
+    horizon, tbc = sc.agent.safety.horizon, sc.agent.safety.time_before_collision
+    for free_way in (True, False):
+        nav = navigator(**over, **{"agent.safety.free_way": free_way})
+        sc = nav.cfg.safety
+        straight = _first_within(nav, box, 0.3, 0.0, horizon, sc.margin)
+        turn = _first_within(nav, box, 0.3, -1.0, horizon, sc.margin + sc.max_inflation)
+        assert turn == math.inf and (straight < tbc) == (ahead == 1.0)          # the premise, by shapely
+        nav.arbiter.side("escape", 0.0, 1.0)                                     # held: left
+        nav.arbiter.take_events()
+        nav._command(*inverse(0.3, -1.0, nav.track), prefer_turn=-1.0)
+        let_go = free_way and ahead == 1.0
+        assert any("released left" in e for e in nav.events) == let_go, (free_way, nav.events)
+        assert nav.arbiter.held == (0.0 if let_go else 1.0)
+        if let_go or ahead == 3.0:                                               # passed untouched
+            assert nav.safety_action == "pass"
+            assert (nav.u, nav.r) == (pytest.approx(0.3, abs=1e-12), pytest.approx(-1.0 if let_go else 0.0, abs=1e-12))
+        else:                                                                    # straightened, then slowed
+            assert nav.safety_action == "slow" and nav.r == 0.0 and 0.0 < nav.u < 0.3

@@ -18,6 +18,11 @@ the held way round, the long way to the heading the controller wants — while a
 seconds after the last one ended. The reasons are "blocked" (the DVZ's blocked test) and "escape" (the monitor did not
 pass the command). Only the monitor can overrule the held side, when neither it nor backing up
 is free (a forced reversal, an event): safety before consistency.
+
+With ``safety.free_way`` (an option, off) the navigator lets go of the held side (:meth:`release`)
+when the straightened command would not pass the monitor untouched and the controller's own would:
+straight on is then where the obstacle is, and the chair went forward, was backed up, and went
+forward again until the time limit (clutter-unknown 6056, 6280, docs/paper-notes.md).
 """
 from __future__ import annotations
 
@@ -65,6 +70,12 @@ class TurnArbiter:
         """``reason`` still holds at ``t`` (keeps the held side)."""
         if self.held:
             self._last_reason_time = t
+
+    def release(self, why: str) -> None:
+        """Let go of the held side at once (``why`` in the event)."""
+        if self.held:
+            self.events.append(f"turn: released {_name(self.held)} ({self.reason}; {why})")
+            self.held, self.reason = 0.0, None
 
     def release_if_over(self, t: float) -> None:
         """Release the held side when no reason has held for ``hold`` seconds."""

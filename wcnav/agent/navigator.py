@@ -730,7 +730,9 @@ class Navigator:
         self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
         if self.arbiter is not None and prefer_turn is not None:
             u, r = self.arbiter.command(self.u, self.r, self._t, self._pivot_free)   # a turn against the held side
-            if (u, r) != (self.u, self.r):
+            if (u, r) == (self.u, 0.0) and self.r != 0.0 and self._free_way():
+                self.arbiter.release("straight is not free, the controller's way is")
+            elif (u, r) != (self.u, self.r):
                 self.u, self.r = u, r
                 self.wheels = np.array(inverse(u, r, self.track))
                 w = self.wheels / self.radius
@@ -739,6 +741,22 @@ class Navigator:
         if self.arbiter is not None:
             self.events += self.arbiter.take_events()
         return w
+
+    def _free_way(self) -> bool:
+        """``safety.free_way``: would the monitor pass the controller's command (u, r) untouched but
+        not the arbiter's straightening of it, (u, 0)? (The sweep's first hit at least
+        ``time_before_collision`` away, wcnav.agent.safety.) The straightened command would drive
+        the chair into what the controller turns away from, and the monitor back it up, again."""
+        if self.monitor is None or not self.cfg.safety.free_way:
+            return False
+        mon, sc = self.monitor, self.monitor.cfg
+        infl = mon.inflation(*self._uncertainty())
+
+        def passes(u: float, r: float) -> bool:
+            return bool(mon.time_to_collision(u, r, sc.horizon, self.estimate, self.odometry.pose,
+                                              infl) >= sc.time_before_collision)
+
+        return not passes(self.u, 0.0) and passes(self.u, self.r)
 
     def _monitored(self, prefer_turn: float) -> Array:
         """The command through the collision monitor (wcnav.agent.safety); a change of what it

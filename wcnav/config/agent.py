@@ -278,6 +278,10 @@ class Safety(Strict):
     arbiter: bool = Field(True, description="one owner of every turn decision (wcnav.agent.arbiter): the blocked pivot, "
                                             "the monitor's escape and the controller keep one side")
     turn_hold: NonNeg = Field(1.5, description="s the arbiter keeps a side after its last reason ended")
+    free_way: bool = Field(
+        False, description="the arbiter lets go of its held side when the command it straightened would not pass the "
+                           "monitor and the controller's own command would (wcnav.agent.arbiter); false: the "
+                           "straightened command goes to the monitor whatever it says")
     arrival_check: bool = Field(True, description="declare arrival only while the estimate's position std is within "
                                                   "the target tolerance (wcnav.agent.arrival)")
     echoes: Literal["axis", "arc"] = Field(

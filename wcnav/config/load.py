@@ -21,7 +21,7 @@ from wcnav.config.suite import Suite
 
 AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_echoes")
 ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
-ESCAPE = ("reverse_limit",)                           # the escape's end after backing up (wcnav.agent.safety)
+ESCAPE = ("reverse_limit", "free_way")              # the escape's end after backing up, the straightened way
 
 
 def parse_value(text: str) -> Any:
