@@ -305,3 +305,75 @@ def test_the_budget_is_the_wall_time_since_start_on_any_clock_origin(monkeypatch
     world = ScriptWorld(script)
     with pytest.raises(OverBudget):
         rollout(world, ScriptAgent(world), [BudgetObserver(2.0, "t")], ending=EPISODE)
+
+
+class Counting:
+    """An observer that counts its calls and asks the episode to end at step ``at`` (1-based)."""
+
+    def __init__(self, at=None):
+        self.at, self.calls, self.ended = at, 0, []
+
+    def step(self, ts, action, telemetry, truth):
+        self.calls += 1
+        return self.at is not None and self.calls >= self.at
+
+    def end(self, truth):
+        self.ended.append(truth.termination)
+
+
+def test_an_observer_that_returns_true_ends_the_episode_on_that_step_and_every_observer_sees_it():
+    """An observer's ``step`` returning True ends the episode there (stop ``observer``), and the
+    observers after it are still called on that step. Mutant caught (whole-module audit, round 7):
+    ``bool(step(...)) or stop`` -> ``and stop`` (no observer could ever end an episode: it ran on to
+    the script's time limit)."""
+    world = ScriptWorld([Step()] * 10 + [Step(world="time_limit")])
+    first, second = Counting(at=3), Counting()
+    ep = rollout(world, ScriptAgent(world), [first, second], ending=EPISODE)
+    assert (ep.stop, ep.steps) == ("observer", 3)
+    assert first.calls == second.calls == 3
+
+
+@pytest.mark.parametrize("world_end", ["time_limit", "collision", "settled"])
+def test_every_observers_end_gets_the_final_truth_with_the_stop_reason(world_end):
+    """``end(truth)`` is called once on every observer, with the truth whose ``termination`` is the
+    episode's stop reason (how the log writes its last message). Mutant caught (whole-module
+    audit, round 7): the ``for ob in observers`` loop of ``end`` run zero times (no log finished)."""
+    world = ScriptWorld([Step()] * 4 + [Step(world=world_end)])
+    obs = [Counting(), Counting()]
+    ep = rollout(world, ScriptAgent(world), obs, ending=EPISODE)
+    assert ep.stop == world_end
+    assert [o.ended for o in obs] == [[world_end], [world_end]]
+
+
+@pytest.mark.parametrize("divergence,text", [("mj_warning BADQACC at t=0.3", "mj_warning BADQACC at t=0.3"),
+                                             (None, "MuJoCo warning")])
+def test_a_divergence_says_what_mujoco_said_or_that_mujoco_warned(divergence, text):
+    """A world that ends its episode ``diverged`` raises Diverged naming the world's own account of
+    it, or "MuJoCo warning" when it gave none. Mutant caught (whole-module audit, round 7):
+    ``gt.divergence or 'MuJoCo warning'`` -> ``and`` (the message said "MuJoCo warning" and lost
+    the world's account: which warning, where)."""
+
+    class Told(ScriptWorld):
+        def ground_truth(self):
+            gt = super().ground_truth()
+            return dataclasses.replace(gt, divergence=divergence) if gt.termination == "diverged" else gt
+
+    world = Told([Step(), Step(world="diverged")])
+    with pytest.raises(Diverged, match=f"diverged \\({text}\\)$"):
+        rollout(world, ScriptAgent(world), name="the-run", ending=EPISODE)
+
+
+def test_an_agent_fault_raised_in_reset_without_a_step_is_placed_at_step_0():
+    """A stack's own ``AgentFault`` out of ``reset()`` (it carries no step; the boundary passes it
+    on as it is) is recorded at step 0, the step before the first action. Mutants caught
+    (whole-module audit, round 7): ``f.at(0)`` -> ``f.at(1)`` and ``f.at(-1)``."""
+    from wcnav.agent.fault import AGENT_ERROR, AgentFault
+
+    class Refuses(ScriptAgent):
+        def reset(self):
+            raise AgentFault(AGENT_ERROR, "reset()", "the map is not loaded")
+
+    world = ScriptWorld([Step()] * 3 + [Step(world="time_limit")])
+    ep = rollout(world, Refuses(world), ending=EPISODE)
+    assert ep.stop == AGENT_ERROR and ep.fault is not None and ep.fault.step == 0
+    assert "at step 0" in ep.fault.message
