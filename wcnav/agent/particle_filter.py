@@ -221,10 +221,69 @@ def _normalize(log_w, log_sum, w) -> int:
     return best
 
 
+# The update's fused path (issue 27, round 7): the beam likelihood with one log a particle, the
+# normalization (eq. 21), N_eff and the normalized weights in one compiled call, and the mean estimate
+# with its covariance in one pass (:func:`_moments`). False: the reference calls (a sum of logs, numpy's
+# sums, BLAS dots), which these differ from in the last bits only (tests/test_pf_fused.py).
+FUSED = True
+FOLD = 1e-150     # a likelihood product leaving [FOLD, 1 / FOLD] is folded into the sum of logs
+
+
 @numba.njit(cache=True)
-def _covariance(p, w, cs):
-    """:meth:`ParticleFilter.covariance` in one compiled pass for the means, one for the sums;
-    ``cs`` the cosines and sines of the headings (:func:`~wcnav.agent.odometry.heading_trig`)."""
+def _normalized(log_w, w, mx):
+    """The log-weights shifted by ``mx`` (to 0), then eq. (21) in logs, log_w -= log(sum w), w = exp(log_w);
+    returns (log sum w before eq. 21, the first largest weight, N_eff = 1 / sum w^2, w / sum w)."""
+    n = log_w.shape[0]
+    s = 0.0
+    for i in range(n):
+        log_w[i] -= mx
+        s += math.exp(log_w[i])
+    log_sum = math.log(s)
+    best = 0
+    s1 = s2 = 0.0
+    for i in range(n):
+        log_w[i] -= log_sum
+        w[i] = math.exp(log_w[i])
+        s1 += w[i]
+        s2 += w[i] * w[i]
+        if w[i] > w[best]:
+            best = i
+    wn = np.empty(n)
+    for i in range(n):
+        wn[i] = w[i] / s1
+    return log_sum, best, 1.0 / s2, wn
+
+
+@numba.njit(cache=True)
+def _update_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_range, gated, log_w, w):
+    """:func:`_weigh_beam` with one log a particle — the product of its readings' likelihoods, folded into
+    the sum of logs whenever it would leave [FOLD, 1 / FOLD] (no underflow for any number of sensors) —
+    then :func:`_normalized`; returns (shift, log sum w, best, N_eff, w / sum w)."""
+    n, k = pred.shape
+    mx = -np.inf
+    for i in range(n):
+        acc = 0.0
+        prod = 1.0
+        for j in range(k):
+            if not gated[j]:
+                p = _beam_p(ranges[j], pred[i, j], z_hit, z_short, z_max, z_rand, sigma, lam, max_range) + 1e-300
+                if p < FOLD or p > 1.0 / FOLD:
+                    acc += math.log(p)
+                else:
+                    prod *= p
+                    if prod < FOLD or prod > 1.0 / FOLD:
+                        acc += math.log(prod)
+                        prod = 1.0
+        log_w[i] += acc + math.log(prod)
+        mx = max(mx, log_w[i])
+    log_sum, best, n_eff, wn = _normalized(log_w, w, mx)
+    return mx, log_sum, best, n_eff, wn
+
+
+@numba.njit(cache=True)
+def _moments(p, w, cs):
+    """The weighted mean (x, y, circular theta) and :meth:`ParticleFilter.covariance` in one call
+    (:func:`_covariance`'s passes; the estimate's means are the covariance's)."""
     mx = my = ms = mc = 0.0
     for i in range(p.shape[0]):
         mx += w[i] * p[i, 0]
@@ -242,7 +301,16 @@ def _covariance(p, w, cs):
         out[1, 2] += w[i] * e1 * e2
         out[2, 2] += w[i] * e2 * e2
     out[1, 0], out[2, 0], out[2, 1] = out[0, 1], out[0, 2], out[1, 2]
-    return out
+    est = np.empty(3)
+    est[0], est[1], est[2] = mx, my, th
+    return est, out
+
+
+@numba.njit(cache=True)
+def _covariance(p, w, cs):
+    """:meth:`ParticleFilter.covariance` in one compiled pass for the means, one for the sums;
+    ``cs`` the cosines and sines of the headings (:func:`~wcnav.agent.odometry.heading_trig`)."""
+    return _moments(p, w, cs)[1]
 
 
 def free_space_polygon(footprint, margin: float) -> np.ndarray:
@@ -297,6 +365,13 @@ class ParticleFilter:
         self.injected = 0         # particles re-drawn by augmented MCL's recovery at the last update
         self.inject_rate = 0.0    # its max(0, 1 - w_fast / w_slow) at the last update
         self.w_slow = self.w_fast = 0.0   # its likelihood averages (Table 8.3; 0: not started)
+        self._forget()
+
+    def _forget(self) -> None:
+        """Drop what the fused update computed for the current weights and particles."""
+        self._wn: np.ndarray | None = None      # the fused update's normalized weights, for self.log_w
+        self._wn_of: np.ndarray | None = None
+        self._moments_of: tuple | None = None   # (particles, weights, estimate, covariance) of _moments
 
     def _heading_trig(self) -> np.ndarray:
         """The cosines and sines (2, N) of the particles' headings, once per set of particles: the
@@ -311,6 +386,8 @@ class ParticleFilter:
 
     @property
     def weights(self) -> np.ndarray:
+        if self._wn is not None and self._wn_of is self.log_w:
+            return self._wn.copy()              # the fused update's (the same up to rounding)
         w = np.exp(self.log_w - self.log_w.max())
         return w / w.sum()
 
@@ -319,6 +396,7 @@ class ParticleFilter:
         increments the odometry corrected (its rate-dependent track), each particle's track
         factor if the model has one, integrated by eq. (3) or the exact arc
         (``motion_model.integration``)."""
+        self._forget()
         trig = self._heading_trig()              # read and overwritten: the moved particles'
         self.particles = self.noise.move(self.particles, d_left, d_right, self.track, self.rng,
                                          self.cfg.motion_model.integration, self.gains, trig)
@@ -338,6 +416,7 @@ class ParticleFilter:
         self.impossible = 0
         self.injected = 0
         self.inject_rate = 0.0
+        self._forget()
         if not self.updated:
             return False
         if self._free_poly is not None:
@@ -364,7 +443,13 @@ class ParticleFilter:
                 gated = p_short > b.short_gate       # Fox, Burgard & Thrun's distance filter (JAIR 11, 1999)
                 if b.skip_error_threshold is not None:
                     gated = self._beam_skip(gated, b.skip_error_threshold)
-            if self._blur is None:
+            fused = FUSED and self._blur is None
+            if fused:                                # eqs. (18)-(21) and N_eff in one call
+                shift, log_sum, self.best, self.n_eff, self._wn = _update_beam(
+                    ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit, b.lambda_short,
+                    self.sonar.max_range, gated, self.log_w, w)
+                self._wn_of = self.log_w
+            elif self._blur is None:
                 shift = _weigh_beam(ranges[use], pred, b.z_hit, b.z_short, b.z_max, b.z_rand, b.sigma_hit,
                                     b.lambda_short, self.sonar.max_range, gated, self.log_w, w)
             else:
@@ -374,14 +459,17 @@ class ParticleFilter:
             self.updated = self.gated < len(gated)
             k = len(gated) - self.gated
         else:
+            fused = False
             shift = _weigh(ranges[use], pred, self.cfg.sigma, self.cfg.likelihood == "product", self.log_w, w)
             k = pred.shape[1] if self.cfg.likelihood == "product" else 1
-        log_sum = np.log(w.sum())
+        if not fused:
+            log_sum = np.log(w.sum())
         inject = 0.0
         if self.cfg.recovery is not None and k > 0:
             inject = self.inject_rate = self._recovery_rate(float((log_sum + shift) / k))
-        self.best = _normalize(self.log_w, log_sum, w)                # eq. (21)
-        self.n_eff = float(1.0 / np.sum(w * w))
+        if not fused:
+            self.best = _normalize(self.log_w, log_sum, w)            # eq. (21)
+            self.n_eff = float(1.0 / np.sum(w * w))
         if self.n_eff < self.cfg.resample_threshold * self.n or inject > 0.0:
             idx = residual_resample(w, self.rng)
             first = np.flatnonzero(idx == self.best)
@@ -393,6 +481,7 @@ class ParticleFilter:
             if len(self.gains):
                 self.gains = self.gains[idx]
             self.log_w = np.full(self.n, -np.log(self.n))
+            self._forget()
             self.best = int(first[0]) if len(first) else 0
             self.resampled = True
             if inject > 0.0:
@@ -431,6 +520,7 @@ class ParticleFilter:
             new[:, 2] = wrap(new[:, 2])
             self.particles[pick] = new
             self._trig_of = None
+            self._moments_of = None
         self.w_slow = self.w_fast = 0.0
 
     def _beam_skip(self, gated: np.ndarray, threshold: float) -> np.ndarray:
@@ -462,6 +552,8 @@ class ParticleFilter:
         if self.cfg.estimate == "max_weight":
             return self.particles[self.best].copy()
         w = self.weights if weights is None else weights
+        if FUSED:
+            return self._moments(w)[0].copy()
         x, y = w @ self.particles[:, 0], w @ self.particles[:, 1]
         c, s = self._heading_trig()
         th = np.arctan2(w @ s, w @ c)
@@ -471,4 +563,14 @@ class ParticleFilter:
         """Weighted particle covariance sum_i w^i e^i e^i^T, e^i = x^i - mean with the heading
         difference wrapped around the circular mean (the spread of the posterior, whichever
         ``estimate`` is reported); ``weights``: :attr:`weights` if already at hand."""
-        return _covariance(self.particles, self.weights if weights is None else weights, self._heading_trig())
+        w = self.weights if weights is None else weights
+        if FUSED:
+            return self._moments(w)[1].copy()
+        return _covariance(self.particles, w, self._heading_trig())
+
+    def _moments(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`_moments` of the particles under ``w``, once for the estimate and the covariance."""
+        m = self._moments_of
+        if m is None or m[0] is not self.particles or m[1] is not w:
+            m = self._moments_of = (self.particles, w, *_moments(self.particles, w, self._heading_trig()))
+        return m[2], m[3]

@@ -88,6 +88,19 @@ def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
     return np.column_stack([x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1], th + rel[:, 2]])
 
 
+# The largest eigenvalue of a 2x2 covariance in closed form (issue 27, round 7; False: LAPACK's
+# eigvalsh, which it matches to rounding: tests/test_pf_fused.py).
+CLOSED_FORM = True
+
+
+def largest_eigenvalue(cov: np.ndarray) -> float:
+    """The largest eigenvalue of the symmetric 2x2 ``cov``: (a + c) / 2 + hypot((a - c) / 2, b)."""
+    if not CLOSED_FORM:
+        return float(np.linalg.eigvalsh(cov)[-1])
+    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    return 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
+
+
 def uncertainty(localizer_telemetry: LocalizerTelemetry) -> tuple[float, float]:
     """Position std (m: the major semi-axis of the xy covariance) and heading std (rad) of an
     estimate, from a localizer's ``estimate_cov``, else from its weighted particles (heading:
@@ -96,7 +109,7 @@ def uncertainty(localizer_telemetry: LocalizerTelemetry) -> tuple[float, float]:
     cov = localizer_telemetry.estimate_cov
     if cov is not None:
         cov = np.asarray(cov, float)
-        return (math.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2])[-1]), 0.0)),
+        return (math.sqrt(max(largest_eigenvalue(cov[:2, :2]), 0.0)),
                 math.sqrt(max(float(cov[2, 2]), 0.0)))
     p, w = localizer_telemetry.particles, localizer_telemetry.weights
     if p is None or w is None:
@@ -104,7 +117,7 @@ def uncertainty(localizer_telemetry: LocalizerTelemetry) -> tuple[float, float]:
     d = p[:, :2] - w @ p[:, :2]
     cov = (w[:, None] * d).T @ d
     R = min(1.0, math.hypot(float(w @ np.cos(p[:, 2])), float(w @ np.sin(p[:, 2]))))
-    return (math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0)),
+    return (math.sqrt(max(largest_eigenvalue(cov), 0.0)),
             math.sqrt(-2.0 * math.log(max(R, 1e-300))))
 
 
