@@ -25,7 +25,7 @@ MODULES: dict[str, dict] = {
                             "-k", "not physics"],
                      numba=["odometry", "particle_filter"], timeout=600),
     "particle_filter": dict(paths=["wcnav/agent/particle_filter.py"],
-                            tests=["tests/test_particle_filter.py", "tests/test_oracles.py"],
+                            tests=["tests/test_particle_filter.py", "tests/test_oracles.py", "tests/test_pf_fused.py"],
                             numba=["particle_filter"], timeout=600),
     "dvz": dict(paths=["wcnav/agent/dvz.py"], tests=["tests/test_dvz.py", "tests/test_navigation.py"],
                 numba=["dvz"], timeout=600),
