@@ -542,3 +542,29 @@ def test_culled_echo_is_the_echo(name, seed):
         cone.echo = None
         differ += int((np.abs(cone.read(world, poses, sensors=sensors) - want) > 1e-9).sum())
     assert differ > 0                                     # the echoes are not the plain cone's
+
+
+def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
+    """``echoes.odometry_to_world`` (the monitor's memory, kept in the odometry frame, placed at the
+    estimate in one compiled pass) against ``CollisionMonitor._chair_points`` then
+    ``Navigator._at_estimate``, with ``==``: a real clutter room's memory and 2000 random ones, poses
+    near +-pi included. Caught: the odometry's rotation transposed (R(theta) for R(-theta)); the
+    estimate's sine term's sign."""
+    sc = load_scenario("clutter", {"generator.unknown_fraction": 0.333}, seed=104)
+    env, agent = wcnav.load(sc, engine="kinematic", seed=104), wcnav.make_agent(sc, seed=104)
+    ts = env.reset()
+    while len(agent.monitor.memory) < 10 and not ts.last():
+        ts = env.step(agent(ts))
+    rng = np.random.default_rng(5)
+    cases = [(agent.monitor.memory, agent.odometry.pose, agent.estimate)]
+    for k in range(2000):
+        mem = np.column_stack([rng.uniform(-8, 8, (k % 40, 2)), rng.uniform(0, 30, k % 40)])
+        cases.append((mem, np.array([*rng.uniform(-8, 8, 2), rng.uniform(-math.pi, math.pi)]),
+                      np.array([*rng.uniform(-8, 8, 2), math.pi * (1 - 2 * (k % 2)) if k % 7 == 0
+                                else rng.uniform(-math.pi, math.pi)])))
+    assert len(cases[0][0]) > 0                          # the room's memory holds echoes
+    for mem, odom, est in cases:
+        agent.monitor.memory, agent.estimate = mem, est
+        want = agent._at_estimate(agent.monitor._chair_points(odom))
+        got = echoes.odometry_to_world(mem, odom, est)
+        assert got.shape == want.shape and np.array_equal(got, want)

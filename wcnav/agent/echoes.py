@@ -251,3 +251,26 @@ def seen_through_numpy(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh,
         free = np.minimum(ranges[j], reach(sonar, np.minimum(off, sonar.half_angle), edge_range)) - margin
         out |= (off <= sonar.half_angle) & (rho < free)
     return out
+
+
+@numba.njit(cache=True)
+def _odometry_to_world(mem, ox, oy, c1, s1, x, y, c2, s2):
+    """Points (M, >= 2) kept in the odometry frame, in the world frame with the chair at the estimate:
+    p_chair = R(-theta_odom) (p - odom_xy), p_world = estimate_xy + R(theta_est) p_chair (the same
+    products and sums, in the same order, as the two numpy steps)."""
+    out = np.empty((mem.shape[0], 2))
+    for i in range(mem.shape[0]):
+        dx, dy = mem[i, 0] - ox, mem[i, 1] - oy
+        px, py = c1 * dx + s1 * dy, -s1 * dx + c1 * dy
+        out[i, 0] = x + c2 * px - s2 * py
+        out[i, 1] = y + s2 * px + c2 * py
+    return out
+
+
+def odometry_to_world(mem: np.ndarray, odom_pose, estimate) -> np.ndarray:
+    """:func:`_odometry_to_world` of a memory of echoes (the collision monitor's, kept in the odometry
+    frame), bit for bit the chair-frame step then the estimate's (tests/test_agent_kernels.py)."""
+    ox, oy, t1 = (float(v) for v in odom_pose)
+    x, y, t2 = (float(v) for v in estimate)
+    return _odometry_to_world(np.ascontiguousarray(mem, dtype=float), ox, oy, math.cos(t1), math.sin(t1), x, y,
+                              math.cos(t2), math.sin(t2))

@@ -363,6 +363,9 @@ class Navigator:
     def _seen(self) -> np.ndarray:
         """The collision monitor's remembered echoes (what the map does not know) in the world
         frame, placed with the estimate (the memory is kept in the odometry frame)."""
+        if echoes.FUSED:                          # both frames in one compiled pass, the same arithmetic
+            return echoes.odometry_to_world(self.monitor.memory, self.odometry.pose,   # type: ignore[union-attr]
+                                            self.estimate)
         return self._at_estimate(self.monitor._chair_points(self.odometry.pose))   # type: ignore[union-attr]
 
     def _at_estimate(self, p: np.ndarray) -> np.ndarray:
