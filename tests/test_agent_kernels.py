@@ -546,10 +546,11 @@ def test_culled_echo_is_the_echo(name, seed):
 
 def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
     """``echoes.odometry_to_world`` (the monitor's memory, kept in the odometry frame, placed at the
-    estimate in one compiled pass) against ``CollisionMonitor._chair_points`` then
-    ``Navigator._at_estimate``, with ``==``: a real clutter room's memory and 2000 random ones, poses
-    near +-pi included. Caught: the odometry's rotation transposed (R(theta) for R(-theta)); the
-    estimate's sine term's sign."""
+    estimate in one compiled pass) against ``CollisionMonitor._chair_points``'s numpy then
+    ``Navigator._at_estimate``, and the compiled ``_chair_points`` (``echoes.to_chair``) against its
+    numpy, with ``==``: a real clutter room's memory and 2000 random ones, poses near +-pi included.
+    Caught: the odometry's rotation transposed (R(theta) for R(-theta)); the estimate's sine term's
+    sign; the chair frame's lateral sign."""
     sc = load_scenario("clutter", {"generator.unknown_fraction": 0.333}, seed=104)
     env, agent = wcnav.load(sc, engine="kinematic", seed=104), wcnav.make_agent(sc, seed=104)
     ts = env.reset()
@@ -565,6 +566,13 @@ def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
     assert len(cases[0][0]) > 0                          # the room's memory holds echoes
     for mem, odom, est in cases:
         agent.monitor.memory, agent.estimate = mem, est
-        want = agent._at_estimate(agent.monitor._chair_points(odom))
+        echoes.FUSED = False
+        try:
+            chair = agent.monitor._chair_points(odom)
+            want = agent._at_estimate(chair)
+        finally:
+            echoes.FUSED = True
         got = echoes.odometry_to_world(mem, odom, est)
         assert got.shape == want.shape and np.array_equal(got, want)
+        got = agent.monitor._chair_points(odom)
+        assert got.shape == chair.shape and np.array_equal(got, chair)

@@ -253,6 +253,30 @@ def seen_through_numpy(sonar: geometry.Sonar, points: np.ndarray, ranges, fresh,
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _chair_xy(mx, my, ox, oy, c, s):
+    """A point (mx, my) of the odometry frame in the chair's frame, the chair at (ox, oy) heading
+    (c, s) = (cos, sin): R(-theta) (p - o), as ``CollisionMonitor._chair_points`` computes it."""
+    dx, dy = mx - ox, my - oy
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+@numba.njit(cache=True)
+def _to_chair(mem, ox, oy, c, s):
+    """:func:`_chair_xy` of every point (M, >= 2)."""
+    out = np.empty((mem.shape[0], 2))
+    for i in range(mem.shape[0]):
+        out[i, 0], out[i, 1] = _chair_xy(mem[i, 0], mem[i, 1], ox, oy, c, s)
+    return out
+
+
+def to_chair(mem: np.ndarray, odom_pose) -> np.ndarray:
+    """The memory's points (kept in the odometry frame) in the current chair frame (M, 2): bit for bit
+    ``CollisionMonitor._chair_points``'s numpy (tests/test_agent_kernels.py)."""
+    ox, oy, th = (float(v) for v in odom_pose)
+    return _to_chair(np.ascontiguousarray(mem, dtype=float), ox, oy, math.cos(th), math.sin(th))
+
+
 @numba.njit(cache=True)
 def _odometry_to_world(mem, ox, oy, c1, s1, x, y, c2, s2):
     """Points (M, >= 2) kept in the odometry frame, in the world frame with the chair at the estimate:
@@ -260,8 +284,7 @@ def _odometry_to_world(mem, ox, oy, c1, s1, x, y, c2, s2):
     products and sums, in the same order, as the two numpy steps)."""
     out = np.empty((mem.shape[0], 2))
     for i in range(mem.shape[0]):
-        dx, dy = mem[i, 0] - ox, mem[i, 1] - oy
-        px, py = c1 * dx + s1 * dy, -s1 * dx + c1 * dy
+        px, py = _chair_xy(mem[i, 0], mem[i, 1], ox, oy, c1, s1)
         out[i, 0] = x + c2 * px - s2 * py
         out[i, 1] = y + s2 * px + c2 * py
     return out

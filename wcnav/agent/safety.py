@@ -224,6 +224,8 @@ class CollisionMonitor:
 
     def _chair_points(self, odom_pose) -> np.ndarray:
         """The remembered echoes in the current chair frame (N, 2)."""
+        if echoes.FUSED:                           # compiled, the same arithmetic
+            return echoes.to_chair(self.memory, odom_pose)
         x, y, th = odom_pose
         c, s = math.cos(th), math.sin(th)
         dx, dy = self.memory[:, 0] - x, self.memory[:, 1] - y
