@@ -12,7 +12,7 @@ import pytest
 
 import wcnav
 from wcnav import geometry
-from wcnav.agent import echoes, perception, safety
+from wcnav.agent import echoes, particle_filter, perception, safety
 from wcnav.agent.kinematics import wrap
 from wcnav.agent.odometry import Odometry, motion
 from wcnav.config import load_scenario
@@ -462,7 +462,8 @@ def test_the_filters_shared_trig_is_numpys(name, seed, overrides):
     """The particle filter takes each particle's cos and sin once (its motion model, the cast, the
     estimate and the covariance share them, ParticleFilter._heading_trig): at every step of a
     closed loop (resampling included) they are np.cos / np.sin of the particles' headings, and the
-    estimate is the formula of before (w @ np.sin(th), w @ np.cos(th)), bit for bit. Caught (each
+    reference estimate (``particle_filter.FUSED`` off) is the formula of before (w @ np.sin(th),
+    w @ np.cos(th)), bit for bit; the fused one (round 7) within 1e-12 of it. Caught (each
     planted once): the trig not gathered with the particles at resampling; gathered without
     np.ascontiguousarray (its rows strided: BLAS sums a strided dot in another order, paper-fig5's
     heading 1 ulp off at step 13); the moved particles' trig taken before their heading is wrapped
@@ -477,7 +478,13 @@ def test_the_filters_shared_trig_is_numpys(name, seed, overrides):
         assert np.array_equal(pf._heading_trig(), _trig(p))
         w = pf.weights
         want = np.array([w @ p[:, 0], w @ p[:, 1], np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2]))])
-        assert np.array_equal(pf.estimate(w), want)
+        particle_filter.FUSED = False             # the reference estimate: the formula, bit for bit
+        try:
+            assert np.array_equal(pf.estimate(w), want)
+        finally:
+            particle_filter.FUSED = True
+        got = pf.estimate(w)                      # the fused one (round 7): within rounding
+        assert np.abs(got[:2] - want[:2]).max() <= 1e-12 and abs(wrap(got[2] - want[2])) <= 1e-12
         resampled += pf.resampled
         if ts.last():
             break
