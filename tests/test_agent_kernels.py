@@ -12,7 +12,7 @@ import pytest
 
 import wcnav
 from wcnav import geometry
-from wcnav.agent import echoes, perception, safety
+from wcnav.agent import echoes, particle_filter, perception, safety
 from wcnav.agent.kinematics import wrap
 from wcnav.agent.odometry import Odometry, motion
 from wcnav.config import load_scenario
@@ -462,7 +462,8 @@ def test_the_filters_shared_trig_is_numpys(name, seed, overrides):
     """The particle filter takes each particle's cos and sin once (its motion model, the cast, the
     estimate and the covariance share them, ParticleFilter._heading_trig): at every step of a
     closed loop (resampling included) they are np.cos / np.sin of the particles' headings, and the
-    estimate is the formula of before (w @ np.sin(th), w @ np.cos(th)), bit for bit. Caught (each
+    reference estimate (``particle_filter.FUSED`` off) is the formula of before (w @ np.sin(th),
+    w @ np.cos(th)), bit for bit; the fused one (round 7) within 1e-12 of it. Caught (each
     planted once): the trig not gathered with the particles at resampling; gathered without
     np.ascontiguousarray (its rows strided: BLAS sums a strided dot in another order, paper-fig5's
     heading 1 ulp off at step 13); the moved particles' trig taken before their heading is wrapped
@@ -477,7 +478,13 @@ def test_the_filters_shared_trig_is_numpys(name, seed, overrides):
         assert np.array_equal(pf._heading_trig(), _trig(p))
         w = pf.weights
         want = np.array([w @ p[:, 0], w @ p[:, 1], np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2]))])
-        assert np.array_equal(pf.estimate(w), want)
+        particle_filter.FUSED = False             # the reference estimate: the formula, bit for bit
+        try:
+            assert np.array_equal(pf.estimate(w), want)
+        finally:
+            particle_filter.FUSED = True
+        got = pf.estimate(w)                      # the fused one (round 7): within rounding
+        assert np.abs(got[:2] - want[:2]).max() <= 1e-12 and abs(wrap(got[2] - want[2])) <= 1e-12
         resampled += pf.resampled
         if ts.last():
             break
@@ -542,3 +549,37 @@ def test_culled_echo_is_the_echo(name, seed):
         cone.echo = None
         differ += int((np.abs(cone.read(world, poses, sensors=sensors) - want) > 1e-9).sum())
     assert differ > 0                                     # the echoes are not the plain cone's
+
+
+def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
+    """``echoes.odometry_to_world`` (the monitor's memory, kept in the odometry frame, placed at the
+    estimate in one compiled pass) against ``CollisionMonitor._chair_points``'s numpy then
+    ``Navigator._at_estimate``, and the compiled ``_chair_points`` (``echoes.to_chair``) against its
+    numpy, with ``==``: a real clutter room's memory and 2000 random ones, poses near +-pi included.
+    Caught: the odometry's rotation transposed (R(theta) for R(-theta)); the estimate's sine term's
+    sign; the chair frame's lateral sign."""
+    sc = load_scenario("clutter", {"generator.unknown_fraction": 0.333}, seed=104)
+    env, agent = wcnav.load(sc, engine="kinematic", seed=104), wcnav.make_agent(sc, seed=104)
+    ts = env.reset()
+    while len(agent.monitor.memory) < 10 and not ts.last():
+        ts = env.step(agent(ts))
+    rng = np.random.default_rng(5)
+    cases = [(agent.monitor.memory, agent.odometry.pose, agent.estimate)]
+    for k in range(2000):
+        mem = np.column_stack([rng.uniform(-8, 8, (k % 40, 2)), rng.uniform(0, 30, k % 40)])
+        cases.append((mem, np.array([*rng.uniform(-8, 8, 2), rng.uniform(-math.pi, math.pi)]),
+                      np.array([*rng.uniform(-8, 8, 2), math.pi * (1 - 2 * (k % 2)) if k % 7 == 0
+                                else rng.uniform(-math.pi, math.pi)])))
+    assert len(cases[0][0]) > 0                          # the room's memory holds echoes
+    for mem, odom, est in cases:
+        agent.monitor.memory, agent.estimate = mem, est
+        echoes.FUSED = False
+        try:
+            chair = agent.monitor._chair_points(odom)
+            want = agent._at_estimate(chair)
+        finally:
+            echoes.FUSED = True
+        got = echoes.odometry_to_world(mem, odom, est)
+        assert got.shape == want.shape and np.array_equal(got, want)
+        got = agent.monitor._chair_points(odom)
+        assert got.shape == chair.shape and np.array_equal(got, chair)
