@@ -24,7 +24,23 @@ ROOT = Path(__file__).resolve().parent.parent
 NO_TEST = "no test calls the mutated code"
 
 
+def keep_niceness() -> None:
+    """Give this process's scheduler group its niceness. Cosmic Ray starts each test run in a new
+    session, and on Linux with autogroup scheduling a new session is a new group at nice 0 whose
+    members' own nice values weigh only against each other: ``nice -n 19 python -m mutation`` then
+    took a full share of the CPU beside other jobs (measured: 3.97 s of CPU in 6 s beside CI and a
+    suite, 0.28 s with the group's nice set). Only a session leader sets it (the group is its own)."""
+    n = os.nice(0)
+    group = Path("/proc/self/autogroup")
+    if n > 0 and group.exists() and os.getsid(0) == os.getpid():
+        try:
+            group.write_text(str(n))
+        except OSError:
+            pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    keep_niceness()
     ap = argparse.ArgumentParser(prog="python -m mutation.runtest")
     ap.add_argument("key")
     ap.add_argument("--map", help="write the call map here (runs the whole selection)")

@@ -108,3 +108,23 @@ def test_modules_with_numba_kernels_are_never_mapped():
     """The trace hook cannot see a compiled kernel's lines: a map would call its mutants unrun."""
     assert not _mappable(MODULES["geometry"]) and not _mappable(MODULES["kinematics"])
     assert _mappable(MODULES["arbiter"]) and _mappable(MODULES["agent_api"])
+
+
+def test_a_test_run_in_its_own_session_keeps_the_audits_niceness():
+    """A mutant's test run, started (as Cosmic Ray starts it) in a new session at nice 7, sets its
+    scheduler group to nice 7: with Linux's autogroup a new session is a group at nice 0 and the
+    process's own nice would not yield the CPU to other jobs. Bug caught: ``keep_niceness`` not
+    writing the group (the child reads ``nice 0``)."""
+    import pytest
+    if not Path("/proc/self/autogroup").exists():
+        pytest.skip("no autogroup scheduling on this kernel")
+    probe = subprocess.run([sys.executable, "-c", "open('/proc/self/autogroup', 'w').write('7')"],
+                           capture_output=True, start_new_session=True, preexec_fn=lambda: os.nice(7))
+    if probe.returncode != 0:
+        pytest.skip("this user may not set its scheduler group's nice value")
+    code = ("import sys; sys.path.append(sys.argv[1]); from mutation.runtest import keep_niceness; "
+            "keep_niceness(); print(open('/proc/self/autogroup').read().split()[-1])")
+    out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).resolve().parent.parent)],
+                         capture_output=True, text=True, check=True, start_new_session=True,
+                         preexec_fn=lambda: os.nice(7)).stdout.split()
+    assert out == ["7"]
