@@ -282,8 +282,8 @@ def _update_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_ra
 
 @numba.njit(cache=True)
 def _moments(p, w, cs):
-    """The weighted mean (x, y, circular theta) and :meth:`ParticleFilter.covariance` in one call
-    (:func:`_covariance`'s passes; the estimate's means are the covariance's)."""
+    """The weighted mean (x, y, circular theta) and :meth:`ParticleFilter.covariance` in one call: one
+    pass for the means, one for the sums about them (the estimate's means are the covariance's)."""
     mx = my = ms = mc = 0.0
     for i in range(p.shape[0]):
         mx += w[i] * p[i, 0]
@@ -308,8 +308,8 @@ def _moments(p, w, cs):
 
 @numba.njit(cache=True)
 def _covariance(p, w, cs):
-    """:meth:`ParticleFilter.covariance` in one compiled pass for the means, one for the sums;
-    ``cs`` the cosines and sines of the headings (:func:`~wcnav.agent.odometry.heading_trig`)."""
+    """:meth:`ParticleFilter.covariance` alone (:func:`_moments`' second result); ``cs`` the cosines
+    and sines of the headings (:func:`~wcnav.agent.odometry.heading_trig`)."""
     return _moments(p, w, cs)[1]
 
 
