@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numba
 import numpy as np
 
 from wcnav.agent.protocol import Telemetry
@@ -85,12 +86,27 @@ SHAPES: dict[str, tuple[Any, ...]] = {"estimate": (3,), "estimate_cov": (3, 3), 
 TRACKS = frozenset({"estimate", "estimate_cov", "odometry"})
 
 
+@numba.njit(cache=True)
+def _finite(a) -> bool:
+    """``np.isfinite(a).all()`` in one compiled pass (stops at the first NaN or inf)."""
+    for v in a.flat:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+COMPILED_FINITE = True      # the usual case's finiteness by _finite (False: numpy's sum, the reference)
+_NATIVE_FLOATS = (np.dtype(np.float64), np.dtype(np.float32))     # the dtypes _finite takes
+
+
 def _array(name: str, value: object, shape: tuple, step: int, n: dict) -> None:
     if type(value) is np.ndarray and value.dtype.kind == "f" and value.ndim == len(shape):   # the usual case
         ok = True
         for got, want in zip(value.shape, shape):
             ok = ok and (n.setdefault("N", got) == got if want == "N" else want is None or got == want)
-        if ok and math.isfinite(value.sum()):     # a NaN or inf makes the sum non-finite (exact check below)
+        # a NaN or inf makes the sum non-finite (then the exact check below decides)
+        if ok and (_finite(value) if COMPILED_FINITE and value.dtype in _NATIVE_FLOATS
+                   else math.isfinite(value.sum())):
             return
     field = f"telemetry.{name}"
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):

@@ -26,6 +26,7 @@ same messages.
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import json
 import platform
 import time
@@ -74,7 +75,9 @@ class _InProcess(Writer):
         pass
 
 
+@functools.cache
 def _version(dist: str) -> str:
+    """An installed distribution's version (read once per process: 1-2 ms each, from its metadata)."""
     try:
         return _im.version(dist)
     except _im.PackageNotFoundError:

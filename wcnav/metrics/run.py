@@ -64,15 +64,16 @@ class Trace:
         self.estimate.append(_NAN3 if tel.estimate is None else tuple(tel.estimate))
         self.cov.append(_NAN33 if tel.estimate_cov is None else np.asarray(tel.estimate_cov, float))
         self.mode.append(tel.mode or "")
-        self.ranges.append(tuple(float(r) for r in ranges))
+        self.ranges.append(tuple(np.asarray(ranges, float).tolist()))       # Python floats, as float() gives
         self.speed.append(gt.v)
         self.omega.append(gt.omega)
         self.clearance.append(gt.clearance)
         self.slip.append(gt.max_wheel_slip)
         self.safety.append(tel.scalars.get("safety_scale", math.nan))
-        self.action.append((math.nan, math.nan) if action is None else tuple(float(a) for a in action))
+        self.action.append((math.nan, math.nan) if action is None else tuple(np.asarray(action, float).tolist()))
         loads = (gt.caster_load, gt.anti_tip_load, gt.side_load)
-        self.loads.append(tuple(math.nan if v is None else float(v) for v in loads))
+        self.loads.append(_NAN3 if loads == (None, None, None) else
+                          tuple(math.nan if v is None else float(v) for v in loads))
         self.arrived.append(bool(tel.arrived))
         self.given |= tel.given()
         if gt.people:

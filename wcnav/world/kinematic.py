@@ -118,6 +118,7 @@ class KinematicWorld(dm_env.Environment):
         c, e = scenario.chair, scenario.chair.errors
         self.true_radius = np.array([c.wheel_radius * e.left_radius_scale,
                                      c.wheel_radius * e.right_radius_scale])
+        self._true_radius = tuple(self.true_radius.tolist())
         self.true_track = c.track * e.track_scale
         self.period = scenario.agent.control_period
         self.n_sub = max(1, int(round(self.period / scenario.kinematic_substep)))
@@ -163,7 +164,9 @@ class KinematicWorld(dm_env.Environment):
         if self._reset_next:
             return self.reset()
         w = self.scenario.chair.max_wheel_speed
-        omega = np.clip(np.asarray(action, dtype=float).reshape(2), -w, w)
+        omega = np.array(action, dtype=float).reshape(2)
+        if not (-w <= omega[0] <= w and -w <= omega[1] <= w):      # (np.clip of values within: the same)
+            omega = np.clip(omega, -w, w)
         slip_std = self.scenario.chair.errors.wheel_slip_std
         slips = self._rng.standard_normal((self.n_sub, 2)) * slip_std if slip_std > 0 else self._no_slip
         pose = np.array(self._pose, dtype=float)
@@ -187,8 +190,8 @@ class KinematicWorld(dm_env.Environment):
         self._t = self._steps * self.period
         obs = self._observe()
         reward = 1.0 if ending.inside_target(pose[0], pose[1], self.scenario.target) else 0.0
-        v = omega * self.true_radius
-        settled = self._settling.update(self._t, (v[0] + v[1]) / 2, (v[1] - v[0]) / self.true_track)
+        v0, v1 = self._rim_speeds(omega)
+        settled = self._settling.update(self._t, (v0 + v1) / 2, (v1 - v0) / self.true_track)
         if (self._truth[CONTACT] or self._people_contact) and self.scenario.episode.end_on_collision:
             self._reason, self._reset_next = "collision", True
             return dm_env.termination(reward, obs)
@@ -273,14 +276,20 @@ class KinematicWorld(dm_env.Environment):
             time=np.float64(self._t),
         )
 
+    def _rim_speeds(self, omega: np.ndarray) -> tuple[float, float]:
+        """[left, right] true rim speeds (m/s) of the wheel speeds ``omega``: ``omega * true_radius``
+        as Python floats (the same products)."""
+        (o0, o1), (r0, r1) = omega.tolist(), self._true_radius
+        return o0 * r0, o1 * r1
+
     # -- what only the evaluator sees
     def ground_truth(self) -> GroundTruth:
         """True pose and velocities, contacts and clearance (never shown to the agent)."""
         x, y, th = self._pose
         t = self._truth
-        v = self._wheel_speed * self.true_radius
-        return GroundTruth(x=float(x), y=float(y), theta=float(th), v=float((v[0] + v[1]) / 2),
-                           omega=float((v[1] - v[0]) / self.true_track), in_contact=bool(t[CONTACT]),
+        v0, v1 = self._rim_speeds(self._wheel_speed)
+        return GroundTruth(x=float(x), y=float(y), theta=float(th), v=(v0 + v1) / 2,
+                           omega=(v1 - v0) / self.true_track, in_contact=bool(t[CONTACT]),
                            collisions=int(t[COLLISIONS]), clearance=float(t[CLEARANCE]),
                            min_clearance=float(t[MIN_CLEARANCE]), max_wheel_slip=float(t[MAX_SLIP]),
                            termination=self._reason, time=float(self._t),

@@ -308,6 +308,9 @@ class Physics(mujoco.Physics):
         self._obstacle_ids = [int(g) for g in self._obstacles]
         self._gaps = np.empty(len(self._obstacles))
         self._fromtos = np.empty((len(self._obstacles), 6))       # mj_geomDistance's segments, one row each
+        n, k = len(s.layout), len(self._obstacles)                  # cone_view(ids=...)'s arrays
+        self._firing_view = (np.empty((n, k)), np.empty((n, k)), np.empty((n, k, 2)), np.empty((n, 2, EDGE_COLS)),
+                             np.empty((n, 2)))
         self.multipath = scenario.sensors.ultrasonic.multipath_rate > 0.0
         self._sonar_sites = np.array([[name(mj.mjtObj.mjOBJ_SITE, arena.sonar_site_name(i, k))
                                        for k in range(s.rays_per_cone)] for i in range(len(s.layout))])
@@ -486,22 +489,28 @@ class Physics(mujoco.Physics):
             out[i] = _nearest(dist, self.max_range)
         return out
 
-    def cone_view(self, sensors: np.ndarray | None = None) -> geometry.ConeView:
+    def cone_view(self, sensors: np.ndarray | None = None, ids: np.ndarray | None = None) -> geometry.ConeView:
         """The parts of every sensor's exact cone (:class:`wcnav.geometry.ConeView`) from MuJoCo's
         geometry: nearest points by ``mj_geomDistance`` from the sensor's probe sphere (3-D; the
         sector test in the sensor's plane), edge rays by ``mj_multiRay`` with their normals, the
         second leg of a specular bounce by ``mj_ray``. Shapes are the scenario's obstacles, in order.
-        With a boolean ``sensors`` mask only those sensors' rows are computed (the others see nothing)."""
+        With a boolean ``sensors`` mask only those sensors' rows are computed (the others see nothing).
+        With the sensors' indices ``ids`` instead (a firing's view, read at once), the same view in
+        arrays this Physics keeps: valid until the next call with ``ids``."""
         m, d = self.model.ptr, self.data.ptr
-        n, k = len(self._probe), len(self._obstacles)
-        near, off, pt, edge = np.empty((n, k)), np.empty((n, k)), np.empty((n, k, 2)), np.empty((n, 2, EDGE_COLS))
-        origin = np.empty((n, 2))
+        if ids is None:
+            n, k = len(self._probe), len(self._obstacles)
+            near, off, pt, edge = np.empty((n, k)), np.empty((n, k)), np.empty((n, k, 2)), np.empty((n, 2, EDGE_COLS))
+            origin = np.empty((n, 2))
+            which = self._all_sensors if sensors is None else np.flatnonzero(sensors)
+        else:
+            near, off, pt, edge, origin = self._firing_view
+            which = ids
         R = d.xmat[self._base].reshape(3, 3)
         heading = math.atan2(R[1, 0], R[0, 0])
         vec, dist, gid, nrm = self._edge_vec, self._edge_dist, self._edge_geom, self._edge_normal
         frames = self._sensor_frames @ R.T                 # per sensor: axis, lateral, +alpha, -alpha edges
         gaps, rows = self._gaps, self._fromtos
-        which = self._all_sensors if sensors is None else np.flatnonzero(sensors)
         if COMPILED_CONE:        # blank view, origins and the loop in one call
             _cone_view(*mjc.addresses(m, d), which, self._probe, self._obstacles, d.geom_xpos, frames, self._tan_half,
                        self.max_range, arena.PROBE_RADIUS, _GEOMGROUP, self._shape_of_geom, gaps, rows, vec, dist,
@@ -635,7 +644,10 @@ class Navigate(base.Task):
 
     def before_step(self, action, physics: Physics):
         w = self.scenario.chair.max_wheel_speed
-        physics.set_control(np.clip(np.asarray(action, dtype=float).reshape(2), -w, w))
+        a = np.asarray(action, dtype=float).reshape(2)
+        if not (-w <= a[0] <= w and -w <= a[1] <= w):      # (np.clip of values within: the same)
+            a = np.clip(a, -w, w)
+        physics.set_control(a)                             # (copied into MuJoCo's ctrl)
         self._truth[MAX_SLIP] = 0.0
         self._touched = False
 
@@ -670,12 +682,14 @@ class Navigate(base.Task):
         contact = need and physics.chair_obstacle_contacts() > 0
         if self.crowd is not None:
             self._people_substep(physics)
-        if self._ultrasonic is not None and self._n_phys * self._dt >= self._next_fire - 1e-6:
-            t0, t1 = (self._n_phys - 1) * self._dt, self._n_phys * self._dt
-            fired = self._ultrasonic.schedule.fired(t0, t1)
-            if fired.any():
-                self._ultrasonic.fire(physics.cone_view(fired), fired, t1, self.random)
-            self._next_fire = self._ultrasonic.schedule.next_after(t1)
+        n = int(self._count[0])
+        if self._ultrasonic is not None and n * self._dt >= self._next_fire - 1e-6:
+            t0, t1 = (n - 1) * self._dt, n * self._dt
+            schedule = self._ultrasonic.schedule
+            ids = np.flatnonzero(schedule.fired(t0, t1))
+            if len(ids):                 # the firing's view in the Physics's own arrays, read at once
+                self._ultrasonic.fire(physics.cone_view(ids=ids), ids, t1, self.random)
+            self._next_fire = schedule.next_after(t1)
         if contact and not self._contact:
             self._collisions += 1
         self._contact = contact

@@ -42,10 +42,32 @@ def noisy_ranges(true: np.ndarray, rng: np.random.Generator, std: float, max_ran
     """Echoes get Gaussian noise, clipped to [0, max_range]; no echo reads ``max_range``.
 
     One normal draw per sensor every time, echo or not, so the random stream does not depend
-    on what the sensors see."""
-    noise = rng.standard_normal(true.shape) * std
+    on what the sensors see. After the draws, compiled (:func:`_noisy`; ``COMPILED_NOISE``)."""
+    z = rng.standard_normal(true.shape)
+    if COMPILED_NOISE and type(true) is np.ndarray and true.dtype == np.float64 and true.ndim == 1:
+        out = np.empty(true.shape[0])
+        _noisy(true, z, float(std), float(max_range), out)
+        return out
+    noise = z * std
     echo = true < max_range
     return np.where(echo, np.clip(true + noise, 0.0, max_range), max_range)
+
+
+COMPILED_NOISE = True       # noisy_ranges after its draws by _noisy (False: numpy, the reference)
+
+
+@numba.njit(cache=True)
+def _noisy(true, z, std, max_range, out):
+    """:func:`noisy_ranges`' numpy after the draws ``z``, element by element with numpy's
+    operations: ``z * std`` added, then clipped as ``np.clip`` does (a bound replaces only a value
+    beyond it: NaN and -0.0 are kept, as numpy keeps them)."""
+    for i in range(true.shape[0]):
+        if true[i] < max_range:
+            x = true[i] + z[i] * std
+            x = 0.0 if x < 0.0 else x
+            out[i] = max_range if x > max_range else x
+        else:
+            out[i] = max_range
 
 
 
@@ -258,9 +280,10 @@ class UltrasonicSonar:
         return r, point
 
     def fire(self, view: ConeView, fired: np.ndarray, t: float, rng: np.random.Generator) -> None:
-        """The sensors of ``fired`` take a reading at time ``t`` from ``view`` (all at once: they
-        can hear each other). Draws ``DRAWS`` uniforms and one normal per fired sensor, always."""
-        ids = np.flatnonzero(fired)
+        """The sensors of ``fired`` (a boolean per sensor, or their indices in increasing order)
+        take a reading at time ``t`` from ``view`` (all at once: they can hear each other). Draws
+        ``DRAWS`` uniforms and one normal per fired sensor, always."""
+        ids = np.flatnonzero(fired) if fired.dtype == np.bool_ else fired
         if len(ids) == 0:
             return
         c = self.cfg
