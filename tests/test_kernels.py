@@ -289,7 +289,10 @@ def test_compiled_substeps_are_the_python_loop():
 def test_compiled_cone_view_is_the_python_loop():
     """Caught: the edge rays' directions taken in the other order; the sensor mask ignored (every
     sensor computed); a shape's gap written to the row of the one before; in the one-call view
-    (``_cone_view``), the origins' y taken from x, and the view left unblanked."""
+    (``_cone_view``), the origins' y taken from x, and the view left unblanked. Also a firing's
+    view (``cone_view(ids=...)``, in arrays the Physics keeps and reuses) against the fresh one,
+    compiled and in Python: caught, the kept arrays not blanked between firings (a sensor fired
+    before still seen) and the origins written only for the fired sensors."""
     import wcnav
     from wcnav.world import physics
     for name, ov in (("clutter", {}), ("hallway", {"sensors.ultrasonic.multipath_rate": 0.5})):
@@ -309,6 +312,11 @@ def test_compiled_cone_view_is_the_python_loop():
                 for compiled in (True, False):
                     physics.COMPILED_CONE = compiled
                     views.append(ph.cone_view(mask))
+                    ids = np.flatnonzero(np.ones(len(sc.sensors.layout), bool) if mask is None else mask)
+                    if len(ids):           # (its arrays are rewritten by the next call: compared now)
+                        kept = ph.cone_view(ids=ids)
+                        for f in ("near", "near_off", "near_pt", "edge", "origin", "axis"):
+                            assert np.array_equal(getattr(views[-1], f), getattr(kept, f), equal_nan=True), f
                 for f in ("near", "near_off", "near_pt", "edge", "origin", "axis"):
                     assert np.array_equal(getattr(views[0], f), getattr(views[1], f), equal_nan=True), f
                 seen += int(np.isfinite(views[0].near).sum() + np.isfinite(views[0].edge[..., 0]).sum())

@@ -13,7 +13,7 @@ from hypothesis.extra import numpy as hnp
 
 from wcnav.agent import fault
 from wcnav.config import load_scenario
-from wcnav.world import mjc, sensors
+from wcnav.world import sensors
 
 _FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
@@ -97,38 +97,6 @@ def test_the_compiled_noise_handles_the_edges_as_numpy():
                 assert np.array_equal(np.signbit(outs[0]), np.signbit(outs[1])), (seed, std)
     finally:
         sensors.COMPILED_NOISE = True
-
-
-@pytest.mark.skipif(not mjc.AVAILABLE, reason="no libmujoco found")
-def test_a_firing_view_in_the_physics_arrays_is_the_fresh_view():
-    """``Physics.cone_view(ids=...)`` (a firing's view, in arrays the Physics keeps and reuses) is
-    the freshly allocated ``cone_view(mask)`` of the same sensors, to the bit, after views of other
-    sensors were written into the same arrays. Caught: the kept arrays not blanked between firings
-    (a sensor fired before still seen), and the origins written only for the fired sensors."""
-    import wcnav
-    for name, ov in (("clutter", {}), ("hallway", {"sensors.ultrasonic.multipath_rate": 0.5})):
-        sc = load_scenario(name, ov, seed=2)
-        env = wcnav.load(sc, engine="physics", seed=2)
-        env.reset()
-        ph = env.physics
-        rng = np.random.default_rng(9)
-        n = len(sc.sensors.layout)
-        seen = 0
-        for k in range(80):
-            ph.set_chair_pose([sc.start.x + rng.uniform(-1, 4), sc.start.y + rng.uniform(-1.5, 1.5),
-                               rng.uniform(-3, 3)])
-            ph.forward()
-            ids = np.flatnonzero(rng.random(n) < 0.5) if k % 4 else np.array([k % n])
-            if len(ids) == 0:
-                continue
-            mask = np.zeros(n, bool)
-            mask[ids] = True
-            want = ph.cone_view(mask)
-            got = ph.cone_view(ids=ids)
-            for f in ("near", "near_off", "near_pt", "edge", "origin", "axis"):
-                assert np.array_equal(getattr(got, f), getattr(want, f), equal_nan=True), (name, k, f)
-            seen += int(np.isfinite(want.near).sum())
-        assert seen > 20                                  # the cones saw things
 
 
 _ACTIONS = st.lists(st.one_of(st.floats(-20.0, 20.0), st.sampled_from([0.0, -0.0, math.nan, math.inf, -math.inf])),
