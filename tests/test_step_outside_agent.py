@@ -44,7 +44,8 @@ def test_a_non_finite_telemetry_value_is_a_fault_at_any_position():
             fault.COMPILED_FINITE = compiled
             fault.check_telemetry(Telemetry(**good), 1, None)
             huge = {**good, "particles": np.full((50, 3), 1e308)}
-            fault.check_telemetry(Telemetry(**huge), 1, None)
+            with np.errstate(over="ignore"):                # (the reference's sum overflows)
+                fault.check_telemetry(Telemetry(**huge), 1, None)
             for name, value in good.items():
                 for bad in (math.nan, math.inf, -math.inf):
                     for where in (0, -1):
