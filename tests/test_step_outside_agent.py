@@ -93,7 +93,8 @@ def test_the_compiled_noise_handles_the_edges_as_numpy():
                 outs = []
                 for compiled in (True, False):
                     sensors.COMPILED_NOISE = compiled
-                    outs.append(sensors.noisy_ranges(true, np.random.default_rng(seed), std, 3.0))
+                    with np.errstate(invalid="ignore"):    # (-inf + inf in the reference)
+                        outs.append(sensors.noisy_ranges(true, np.random.default_rng(seed), std, 3.0))
                 assert np.array_equal(outs[0], outs[1], equal_nan=True), (seed, std)
                 assert np.array_equal(np.signbit(outs[0]), np.signbit(outs[1])), (seed, std)
     finally:
@@ -130,7 +131,8 @@ def test_both_worlds_command_the_clipped_action(worlds, action):
     assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
     kin = envs["kinematic"]
     kin._reset_next = False
-    kin.step(list(action))
+    with np.errstate(invalid="ignore"):          # (a NaN or inf command's encoder ticks)
+        kin.step(list(action))
     got = kin._wheel_speed
     assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
     kin.reset()
