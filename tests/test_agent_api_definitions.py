@@ -236,3 +236,74 @@ def test_a_distribution_with_malformed_entry_points_is_skipped_not_fatal(tmp_pat
     monkeypatch.syspath_prepend(str(tmp_path))
     assert registry.names()["api-good"] == "agent_fixtures:blind"
     assert registry.info("paper").source == "shipped"
+
+
+def test_a_bad_params_value_gets_the_models_message_and_only_an_extra_key_is_unknown():
+    """validate_params: pydantic's own message for every error but ``extra_forbidden``, whose types
+    sort on both sides of it (``bool_parsing`` before, ``missing`` after). Kills ``err["type"] ==
+    "extra_forbidden"`` -> ``<=`` / ``>=`` / ``<`` / ``>`` (registry.py, validate_params)."""
+    from agent_fixtures import ScriptParams
+    with pytest.raises(registry.AgentError, match=r"^agent.params.declare: Input should be a valid boolean"):
+        registry.validate_params(ScriptParams, _spec("agent_fixtures:scripted", {"distance": 1.0, "declare": "maybe"}))
+    with pytest.raises(registry.AgentError, match=r"^agent.params.distance: Field required \(agent "):
+        registry.validate_params(ScriptParams, _spec("agent_fixtures:scripted"))
+    with pytest.raises(registry.AgentError, match=r"^agent.params.x: unknown key \(agent "):
+        registry.validate_params(ScriptParams, _spec("agent_fixtures:scripted", {"distance": 1.0, "x": 1}))
+
+
+def test_a_module_factorys_version_is_its_distributions_by_record(tmp_path, monkeypatch):
+    """_dist_version: a distribution without top_level.txt owns the top-level names of its RECORD's
+    paths — a package directory and a single ``.py`` module — and an unrelated distribution whose
+    RECORD cannot be read (a row of four fields: importlib.metadata raises TypeError) is skipped.
+    Kills ``f.parts[0]`` -> ``f.parts[1]`` / ``[-1]`` and ``except Exception`` replaced by another
+    exception type (registry.py, _dist_version)."""
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    good.mkdir()
+    bad.mkdir()
+    installed(good, "wcnav-api-rec", version="4.5.6",
+              record="wcnav_api_rec_pkg/__init__.py,,\nwcnav_api_rec_single.py,,\n")
+    installed(bad, "wcnav-api-broken-record", record="x.py,sha256=abc,3,an extra field\n")
+    monkeypatch.syspath_prepend(str(good))
+    monkeypatch.syspath_prepend(str(bad))                # searched first
+    from importlib import metadata
+    with pytest.raises(TypeError):                       # the premise: its RECORD does raise
+        _ = metadata.distribution("wcnav-api-broken-record").files
+    assert registry.info("wcnav_api_rec_pkg.sub:f").version == "4.5.6"
+    assert registry.info("wcnav_api_rec_single:f").version == "4.5.6"
+    assert registry.info("wcnav_api_rec_none:f").version == "unknown"
+
+
+def test_only_an_entry_point_kind_is_named_with_its_entry_point(tmp_path, monkeypatch):
+    """_named: a failing import of an entry point's module names the entry point; of a
+    ``module:factory`` kind, the kind alone. Kills ``where.source == "entry point"`` -> ``!=``."""
+    installed(tmp_path, "wcnav-api-missing", "[wcnav.agents]\napi-missing = wcnav_api_no_such_mod:f\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(registry.AgentError) as e:
+        registry.factory("api-missing")
+    assert str(e.value).startswith("agent.kind: 'api-missing' (entry point wcnav_api_no_such_mod:f): cannot import")
+    with pytest.raises(registry.AgentError) as e:
+        registry.factory("wcnav_api_no_such_mod:f")
+    message = str(e.value)
+    assert message.startswith("agent.kind: 'wcnav_api_no_such_mod:f': cannot import") and "entry point" not in message
+
+
+@pytest.mark.parametrize("body, text", [("raise ValueError('boom')", "raised ValueError: boom"),
+                                        ("raise SystemExit(3)", "raised SystemExit(3)")])
+def test_a_module_that_raises_while_imported_is_the_agents_fault(tmp_path, monkeypatch, body, text):
+    """factory(): whatever a user's module raises at import — SystemExit too — is an agent_crashed
+    AgentFault saying what was raised. Kills ``isinstance(e, SystemExit)`` -> ``not isinstance``
+    (the other branch: SystemExit's text as an exception's, and ``e.code`` of a ValueError)."""
+    (tmp_path / "wcnav_api_import_raises.py").write_text(body + "\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "wcnav_api_import_raises", raising=False)
+    with pytest.raises(AgentFault) as e:
+        registry.factory("wcnav_api_import_raises:f")
+    assert e.value.stop == AGENT_CRASHED and e.value.value == text
+    assert e.value.field == "import of wcnav_api_import_raises"
+
+
+def test_build_without_a_seed_is_seed_0():
+    """build(spec)'s default seed is 0 (its signature, ``build(spec, seed=0)``). Kills the default
+    0 -> 1."""
+    assert registry.build(_spec("paper")).seed == 0
+    assert registry.build(_spec("paper-ekf")).seed == 0
