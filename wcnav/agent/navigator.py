@@ -118,6 +118,7 @@ class Navigator:
         self._align = False
         self._leaving: doors.Door | None = None
         self._replanned_at = -math.inf
+        self._kept_at = -math.inf                 # when the route was last blocked with no other way (kept)
         self._anchor: tuple[float, np.ndarray] | None = None
         self._updated_at: Array | None = None     # odometry pose of the last sonar update (update_min)
         self._yield_since: float | None = None    # the chair stands in its lane since (lane.yield_time)
@@ -389,7 +390,7 @@ class Navigator:
             return
         recent = self._seen()
         seen = recent if self.sightings is None else np.concatenate([recent, self.sightings.xy])
-        if not len(seen):
+        if not len(seen) and not self.cfg.replan_unseen:
             return
         ahead = [self.estimate[:2]] + [g for g in self.goals[self.goal_index:]]
         pts, left = [], self.cfg.replan_horizon
@@ -402,7 +403,8 @@ class Navigator:
                 break
         way = np.concatenate(pts)
         near = self.half_width + self.cfg.safety.margin          # the way ahead would touch it
-        d = np.min(np.hypot(way[:, None, 0] - seen[None, :, 0], way[:, None, 1] - seen[None, :, 1]), axis=0)
+        d = (np.min(np.hypot(way[:, None, 0] - seen[None, :, 0], way[:, None, 1] - seen[None, :, 1]), axis=0)
+             if len(seen) else np.zeros(0))
         here = self.odometry.pose[:2]
         if self._anchor is None or float(np.hypot(*(here - self._anchor[1]))) > self.cfg.replan_progress:
             self._anchor = (t, here.copy())
@@ -426,6 +428,7 @@ class Navigator:
                 break
         if not leg:
             self.events.append("route: blocked by what the map does not know, no other way; kept")
+            self._kept_at = t
             return
         goals = self._door_goals(leg) if self.doors or (self.cfg.safety.enabled and self.cfg.doors.enabled) else leg
         self.goals, self.goal_index = [np.array(w, dtype=float) for w in goals], 0
@@ -731,6 +734,11 @@ class Navigator:
             w *= lim / peak
         self.wheels = w * self.radius
         self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+        slow = self.cfg.safety.blocked_speed
+        if slow > 0.0 and self._t - self._kept_at < self.cfg.replan_period and abs(self.u) > slow:
+            w *= slow / abs(self.u)                # safety.blocked_speed: the route is blocked, no other way
+            self.wheels = w * self.radius
+            self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
         if self.arbiter is not None and prefer_turn is not None:
             u, r = self.arbiter.command(self.u, self.r, self._t, self._pivot_free)   # a turn against the held side
             if (u, r) == (self.u, 0.0) and self.r != 0.0 and self._free_way():

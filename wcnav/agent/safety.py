@@ -18,7 +18,9 @@ knows:
   person walking at the chair is met where it will be, not where it was seen.
 
 A sample of the sweep is a hit when its distance to an obstacle falls below ``margin`` (and, if
-the chair is already that close, when it gets closer still: moving away is always allowed). When
+the chair is already that close, when it gets closer still: moving away is always allowed; with
+``wall_band`` > 0, an option, a map sample inside the margin also has to come ``wall_band`` closer
+than where the chair entered the margin: a hysteresis against the estimate's jitter). When
 the (inflated) footprint already overlaps the known map at the estimate — the estimate is wrong by
 at least that much, and the clearance would be 0 along every sweep — the largest footprint clear
 there (the nominal, then shrunk by ``SHRINK``) measures "closer" instead (issue 31). With
@@ -178,6 +180,8 @@ class CollisionMonitor:
         self.escape: float | str = 0.0          # the escape under way: +-1 (a turn), "reverse", 0 (none)
         self.reverse_from: tuple[float, float] | None = None   # odometry position where the backing up began
         self.pivot_from: float | None = None    # odometry heading where the turn that ends a backing up began
+        self.wall_entry: float | None = None    # wall_band: the map clearance when the chair came within the margin
+        self.floor = math.inf                   # wall_band: a map sample is a hit only below this (this check's)
         if self.tracker is not None:
             self.tracker.reset()
         self.movers = (_NO_POINTS, _NO_POINTS)  # the moving tracks' positions, velocities (chair frame)
@@ -258,7 +262,7 @@ class CollisionMonitor:
                                          float(est[2]), self.rect, float(inflation), _SHRINK,
                                           bool(len(self.map.rects) or len(self.map.circles)), self.map.rects,
                                           self.map.rect_polygons, self.map.circles, pts, float(cfg.margin),
-                                          float(cfg.epsilon)))
+                                          float(cfg.epsilon), float(self.floor), cfg.wall_band > 0.0))
         tau = np.linspace(0.0, horizon, n + 1)
         rel = arc(u, r, tau)
         hit = np.zeros(len(tau), bool)
@@ -266,7 +270,7 @@ class CollisionMonitor:
 
         if len(self.map.rects) or len(self.map.circles):
             d = self.map_clearances(compose(np.asarray(estimate, float), rel), inflation)
-            map_hit = (d < cfg.margin) & (d < d[0] - cfg.epsilon)
+            map_hit = (d < cfg.margin) & (d < d[0] - cfg.epsilon) & (d < self.floor)
             hit |= map_hit
             inside |= map_hit & (d[0] < cfg.margin)
 
@@ -319,6 +323,8 @@ class CollisionMonitor:
         if u == 0.0 and r == 0.0:
             return Decision(0.0, 0.0, 1.0, math.inf, "pass")
         infl = self.inflation(position_std, heading_std)
+        if cfg.wall_band > 0.0:
+            self._band(estimate, infl)
         t_c = self.time_to_collision(u, r, cfg.horizon, estimate, odom_pose, infl)
         turn_time = cfg.turn_angle / cfg.turn_rate
         if self.pivot_from is not None:
@@ -365,6 +371,24 @@ class CollisionMonitor:
         if after_reverse:                                 # backed up as far as it may, and no turn is free
             return Decision(u, r, 1.0, t_c, "pass")
         return Decision(0.0, 0.0, 0.0, t_c, "stop")
+
+    def _band(self, estimate, inflation: float) -> None:
+        """``wall_band``, a hysteresis on the clearance to the known map: the clearance at the estimate
+        when the chair came within the margin is kept until it is out of the margin again, and while it
+        is kept a map sample is a hit only below it less ``wall_band`` (besides the rule's "closer
+        still by ``epsilon``"). Driving along a wall inside the margin, the "closer still" of each
+        step's sweep flips with the estimate's jitter (heading std ~0.02 rad: ~1 cm over a second's
+        sweep); within the band it is no hit, and the chair comes at most ``wall_band`` nearer the
+        wall than where it entered the margin before the rule holds again."""
+        cfg = self.cfg
+        if not (len(self.map.rects) or len(self.map.circles)):
+            return
+        d0 = float(self.map_clearances(np.asarray(estimate, float)[None, :], inflation)[0])
+        if d0 >= cfg.margin:
+            self.wall_entry = None
+        elif self.wall_entry is None:
+            self.wall_entry = d0
+        self.floor = math.inf if self.wall_entry is None else self.wall_entry - cfg.wall_band
 
     def _backed(self, odom_pose) -> float:
         """m the chair has moved (odometry) since the backing-up escape under way began."""

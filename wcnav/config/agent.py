@@ -275,6 +275,13 @@ class Safety(Strict):
     resolution: PosFloat = Field(0.02, description="m the fastest footprint point moves between sweep samples")
     max_samples: Annotated[int, Field(ge=2, le=100_000)] = Field(200, description="most samples of one sweep")
     epsilon: NonNeg = Field(1e-3, description="m; closer than the margin, only a sweep that gets closer still is a hit")
+    wall_band: NonNeg = Field(
+        0.0, description="m; within the margin of the known map, a sweep is a hit only once it comes this much closer "
+                         "than the clearance the chair had when it came within the margin (a hysteresis against the "
+                         "estimate's jitter, wcnav.agent.safety); 0: off")
+    blocked_speed: NonNeg = Field(
+        0.0, description="m/s; for replan_period s after the route is blocked by what the map does not know with no "
+                         "other way, the command is slowed to this forward speed (its turn in proportion); 0: off")
     arbiter: bool = Field(True, description="one owner of every turn decision (wcnav.agent.arbiter): the blocked pivot, "
                                             "the monitor's escape and the controller keep one side")
     turn_hold: NonNeg = Field(1.5, description="s the arbiter keeps a side after its last reason ended")
@@ -385,6 +392,8 @@ class AgentSettings(Strict):
                                            "block the way ahead (an addition to the paper)")
     replan_when_blocked: bool = Field(True, description="re-plan also as soon as the way ahead would touch a "
                                                         "remembered echo (off: only when stuck)")
+    replan_unseen: bool = Field(False, description="a stuck chair re-plans on the known map also while it "
+                                                   "remembers no echo (false: the stuck re-plan needs one)")
     replan_horizon: PosFloat = Field(3.0, description="m of the way ahead checked against the remembered echoes")
     replan_period: PosFloat = Field(5.0, description="s between two re-plans at least")
     replan_progress: PosFloat = Field(0.3, description="m; a chair that moved less in twice replan_period is "

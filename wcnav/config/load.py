@@ -22,6 +22,7 @@ from wcnav.config.suite import Suite
 AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_echoes")
 ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
 ESCAPE = ("reverse_limit", "free_way")              # the escape's end after backing up, the straightened way
+WALL = ("wall_band", "blocked_speed")                # the wall's hysteresis, slowing when the route is blocked
 
 
 def parse_value(text: str) -> Any:
@@ -180,7 +181,9 @@ def config_hash(scenario: Scenario) -> str:
     safety = data["agent"]["safety"]
     if safety["tracks"] == Tracks().model_dump(mode="json"):   # the tracks came later too
         del safety["tracks"]
-    for k in (*AGREEMENT, *ECHO_DEPTH, *ESCAPE):   # the map agreement, an echo's depth, the escape's end: later too
+    if not data["agent"]["replan_unseen"]:               # the stuck re-plan without memory came later too
+        del data["agent"]["replan_unseen"]
+    for k in (*AGREEMENT, *ECHO_DEPTH, *ESCAPE, *WALL):   # agreement, echo depth, escape, wall band: later too
         if safety[k] == Safety.model_fields[k].default:
             del safety[k]
     for k in ("people", "behaviour"):

@@ -749,7 +749,7 @@ def clearance_below(poly, rects, rect_polys, circles, cap):
 
 @numba.njit(cache=True)
 def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map, rects, rect_polys, circles,
-                    pts, margin, epsilon):
+                    pts, margin, epsilon, floor=np.inf, per_shape=False):
     """``wcnav.agent.safety.CollisionMonitor.time_to_collision``'s sweep of the footprint ``rect``
     (x0, x1, y0, y1, inflated by ``inflation`` against the map) along the arc of (u, r) from the
     pose (x, y, th), against the map and the points ``pts`` (the chair frame), compiled, sample by
@@ -764,6 +764,9 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
     The footprint against the map is ``CollisionMonitor.map_clearances``'s: grown by ``inflation``
     or, when that overlaps the map at the start, the first of the nominal and the nominal shrunk by
     ``shrink`` (m, each below ``inflation``) that is clear there, else the last of them.
+    A map sample is a hit only below ``floor`` as well (``safety.wall_band``'s hysteresis; inf: off);
+    with ``per_shape``, a map hit is "within the margin already" only when a shape it comes that close
+    to was within the margin at the start (:func:`_hit_from_inside`), not another one beside the chair.
     Returns the first hit's time — 0 when an obstacle it hits was within the margin already at the
     start (the chair is too close and the command closes in: the time to the margin is 0, however
     coarse the samples) — inf when none."""
@@ -793,6 +796,7 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
         d0 = clearance_below(poly, rects, rect_polys, circles, cap)
         if d0 > 0.0:
             break
+    poly0 = poly.copy() if per_shape else poly  # the chosen footprint at the start
     lim = margin + 1e-9
     step = horizon / n
     straight = abs(r) < 1e-9
@@ -817,9 +821,11 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
                 poly[v, 0] = px + cp * local[v, 0] - sp * local[v, 1]
                 poly[v, 1] = py + sp * local[v, 0] + cp * local[v, 1]
             d = clearance_below(poly, rects, rect_polys, circles, cap)
-            if d < margin and d < d0 - epsilon:
+            if d < margin and d < d0 - epsilon and d < floor:
                 hit = True
                 inside = d0 < margin
+                if inside and per_shape:
+                    inside = _hit_from_inside(poly, poly0, rect_polys, circles, margin, min(d0 - epsilon, floor))
         if npts:
             ck, sk = math.cos(a), math.sin(a)
             for q in range(npts):
@@ -839,6 +845,21 @@ def sweep_first_hit(u, r, horizon, n, x, y, th, rect, inflation, shrink, use_map
         if hit:
             return 0.0 if inside else t
     return np.inf
+
+
+@numba.njit(cache=True)
+def _hit_from_inside(poly, poly0, rect_polys, circles, margin, below):
+    """Is some shape of the map that ``poly`` (a sample of a sweep) comes within ``below`` of
+    within ``margin`` of ``poly0`` (the footprint at the sweep's start)?"""
+    for k in range(rect_polys.shape[0]):
+        if _poly_poly_dist(poly, rect_polys[k]) < below and _poly_poly_dist(poly0, rect_polys[k]) < margin:
+            return True
+    for k in range(circles.shape[0]):
+        cx, cy, rad = circles[k, 0], circles[k, 1], circles[k, 2]
+        if (max(_poly_point_dist(poly, cx, cy) - rad, 0.0) < below
+                and max(_poly_point_dist(poly0, cx, cy) - rad, 0.0) < margin):
+            return True
+    return False
 
 
 @numba.njit(cache=True)
