@@ -734,11 +734,13 @@ class Navigator:
             w *= lim / peak
         self.wheels = w * self.radius
         self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
-        slow = self.cfg.safety.blocked_speed
-        if slow > 0.0 and self._t - self._kept_at < self.cfg.replan_period and abs(self.u) > slow:
-            w *= slow / abs(self.u)                # safety.blocked_speed: the route is blocked, no other way
-            self.wheels = w * self.radius
-            self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+        slow = self.cfg.safety.blocked_speed      # the route is blocked, no other way: the fastest footprint
+        if slow > 0.0 and self.monitor is not None and self._t - self._kept_at < self.cfg.replan_period:
+            reach = abs(self.u) + abs(self.r) * self.monitor.corner_radius     # point (a corner) at most this
+            if reach > slow:
+                w *= slow / reach
+                self.wheels = w * self.radius
+                self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
         if self.arbiter is not None and prefer_turn is not None:
             u, r = self.arbiter.command(self.u, self.r, self._t, self._pivot_free)   # a turn against the held side
             if (u, r) == (self.u, 0.0) and self.r != 0.0 and self._free_way():

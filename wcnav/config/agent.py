@@ -281,7 +281,8 @@ class Safety(Strict):
                          "estimate's jitter, wcnav.agent.safety); 0: off")
     blocked_speed: NonNeg = Field(
         0.0, description="m/s; for replan_period s after the route is blocked by what the map does not know with no "
-                         "other way, the command is slowed to this forward speed (its turn in proportion); 0: off")
+                         "other way, the command is slowed (u and r by one factor) so that its fastest footprint "
+                         "point, |u| + |r| x the corner radius, moves at most this fast; 0: off")
     arbiter: bool = Field(True, description="one owner of every turn decision (wcnav.agent.arbiter): the blocked pivot, "
                                             "the monitor's escape and the controller keep one side")
     turn_hold: NonNeg = Field(1.5, description="s the arbiter keeps a side after its last reason ended")
