@@ -3,7 +3,8 @@ map. From its definition: once the chair is within the margin of the map, the cl
 it came within it is kept (until it is out of the margin again), and a map sample of a sweep is a hit
 only when it is closer than that clearance less ``wall_band`` (besides the monitor's "closer still by
 ``epsilon``"); a hit is "within the margin already" (time to collision 0) only when the shape it
-comes that close to was within the margin at the start. Every premise is shapely's."""
+comes that close to was within the margin at the start. Every premise is shapely's; each test runs
+with the compiled sweep and with its numpy reference (``safety.COMPILED_SWEEP``)."""
 import math
 
 import numpy as np
@@ -11,12 +12,18 @@ import pytest
 import shapely
 
 from wcnav import geometry
+from wcnav.agent import safety
 from wcnav.agent.safety import CollisionMonitor
 from wcnav.config import Box, Safety
 
 FOOTPRINT = (-0.30, 0.75, -0.33, 0.33)
 U = 0.3                                   # m/s, straight ahead: the sweep is 0.3 m long (horizon 1 s)
 WALL_Y = 1.0                              # the near face of a wall along the chair's left
+
+
+@pytest.fixture(autouse=True, params=[True, False], ids=["compiled", "numpy"])
+def sweep(request, monkeypatch):
+    monkeypatch.setattr(safety, "COMPILED_SWEEP", request.param)
 
 
 def footprint(x, y, th):
@@ -81,7 +88,8 @@ def test_a_hit_on_a_shape_ahead_is_not_from_inside_because_a_wall_beside_is_near
     first comes below the kept clearance less the band (0.02 m) to the box, at shapely's time t*;
     the time to collision is t* (within a sample) with the band, and 0 without it (the wall beside
     within the margin made every map hit one "from inside", and the chair backed up from a box
-    0.25 m away: clutter-unknown 6075). Bug caught (planted): ``per_shape`` ignored (0 s)."""
+    0.25 m away: clutter-unknown 6075). Bugs caught (planted): ``per_shape`` ignored (0 s); in the
+    numpy reference, the shape's start clearance not required within the margin."""
     box = Box(center=[0.75 + 0.25 + 0.1, 0.0], size=[0.2, 0.6])
     body = shapely.box(0.75 + 0.25, -0.3, 0.75 + 0.45, 0.3)
     p = pose(0.03, 0.0)

@@ -269,10 +269,20 @@ class CollisionMonitor:
         inside = np.zeros(len(tau), bool)         # a hit on an obstacle within the margin at the start
 
         if len(self.map.rects) or len(self.map.circles):
-            d = self.map_clearances(compose(np.asarray(estimate, float), rel), inflation)
-            map_hit = (d < cfg.margin) & (d < d[0] - cfg.epsilon) & (d < self.floor)
+            poses = compose(np.asarray(estimate, float), rel)
+            d, poly = self.map_clearances(poses, inflation, with_polygon=True)
+            below = np.minimum(d[0] - cfg.epsilon, self.floor)
+            map_hit = (d < cfg.margin) & (d < below)
             hit |= map_hit
             inside |= map_hit & (d[0] < cfg.margin)
+            first = np.flatnonzero(map_hit)
+            if cfg.wall_band > 0.0 and len(first) and inside[first[0]]:      # kernels._hit_from_inside
+                k = first[0]
+                shapes = ([geometry.Map(self.map.rects[j:j + 1], self.map.circles[:0]) for j in range(len(self.map.rects))]
+                          + [geometry.Map(self.map.rects[:0], self.map.circles[j:j + 1])
+                             for j in range(len(self.map.circles))])
+                inside[k] = any(dk < below and d0 < cfg.margin
+                                for d0, dk in (one.clearances(poly, poses[[0, k]]) for one in shapes))
 
         if len(self.memory):
             p = self._chair_points(odom_pose)                     # (N, 2), current chair frame
@@ -284,14 +294,14 @@ class CollisionMonitor:
             return math.inf
         return 0.0 if inside[first[0]] else float(tau[first[0]])
 
-    def map_clearances(self, poses: np.ndarray, inflation: float) -> np.ndarray:
+    def map_clearances(self, poses: np.ndarray, inflation: float, with_polygon: bool = False):
         """Clearances (K,) to the known map along a sweep's ``poses`` of the footprint grown by
         ``inflation`` — or, when that footprint already overlaps the map at the first pose (the
         estimate or its inflation puts the chair in a wall: the clearance is 0 along the whole sweep,
         no sample could come "closer still" and every command would pass), of the largest of the
         nominal footprint and the nominal shrunk by ``SHRINK`` that is clear there. Its clearance
         falls as the real footprint goes deeper, so the hit rule keeps its sense: moving away is
-        allowed, moving in is not."""
+        allowed, moving in is not. ``with_polygon``: (clearances, the chair-frame polygon chosen)."""
         x0, x1, y0, y1 = self.rect
         d = np.zeros(len(poses))
         for grow in (inflation, *(g for g in (0.0, *(-s for s in SHRINK)) if g < inflation)):
@@ -299,7 +309,7 @@ class CollisionMonitor:
             d = self.map.clearances(poly, poses)
             if d[0] > 0.0:
                 break
-        return d
+        return (d, poly) if with_polygon else d
 
     def inflation(self, position_std: float, heading_std: float) -> float:
         """Footprint inflation against the known map for an estimate this uncertain (m)."""
