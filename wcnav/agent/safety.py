@@ -18,7 +18,9 @@ knows:
   person walking at the chair is met where it will be, not where it was seen.
 
 A sample of the sweep is a hit when its distance to an obstacle falls below ``margin`` (and, if
-the chair is already that close, when it gets closer still: moving away is always allowed). When
+the chair is already that close, when it gets closer still: moving away is always allowed; with
+``wall_band`` > 0, an option, a map sample inside the margin also has to come ``wall_band`` closer
+than where the chair entered the margin: a hysteresis against the estimate's jitter). When
 the (inflated) footprint already overlaps the known map at the estimate — the estimate is wrong by
 at least that much, and the clearance would be 0 along every sweep — the largest footprint clear
 there (the nominal, then shrunk by ``SHRINK``) measures "closer" instead (issue 31). With
@@ -178,6 +180,8 @@ class CollisionMonitor:
         self.escape: float | str = 0.0          # the escape under way: +-1 (a turn), "reverse", 0 (none)
         self.reverse_from: tuple[float, float] | None = None   # odometry position where the backing up began
         self.pivot_from: float | None = None    # odometry heading where the turn that ends a backing up began
+        self.wall_entry: float | None = None    # wall_band: the map clearance when the chair came within the margin
+        self.floor = math.inf                   # wall_band: a map sample is a hit only below this (this check's)
         if self.tracker is not None:
             self.tracker.reset()
         self.movers = (_NO_POINTS, _NO_POINTS)  # the moving tracks' positions, velocities (chair frame)
@@ -258,17 +262,27 @@ class CollisionMonitor:
                                          float(est[2]), self.rect, float(inflation), _SHRINK,
                                           bool(len(self.map.rects) or len(self.map.circles)), self.map.rects,
                                           self.map.rect_polygons, self.map.circles, pts, float(cfg.margin),
-                                          float(cfg.epsilon)))
+                                          float(cfg.epsilon), float(self.floor), cfg.wall_band > 0.0))
         tau = np.linspace(0.0, horizon, n + 1)
         rel = arc(u, r, tau)
         hit = np.zeros(len(tau), bool)
         inside = np.zeros(len(tau), bool)         # a hit on an obstacle within the margin at the start
 
         if len(self.map.rects) or len(self.map.circles):
-            d = self.map_clearances(compose(np.asarray(estimate, float), rel), inflation)
-            map_hit = (d < cfg.margin) & (d < d[0] - cfg.epsilon)
+            poses = compose(np.asarray(estimate, float), rel)
+            d, poly = self.map_clearances(poses, inflation, with_polygon=True)
+            below = np.minimum(d[0] - cfg.epsilon, self.floor)
+            map_hit = (d < cfg.margin) & (d < below)
             hit |= map_hit
             inside |= map_hit & (d[0] < cfg.margin)
+            first = np.flatnonzero(map_hit)
+            if cfg.wall_band > 0.0 and len(first) and inside[first[0]]:      # kernels._hit_from_inside
+                k = first[0]
+                shapes = ([geometry.Map(self.map.rects[j:j + 1], self.map.circles[:0]) for j in range(len(self.map.rects))]
+                          + [geometry.Map(self.map.rects[:0], self.map.circles[j:j + 1])
+                             for j in range(len(self.map.circles))])
+                inside[k] = any(dk < below and d0 < cfg.margin
+                                for d0, dk in (one.clearances(poly, poses[[0, k]]) for one in shapes))
 
         if len(self.memory):
             p = self._chair_points(odom_pose)                     # (N, 2), current chair frame
@@ -280,14 +294,14 @@ class CollisionMonitor:
             return math.inf
         return 0.0 if inside[first[0]] else float(tau[first[0]])
 
-    def map_clearances(self, poses: np.ndarray, inflation: float) -> np.ndarray:
+    def map_clearances(self, poses: np.ndarray, inflation: float, with_polygon: bool = False):
         """Clearances (K,) to the known map along a sweep's ``poses`` of the footprint grown by
         ``inflation`` — or, when that footprint already overlaps the map at the first pose (the
         estimate or its inflation puts the chair in a wall: the clearance is 0 along the whole sweep,
         no sample could come "closer still" and every command would pass), of the largest of the
         nominal footprint and the nominal shrunk by ``SHRINK`` that is clear there. Its clearance
         falls as the real footprint goes deeper, so the hit rule keeps its sense: moving away is
-        allowed, moving in is not."""
+        allowed, moving in is not. ``with_polygon``: (clearances, the chair-frame polygon chosen)."""
         x0, x1, y0, y1 = self.rect
         d = np.zeros(len(poses))
         for grow in (inflation, *(g for g in (0.0, *(-s for s in SHRINK)) if g < inflation)):
@@ -295,7 +309,7 @@ class CollisionMonitor:
             d = self.map.clearances(poly, poses)
             if d[0] > 0.0:
                 break
-        return d
+        return (d, poly) if with_polygon else d
 
     def inflation(self, position_std: float, heading_std: float) -> float:
         """Footprint inflation against the known map for an estimate this uncertain (m)."""
@@ -319,6 +333,8 @@ class CollisionMonitor:
         if u == 0.0 and r == 0.0:
             return Decision(0.0, 0.0, 1.0, math.inf, "pass")
         infl = self.inflation(position_std, heading_std)
+        if cfg.wall_band > 0.0:
+            self._band(estimate, infl)
         t_c = self.time_to_collision(u, r, cfg.horizon, estimate, odom_pose, infl)
         turn_time = cfg.turn_angle / cfg.turn_rate
         if self.pivot_from is not None:
@@ -365,6 +381,24 @@ class CollisionMonitor:
         if after_reverse:                                 # backed up as far as it may, and no turn is free
             return Decision(u, r, 1.0, t_c, "pass")
         return Decision(0.0, 0.0, 0.0, t_c, "stop")
+
+    def _band(self, estimate, inflation: float) -> None:
+        """``wall_band``, a hysteresis on the clearance to the known map: the clearance at the estimate
+        when the chair came within the margin is kept until it is out of the margin again, and while it
+        is kept a map sample is a hit only below it less ``wall_band`` (besides the rule's "closer
+        still by ``epsilon``"). Driving along a wall inside the margin, the "closer still" of each
+        step's sweep flips with the estimate's jitter (heading std ~0.02 rad: ~1 cm over a second's
+        sweep); within the band it is no hit, and the chair comes at most ``wall_band`` nearer the
+        wall than where it entered the margin before the rule holds again."""
+        cfg = self.cfg
+        if not (len(self.map.rects) or len(self.map.circles)):
+            return
+        d0 = float(self.map_clearances(np.asarray(estimate, float)[None, :], inflation)[0])
+        if d0 >= cfg.margin:
+            self.wall_entry = None
+        elif self.wall_entry is None:
+            self.wall_entry = d0
+        self.floor = math.inf if self.wall_entry is None else self.wall_entry - cfg.wall_band
 
     def _backed(self, odom_pose) -> float:
         """m the chair has moved (odometry) since the backing-up escape under way began."""
