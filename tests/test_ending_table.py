@@ -377,3 +377,25 @@ def test_an_agent_fault_raised_in_reset_without_a_step_is_placed_at_step_0():
     ep = rollout(world, Refuses(world), ending=EPISODE)
     assert ep.stop == AGENT_ERROR and ep.fault is not None and ep.fault.step == 0
     assert "at step 0" in ep.fault.message
+
+
+def test_a_chair_standing_near_a_person_is_waiting_not_settled():
+    """``[episode] wait_near`` (docs/people.md, "Waiting at the wall"): at rest with a person's disc
+    nearer the footprint than wait_near the count of settle_time starts again (the chair waits for
+    them); farther, or with no person (inf), the rule is the one above, to the step; at the default
+    (0) a person beside the chair changes nothing. Bugs planted and seen failing: the clearance
+    ignored (settles while a person stands 0.3 m off), ``<`` -> ``<=`` at the threshold, the count
+    only paused (not restarted) while the person is near."""
+    near = EPISODE.model_copy(update={"wait_near": 0.5})
+    for episode, clearance, settles in ((near, 0.3, False), (near, 0.5, True), (near, np.inf, True),
+                                        (EPISODE, 0.3, True), (EPISODE, 0.0, True)):
+        s = ending.Settling(episode)
+        s.update(0.0, 0.3, 0.0)
+        ends = [s.update(0.1 * k, 0.0, 0.0, clearance) for k in range(1, 60)]
+        assert any(ends) is settles, (episode.wait_near, clearance)
+        if settles:                                       # exactly settle_time after the first still sample
+            assert ends.index(True) == SETTLE_STEPS
+    s = ending.Settling(near)                             # the person leaves at t = 1.0: a new count from there
+    s.update(0.0, 0.3, 0.0)
+    ends = [s.update(0.1 * k, 0.0, 0.0, 0.3 if k < 10 else 1.0) for k in range(1, 60)]
+    assert ends.index(True) + 1 == 10 + SETTLE_STEPS

@@ -22,6 +22,16 @@ side does not leave their line for a chair, and the two would stand face to face
 the episode (the social force model's pedestrians, whose goal lies beyond the chair, do just
 that: docs/people.md). Its lane then moves to the leg's mirror image (the chair's left side
 ``wall_gap`` from the left wall), re-entered ``lead`` ahead of where the chair is.
+
+With ``wait_gap`` > 0 (and ``pursuit``, so that the chair is *on* its lane's line) the chair does
+neither yield nor give way: when something the map does not hold intrudes its zone it *draws in*
+to its wait line — the line whose side is ``wait_gap`` from the wall on the lane's side, steered
+for ``draw_in`` ahead, slowly, the collision monitor keeping a door's margin to the walls —,
+stands there lined up with the leg while a fresh reading the map does not explain is nearer than
+``wait_reach`` (a person in the way, or passing), and ``wait_clear`` after the last such reading
+comes out to its lane again and drives on. A chair in the middle of a 2 m corridor leaves 0.6 m on
+either side and nobody gets past it; one standing 0.1 m from the wall leaves 1.09 m, and the
+social force model's people pass it (docs/people.md, "waiting at the wall").
 """
 from __future__ import annotations
 
@@ -93,6 +103,18 @@ def fits(known: geometry.Map, leg: Leg, shift: float, half_width: float) -> bool
     farther than the chair's half-width from the known map?"""
     p, q = leg.point(leg.lead, shift), leg.point(leg.length - leg.lead, shift)
     return kernels.segment_distance(p[0], p[1], q[0], q[1], known.rect_polygons, known.circles) > half_width
+
+
+def wait_shift(known: geometry.Map, leg: Leg, shift: float, half_width: float, wait_gap: float,
+               corridor: float) -> float:
+    """The wait line of the lane ``shift`` of ``leg`` (module docstring): the shift whose side on
+    the lane's side (right for the right lane) is ``wait_gap`` from the wall; the lane itself when
+    that would not move the chair towards the wall, or would not fit."""
+    side = -1.0 if shift == leg.right else 1.0
+    w = offset(known, leg.a, leg.b, half_width, wait_gap, corridor, leg.lead, side=side)
+    if w == 0.0 or (w - shift) * side <= 0.0 or not fits(known, leg, w, half_width):
+        return shift
+    return w
 
 
 def give_way(leg: Leg, shift: float, s_here: float, points: np.ndarray) -> float | None:

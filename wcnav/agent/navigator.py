@@ -39,6 +39,8 @@ Point = tuple[float, float]
 
 # the compiled blocked test; False: its numpy reference (tests/test_agent_kernels.py)
 COMPILED_BLOCKED = True
+WAIT_LINE = 0.03           # m from its wait line (lane.wait_gap) where a waiting chair stands ...
+WAIT_HEADING = 0.1         # rad ... lined up with the leg within this
 
 
 class Navigator:
@@ -68,6 +70,8 @@ class Navigator:
             ln = self.cfg.lane
             goals, self._lanes0 = lane.lanes(self.known_map, (spec.start.x, spec.start.y), goals,
                                              self.half_width, ln.wall_gap, ln.corridor, ln.lead)
+        self._wall_safety = self.cfg.safety.model_copy(update={"margin": self.cfg.doors.margin,
+                                                               "max_inflation": self.cfg.doors.margin})
         self.doors: list[doors.Door] = []
         if self.cfg.safety.enabled and self.cfg.doors.enabled:
             goals = self._door_goals(goals)
@@ -122,7 +126,9 @@ class Navigator:
         self._updated_at: Array | None = None     # odometry pose of the last sonar update (update_min)
         self._yield_since: float | None = None    # the chair stands in its lane since (lane.yield_time)
         self._lanes = dict(self._lanes0)          # giving way adds lanes' ends
+        self._waits: dict[tuple[lane.Leg, float], float] = {}   # each lane's wait line (lane.wait_gap)
         self._gave_way_at = -math.inf
+        self._wait_until: float | None = None     # lane.wait_gap: the chair waits until (None: not waiting)
         self.goals = list(self._goals0)           # a re-plan changed them
         self.u = 0.0
         self.r = 0.0
@@ -313,9 +319,12 @@ class Navigator:
                 self._below_since = None
 
         ln = self.cfg.lane
-        if self._in_lane and ln.give_way and t - self._gave_way_at >= ln.yield_time:
+        waits = ln.wait_gap > 0.0 and self.monitor is not None    # waiting at the wall replaces yielding
+        if waits and self._in_lane:
+            return self._lane_wait(t)
+        if not waits and self._in_lane and ln.give_way and t - self._gave_way_at >= ln.yield_time:
             self._give_way(t)
-        if self._in_lane and self.mode == AVOID and ln.yield_time > 0.0:
+        if not waits and self._in_lane and self.mode == AVOID and ln.yield_time > 0.0:
             if self._yield_since is None:
                 self._yield_since = t
                 self.events.append("lane: yielding")
@@ -324,6 +333,8 @@ class Navigator:
         yielding = self._yield_since is not None and t - self._yield_since < ln.yield_time
 
         goal = self.target
+        if self._in_lane and ln.pursuit > 0.0:
+            goal = self._lane_point(ln.pursuit)
         if door is not None:                      # pure pursuit of the door's centre line
             s_here = door.frame(self.estimate[0], self.estimate[1])[0]
             goal = np.array(door.point(min(s_here + self.cfg.doors.lookahead, self.cfg.doors.exit + 0.5)))
@@ -337,6 +348,74 @@ class Navigator:
             return self._command(vl, vr, prefer_turn=phi)
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
         return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed, prefer_turn=phi)
+
+    def _lane_point(self, lookahead: float, wait: bool = False) -> np.ndarray:
+        """``lane.pursuit``: the point of the chair's lane (with ``wait``, of its wait line)
+        ``lookahead`` ahead of the estimate's foot on it, at most the lane's end — pure pursuit of
+        the line, as of a door's centre line, so that the chair is *on* it (steering for the lane's
+        far end, entered within ``waypoint_radius`` of its start, it closes a lateral error e over
+        a leg of length L at the angle e/L only)."""
+        leg, shift = self._lanes[(float(self.target[0]), float(self.target[1]))]
+        if wait:
+            shift = self._wait_shift(leg, shift)
+        s = leg.frame(np.array([self.estimate[:2], self.target], float))[0]
+        return np.array(leg.point(min(float(s[0]) + lookahead, float(s[1])), shift))
+
+    def _wait_shift(self, leg: lane.Leg, shift: float) -> float:
+        """The wait line of the lane ``shift`` (wcnav.agent.lane.wait_shift), once per lane."""
+        key = (leg, shift)
+        if key not in self._waits:
+            ln = self.cfg.lane
+            self._waits[key] = lane.wait_shift(self.known_map, leg, shift, self.half_width, ln.wait_gap, ln.corridor)
+        return self._waits[key]
+
+    def _lane_wait(self, t: float) -> Array:
+        """``lane.wait_gap`` (wcnav.agent.lane): in its lane the chair waits from the step something
+        the map does not hold intrudes its zone (mode AVOID) until ``wait_clear`` after the last step
+        with that or a fresh unexplained reading nearer than ``wait_reach``. Waiting, it steers for
+        its wait line ``draw_in`` ahead at most at ``yield_speed``, and stands — still, no escape —
+        once on it (within ``WAIT_LINE``) and lined up with the leg (``WAIT_HEADING``), or when the
+        collision monitor would not pass that creep untouched; else it pursues its lane. While it
+        waits or is nearer the wall than its lane the monitor keeps a door's margin
+        (``doors.margin``) and inflation."""
+        ln = self.cfg.lane
+        mon = self.monitor
+        assert mon is not None
+        leg, shift = self._lanes[(float(self.target[0]), float(self.target[1]))]
+        wait = self._wait_shift(leg, shift)
+        near = bool((~self._explained & self._fresh & (self._ranges < ln.wait_reach)).any())
+        if self.mode == AVOID or (self._wait_until is not None and near):
+            if self._wait_until is None:
+                self.events.append("lane: drawing in to wait")
+            self._wait_until = t + ln.wait_clear
+        elif self._wait_until is not None and t >= self._wait_until:
+            self._wait_until = None
+            self.events.append("lane: coming out")
+        _, lat = leg.frame(np.asarray(self.estimate[None, :2], float))
+        side = 1.0 if wait > shift else -1.0
+        if self._wait_until is not None or (float(lat[0]) - shift) * side > 0.5 * abs(wait - shift):
+            mon.cfg = self._wall_safety if self.door is None else mon.cfg
+        if self._wait_until is None:
+            vl, vr, _, phi = self.fuzzy(self.estimate, self._lane_point(ln.pursuit))
+            return self._command(vl, vr, prefer_turn=phi)
+        vl, vr, _, phi = self.fuzzy(self.estimate, self._lane_point(ln.draw_in, wait=True))
+        heading = math.remainder(float(self.estimate[2]) - math.atan2(leg.b[1] - leg.a[1], leg.b[0] - leg.a[0]),
+                                 2.0 * math.pi)
+        if abs(float(lat[0]) - wait) <= WAIT_LINE and abs(heading) <= WAIT_HEADING:
+            return self._stand()
+        k = min(1.0, ln.yield_speed / max(abs(0.5 * (vl + vr)), 1e-9))
+        u, r = forward(k * vl, k * vr, self.track)
+        sc = mon.cfg
+        if mon.time_to_collision(u, r, sc.horizon, self.estimate, self.odometry.pose,
+                                 mon.inflation(*self._uncertainty())) < sc.time_before_collision:
+            return self._stand()
+        return self._command(k * vl, k * vr, prefer_turn=phi)
+
+    def _stand(self) -> Array:
+        """Stand still (the monitor is not asked: standing sweeps nothing)."""
+        self.wheels = np.zeros(2)
+        self.u = self.r = 0.0
+        return np.zeros(2)
 
     def _give_way(self, t: float) -> None:
         """``lane.give_way`` (wcnav.agent.lane.give_way): the fresh echoes the map does not explain,
@@ -658,6 +737,8 @@ class Navigator:
             elif self._turn == 0.0:
                 self._turn = math.copysign(1.0, wanted)
             r = self._turn * max(abs(r_dvz), p.min_turn_rate)
+            if p.pivot_limit > 0.0 and abs(phi) >= p.pivot_limit and r * phi < 0.0:
+                r = 0.0                           # no further from the goal: stand until the way is clear
         elif p.goal_behind and abs(phi) > 0.5 * math.pi:
             # the goal behind (|phi| > 90 deg): eq. (14)'s speed without the creep floor, and the
             # target's full pull (people walking on ahead would lead the chair off at creep speed,

@@ -212,6 +212,9 @@ class DVZ(Strict):
     max_speed: PosFloat = Field(0.5, description="m/s, linear speed limit in avoidance mode")
     max_yaw_rate: PosFloat = Field(1.0, description="rad/s, yaw-rate limit in avoidance mode")
     creep_speed: NonNeg = Field(0.3, description="m/s, least forward speed in avoidance while the front is clear")
+    pivot_limit: NonNeg = Field(0.0, description="rad; > 0: a blocked turn on the spot stops once the goal is this "
+                                                 "far off the heading (the chair stands until the way ahead is clear) "
+                                                 "instead of turning it away from the goal; 0: off (the paper's)")
     goal_behind: bool = Field(False, description="in avoidance with the goal more than 90 deg off the heading: eq. (14)'s "
                                                  "speed without the creep floor and the target's yaw rate unfaded (off: "
                                                  "the creep floor always; docs/people.md)")
@@ -355,6 +358,15 @@ class Lane(Strict):
     yield_speed: NonNeg = Field(0.05, description="m/s, most forward speed while it yields")
     give_way: bool = Field(True, description="move to the corridor's other side when what the map does not hold is "
                                              "ahead in the chair's lane (at most once per yield_time)")
+    pursuit: NonNeg = Field(0.0, description="m; > 0: steer for the lane's point this far ahead of the chair (pure "
+                                             "pursuit of the lane's line); 0: for the lane's end")
+    wait_gap: NonNeg = Field(0.0, description="m; > 0: instead of yielding or giving way, the chair draws in until its "
+                                              "right side is this far from the wall and waits there, standing, while "
+                                              "something the map does not hold is in the way (needs pursuit; 0: off)")
+    draw_in: PosFloat = Field(0.5, description="m ahead of the chair of the wait line's point it steers for, drawing in")
+    wait_reach: PosFloat = Field(1.5, description="m; a fresh reading the map does not explain nearer than this keeps "
+                                                  "the chair waiting")
+    wait_clear: NonNeg = Field(1.0, description="s without anything in the way after which the chair comes out again")
 
 
 class AgentSettings(Strict):

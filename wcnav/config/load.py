@@ -143,7 +143,7 @@ def config_hash(scenario: Scenario) -> str:
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*``, ``safety.echo_depth`` /
-    ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks`` and ``dvz.goal_behind`` at their defaults
+    ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks``, ``dvz.goal_behind``, ``dvz.pivot_limit`` and ``episode.wait_near`` at their defaults
     (they came later too);
     ``agent.localization.motion_noise_from`` is never hashed (the values it sets are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
@@ -175,8 +175,12 @@ def config_hash(scenario: Scenario) -> str:
         del beam["skip_window"]
     if beam["edge_blur"] == BeamModel.model_fields["edge_blur"].default:   # the soft edge came later too
         del beam["edge_blur"]
+    if not data["episode"]["wait_near"]:                 # waiting beside people came later too
+        del data["episode"]["wait_near"]
     if not data["agent"]["dvz"]["goal_behind"]:          # the goal-behind rule came later too
         del data["agent"]["dvz"]["goal_behind"]
+    if not data["agent"]["dvz"]["pivot_limit"]:          # the pivot's limit came later too
+        del data["agent"]["dvz"]["pivot_limit"]
     safety = data["agent"]["safety"]
     if safety["tracks"] == Tracks().model_dump(mode="json"):   # the tracks came later too
         del safety["tracks"]

@@ -92,6 +92,8 @@ class EpisodeSettings(Strict):
     end_on_collision: bool = Field(True, description="a collision ends the episode")
     settle_time: PosFloat = Field(2.0, description="s at rest after moving that end the episode (settled); "
                                   "also the longest wait for rest after the agent declares arrival")
+    wait_near: NonNeg = Field(0.0, description="m; a chair at rest with a person's disc nearer its footprint than "
+                              "this is waiting, not settled (0: never; docs/people.md)")
     rest_speed: PosFloat = Field(0.01, description="m/s; at rest: true |v| at most this ...")
     rest_yaw_rate: PosFloat = Field(0.02, description="rad/s ... and true |omega| at most this")
 

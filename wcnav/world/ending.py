@@ -3,7 +3,8 @@
 Both worlds end an episode, after a control step, at the first of: ``"diverged"`` (physics: a
 MuJoCo warning), ``"collision"`` (a rising edge of chair-obstacle contact, if
 ``[episode] end_on_collision``), ``"settled"`` (the true chair has been at rest for
-``settle_time`` after it first moved) and ``"time_limit"``. Entering the target's tolerance disk
+``settle_time`` after it first moved; a chair that stands within ``[episode] wait_near`` of a person
+is *waiting*, not settled: its count starts again) and ``"time_limit"``. Entering the target's tolerance disk
 ends nothing: the reward marks it (1.0 on every control step that ends with the true chair inside
 the disk, else 0.0). The agent's declared arrival (``Telemetry.arrived``) is telemetry, which a
 world never sees: the rollout ends the episode on it (:mod:`wcnav.execution.rollout`).
@@ -36,10 +37,15 @@ class Settling:
         self.moved = False
         self.still_since: float | None = None
 
-    def update(self, t: float, v: float, omega: float) -> bool:
-        """Feed the true speeds at time ``t`` (s); True once the chair has settled."""
+    def update(self, t: float, v: float, omega: float, people_clearance: float = math.inf) -> bool:
+        """Feed the true speeds at time ``t`` (s) and the true clearance (m) between the chair's
+        footprint and the nearest person (inf: none); True once the chair has settled. Standing
+        within ``wait_near`` of a person is waiting for them: the count starts again."""
         if not at_rest(v, omega, self.episode):
             self.moved, self.still_since = True, None
+            return False
+        if people_clearance < self.episode.wait_near:
+            self.still_since = None
             return False
         if not self.moved:
             return False
