@@ -4,6 +4,7 @@ door's jambs, and the navigator's goals with the lane entered and left."""
 import math
 
 import numpy as np
+import pytest
 import shapely
 from shapely.geometry import LineString
 
@@ -100,3 +101,25 @@ def test_the_chair_gives_way_on_the_other_side_to_what_is_ahead_in_its_lane():
     assert lane.give_way(leg, right, 4.0, np.zeros((0, 2))) is None
     one_sided = lane.Leg(leg.a, leg.b, leg.lead, right, 0.0)               # no lane on the left
     assert lane.give_way(one_sided, right, 4.0, _person(leg, 6.0, right)) is None
+
+
+def test_the_wait_line_keeps_the_chairs_side_wait_gap_from_the_wall_on_its_lanes_side():
+    """lane.wait_shift (agent.lane.wait_gap): in hallway-people shapely's distance from the wait
+    line (between the lane's ends) to the walls is the half-width plus the wait gap, and it lies on
+    the lane's side of its lane — right of the right lane, left of the left one; a wait gap not
+    nearer the wall than the lane's gives the lane itself. Planted and seen failing: the side
+    always the right (the left lane's wait line then crosses the corridor), the wait gap read as
+    the lane's gap."""
+    sc, known = _map("hallway-people")
+    a, b = (sc.start.x, sc.start.y), (sc.target.x, sc.target.y)
+    polys = [shapely.Polygon(p) for p in known.rect_polygons]
+    _, ends = lane.lanes(known, a, [b], HALF_WIDTH, GAP, CORRIDOR, LEAD)
+    ((leg, right),) = ends.values()
+    assert right == leg.right and leg.left > 0.0
+    for shift, side in ((leg.right, -1.0), (leg.left, 1.0)):
+        for gap in (0.1, 0.15):
+            w = lane.wait_shift(known, leg, shift, HALF_WIDTH, gap, CORRIDOR)
+            line = LineString([leg.point(LEAD, w), leg.point(leg.length - LEAD, w)])
+            assert math.isclose(min(line.distance(p) for p in polys), HALF_WIDTH + gap, abs_tol=1e-9)
+            assert (w - shift) * side == pytest.approx(GAP - gap, abs=1e-9)
+        assert lane.wait_shift(known, leg, shift, HALF_WIDTH, GAP + 0.1, CORRIDOR) == shift

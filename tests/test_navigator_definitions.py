@@ -516,3 +516,32 @@ def test_free_way_lets_go_of_the_held_side_only_when_straight_is_not_free_and_th
             assert (nav.u, nav.r) == (pytest.approx(0.3, abs=1e-12), pytest.approx(-1.0 if let_go else 0.0, abs=1e-12))
         else:                                                                    # straightened, then slowed
             assert nav.safety_action == "slow" and nav.r == 0.0 and 0.0 < nav.u < 0.3
+
+
+def test_with_a_pivot_limit_the_blocked_turn_never_turns_the_goal_further_off_than_the_limit():
+    """``agent.dvz.pivot_limit`` (docs/people.md, the flight): blocked, the turn on the spot goes on
+    while the goal is less than the limit off the heading or the turn brings it nearer the
+    heading; else the chair stands (u = r = 0) until the way is clear. "Further off" is read from
+    the geometry: the goal's bearing phi after a small turn r dt, |remainder(phi - r dt)| > |phi|.
+    Off (0, the default) it turns whatever phi (the paper's). Planted and seen failing: the test of
+    the turn's direction reversed (``r * phi > 0``), ``>=`` -> ``>`` at the limit (kept by the
+    limit itself among the phis), the limit applied with the setting off."""
+    limit = 1.0
+    for setting in (limit, 0.0):
+        nav = navigator(**{"agent.safety.arbiter": False, "agent.dvz.pivot_limit": setting})
+        p = nav.cfg.dvz
+        n, mx = nav.sonar.n, nav.sonar.max_range
+        ahead = np.full(n, mx)
+        ahead[int(np.argmin(np.abs([s.bearing for s in nav.spec.sensors.layout])))] = 0.1
+        none = deformation(nav, [], [], 0.0)
+        stood = 0
+        for phi in [*np.linspace(-3.1, 3.1, 63), limit, -limit]:
+            for side in (1.0, -1.0):
+                nav._ranges, nav._turn = ahead, side
+                u, r = nav._avoid(none, 0.0, 0.1, float(phi), 0.0, np.zeros(0), np.zeros(0))
+                turn = side * p.min_turn_rate
+                further = abs(math.remainder(phi - turn * 0.01, 2.0 * math.pi)) > abs(phi)
+                want = 0.0 if setting > 0.0 and abs(phi) >= limit and further else turn
+                assert (u, r) == (0.0, want), (setting, phi, side)
+                stood += want == 0.0
+        assert (stood > 40) == (setting > 0.0)

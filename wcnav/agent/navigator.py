@@ -374,8 +374,10 @@ class Navigator:
         the map does not hold intrudes its zone (mode AVOID) until ``wait_clear`` after the last step
         with that or a fresh unexplained reading nearer than ``wait_reach``. Waiting, it steers for
         its wait line ``draw_in`` ahead at most at ``yield_speed``, and stands — still, no escape —
-        once on it (within ``WAIT_LINE``) and lined up with the leg (``WAIT_HEADING``), or when the
-        collision monitor would not pass that creep untouched; else it pursues its lane. While it
+        once on it (within ``WAIT_LINE``) and lined up with the leg (``WAIT_HEADING``); when the
+        collision monitor would not pass that creep untouched it lines up on the spot (at
+        ``dvz.min_turn_rate``, if the monitor's pivot is free) and stands (a chair standing askew
+        puts a rear corner into the passage); else it pursues its lane. While it
         waits or is nearer the wall than its lane the monitor keeps a door's margin
         (``doors.margin``) and inflation."""
         ln = self.cfg.lane
@@ -401,15 +403,19 @@ class Navigator:
         vl, vr, _, phi = self.fuzzy(self.estimate, self._lane_point(ln.draw_in, wait=True))
         heading = math.remainder(float(self.estimate[2]) - math.atan2(leg.b[1] - leg.a[1], leg.b[0] - leg.a[0]),
                                  2.0 * math.pi)
-        if abs(float(lat[0]) - wait) <= WAIT_LINE and abs(heading) <= WAIT_HEADING:
+        lined = abs(heading) <= WAIT_HEADING
+        if abs(float(lat[0]) - wait) <= WAIT_LINE and lined:
             return self._stand()
         k = min(1.0, ln.yield_speed / max(abs(0.5 * (vl + vr)), 1e-9))
         u, r = forward(k * vl, k * vr, self.track)
         sc = mon.cfg
         if mon.time_to_collision(u, r, sc.horizon, self.estimate, self.odometry.pose,
-                                 mon.inflation(*self._uncertainty())) < sc.time_before_collision:
-            return self._stand()
-        return self._command(k * vl, k * vr, prefer_turn=phi)
+                                 mon.inflation(*self._uncertainty())) >= sc.time_before_collision:
+            return self._command(k * vl, k * vr, prefer_turn=phi)
+        side = -math.copysign(1.0, heading)
+        if not lined and self._pivot_free(side):  # the creep is not free: line up on the spot, then stand
+            return self._command(*inverse(0.0, side * self.cfg.dvz.min_turn_rate, self.track))
+        return self._stand()
 
     def _stand(self) -> Array:
         """Stand still (the monitor is not asked: standing sweeps nothing)."""
