@@ -123,3 +123,27 @@ def test_the_wait_line_keeps_the_chairs_side_wait_gap_from_the_wall_on_its_lanes
             assert math.isclose(min(line.distance(p) for p in polys), HALF_WIDTH + gap, abs_tol=1e-9)
             assert (w - shift) * side == pytest.approx(GAP - gap, abs=1e-9)
         assert lane.wait_shift(known, leg, shift, HALF_WIDTH, GAP + 0.1, CORRIDOR) == shift
+
+
+def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives(tmp_path):
+    """The closed loop of agent.lane.wait_gap with [episode] wait_near: a scripted person (who
+    does not look) stands in the corridor 0.2 m left of the middle for 25 s, then walks past the
+    chair down the corridor. A chair in its lane (wall_gap 0.25 m: its left side 0.015 m right of
+    the middle) is in the person's way; one drawn in towards its wait line is not. The chair must
+    stand near the person for more than settle_time without the episode ending (waiting, not
+    settled), let the person by without contact, come out and arrive. Planted and seen failing:
+    the wait line the lane itself (the person walks into the chair: a person collision), and the
+    scenario without wait_near (the run ends settled)."""
+    over = {"generator.people": 0, "time_limit": 60.0, "episode.wait_near": 1.2,
+            "people": [{"start": [4.5, 0.2], "route": [[-3.5, 0.2]], "behaviour": "scripted", "speed": 1.0,
+                        "delay": 25.0, "radius": 0.25}],
+            "agent.lane.enabled": True, "agent.lane.pursuit": 1.0, "agent.lane.wait_gap": 0.1}
+    run = config.load_scenario("hallway-people", over, seed=0)
+    result = wcnav.run(run, seed=0, engine="kinematic", out=tmp_path, log=False, plot=False)
+    z = np.load(tmp_path / "trace.npz")
+    t, truth, person = z["t"], z["truth"], z["people"][:, 0]
+    standing = (np.abs(z["speed"]) <= run.episode.rest_speed) & (t < 25.0) & (truth[:, 0] > 1.0)
+    assert standing.sum() * run.agent.control_period > run.episode.settle_time   # it waited by the person
+    assert result["metrics"]["collisions_people"] == 0
+    assert (person[:, 0] < truth[:, 0] - 1.0).any()                              # the person got by
+    assert result["stop"] == "arrived"

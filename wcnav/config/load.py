@@ -143,8 +143,8 @@ def config_hash(scenario: Scenario) -> str:
     while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*``, ``safety.echo_depth`` /
-    ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks``, ``dvz.goal_behind``, ``dvz.pivot_limit`` and ``episode.wait_near`` at their defaults
-    (they came later too);
+    ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks``, ``dvz.goal_behind``, ``dvz.pivot_limit``
+    and ``episode.wait_near`` at their defaults (they came later too);
     ``agent.localization.motion_noise_from`` is never hashed (the values it sets are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
