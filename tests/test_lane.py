@@ -132,8 +132,9 @@ def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives
     the middle) is in the person's way; one drawn in towards its wait line is not. The chair must
     stand near the person for more than settle_time without the episode ending (waiting, not
     settled), let the person by without contact, come out and arrive. Planted and seen failing:
-    the wait line the lane itself (the person walks into the chair: a person collision), and the
-    scenario without wait_near (the run ends settled)."""
+    the wait line the lane itself (``_lane_wait``'s ``wait = shift``: the person walks into the
+    chair, a person collision), and the kinematic world never giving the ending its clearance
+    to the people (the run ends settled before the person has gone by)."""
     over = {"generator.people": 0, "time_limit": 60.0, "episode.wait_near": 1.2,
             "people": [{"start": [4.5, 0.2], "route": [[-3.5, 0.2]], "behaviour": "scripted", "speed": 1.0,
                         "delay": 25.0, "radius": 0.25}],
