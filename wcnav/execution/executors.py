@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import json
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.forkserver
 import os
 import signal
 import sys
@@ -15,6 +17,9 @@ import time
 from pathlib import Path
 
 from wcnav import config
+
+WARM_RUNS = "WCNAV_WARM_RUNS"   # the environment variable naming the family runs the warm server also runs (JSON)
+WARM_MIN_RUNS = 10              # a family and engine a suite runs this often is warmed (10 s of its first room)
 
 
 class WorkerLost(RuntimeError):
@@ -84,6 +89,37 @@ def _child(conn, fn, args):
         conn.close()
 
 
+def family_warm_runs(specs) -> list:
+    """``[scenario, engine, seed, overrides]`` of the first run of each scenario family (a
+    ``[generator]`` scenario) and engine that ``specs`` run at least :data:`WARM_MIN_RUNS` times
+    with a shipped agent: what the warm server also runs (``wcnav.execution.warm``), so that their
+    runs load no kernel themselves. A suite of fixed scenarios, or of a few family runs, names none."""
+    groups: dict = {}
+    for s in specs:
+        groups.setdefault((s.scenario, s.engine, json.dumps(s.overrides, sort_keys=True)), []).append(s)
+    runs = []
+    for (scenario, engine, _), group in groups.items():
+        first = group[0]
+        if (len(group) >= WARM_MIN_RUNS and first.agent.get("source") == "shipped"
+                and config.load_scenario(scenario, first.overrides).generator is not None):
+            runs.append([scenario, engine, first.seed, first.overrides])
+    return runs
+
+
+@contextlib.contextmanager
+def _warm_runs(runs: list):
+    """:data:`WARM_RUNS` set to ``runs`` while the warm server starts (it inherits the environment)."""
+    old = os.environ.get(WARM_RUNS)
+    os.environ[WARM_RUNS] = json.dumps(runs)
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(WARM_RUNS, None)
+        else:
+            os.environ[WARM_RUNS] = old
+
+
 def warm_server(first: tuple[str, ...] = ()):
     """The ``forkserver`` context whose server (started at its first process, one per suite's
     process) imports ``first`` and then ``wcnav.execution.warm``: a process forked from it starts
@@ -101,9 +137,12 @@ class Processes(cf.Executor):
     that dies takes only its own run with it: that run's future raises :class:`WorkerLost` with
     the signal or exit status, and the other runs go on."""
 
-    def __init__(self, jobs: int, timeout: float | None = None):
+    def __init__(self, jobs: int, timeout: float | None = None, warm_runs: list | None = None):
         self._timeout = timeout
         self._ctx = warm_server()
+        if warm_runs:                    # the server starts now, told what to warm (if not running yet)
+            with _warm_runs(warm_runs):
+                multiprocessing.forkserver.ensure_running()
         self._threads = cf.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="wcnav-run")
         self._live: set = set()
         self._lock = threading.Lock()
@@ -182,7 +221,7 @@ def dask_security(tls: dict | None, scheduler: str | None):
 
 
 def make_executor(backend: str, jobs: int, scheduler: str | None, tls: dict | None = None,
-                  timeout: float | None = None):
+                  timeout: float | None = None, warm_runs: list | None = None):
     if backend == "dask":
         try:
             import dask
@@ -213,14 +252,15 @@ def make_executor(backend: str, jobs: int, scheduler: str | None, tls: dict | No
             from distributed.utils import get_mp_context
             get_mp_context()                             # Dask's own preload first, then the warm one
             warm_server(("distributed",))
-            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            with _warm_runs(warm_runs or []):            # the workers' server starts with the cluster
+                cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
         client = Client(cluster)
 
         def close():
             client.close()
             cluster.close()
         return client.get_executor(pure=False), close     # a resubmitted run is a new task
-    pool = Processes(jobs, timeout)
+    pool = Processes(jobs, timeout, warm_runs)
     return pool, pool.shutdown
 

@@ -27,7 +27,15 @@ import traceback
 from pathlib import Path
 
 from wcnav import config, status
-from wcnav.execution.executors import OverTime, WorkerLost, grace, lost_types, make_executor, memory_limit
+from wcnav.execution.executors import (
+    OverTime,
+    WorkerLost,
+    family_warm_runs,
+    grace,
+    lost_types,
+    make_executor,
+    memory_limit,
+)
 from wcnav.execution.plan import RunSpec, expand
 from wcnav.execution.rollout import Diverged, OverBudget
 from wcnav.execution.runner import make_output_dir, run_episode
@@ -179,8 +187,9 @@ def _run(suite, specs, out, jobs, backend, scheduler, resume, overwrite, log, on
     criteria = suite.pass_.model_dump() if suite.pass_ is not None else None
     results = {s.run_id: done[s.run_id] for s in specs if s.run_id in done}
     if todo:
+        warm = family_warm_runs(todo) if scheduler is None else None      # a remote worker is not ours
         executor, close = make_executor(backend, jobs, scheduler, tls,
-                                        timeout=suite.time_budget + grace(suite.time_budget))
+                                        timeout=suite.time_budget + grace(suite.time_budget), warm_runs=warm)
         lost = lost_types()
         if threads is None:
             threads = max(1, (os.cpu_count() or 1) // jobs) if backend == "local" else 1

@@ -16,6 +16,15 @@ def _pyplot():
     return plt
 
 
+def tight_layout(fig) -> None:
+    """``fig.tight_layout()``'s subplot parameters, leaving no layout engine on ``fig``: after
+    ``Figure.tight_layout`` a placeholder engine stays, and each ``savefig`` then lays the figure out
+    by one more draw, without rendering, before the one it renders (its text, ticks and the best
+    place of its legend again). The saved pixels are the same (``tests/test_plots.py``)."""
+    from matplotlib.layout_engine import TightLayoutEngine
+    TightLayoutEngine().execute(fig)
+
+
 def draw_map(ax, scenario):
     from matplotlib.patches import Circle, Polygon
     for ob in scenario.obstacles:
@@ -96,6 +105,6 @@ def trajectory(trace, scenario, path, title: str = "", extra=None):
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.32), ncol=4, fontsize=8)
     else:
         ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    tight_layout(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -183,7 +183,7 @@ def plots(results, suite, suite_path: Path, out: Path):
                                        for o, s in col_of], rotation=90, fontsize=6)
     ax.set_title(f"{suite.name}: pass (green) / fail (red)"
                  + (" / infrastructure error (yellow)" if ERROR in map(status, results) else ""))
-    fig.tight_layout()
+    traj_plots.tight_layout(fig)
     fig.savefig(out / "pass_fail.png", dpi=100)
     plt.close(fig)
 
@@ -205,7 +205,7 @@ def plots(results, suite, suite_path: Path, out: Path):
     scale, lo, hi = value_axis(np.concatenate([np.ravel(x) for x in odom + pf]))   # every box inside, none below 0
     ax.set_yscale(scale)
     ax.set_ylim(lo, hi)
-    fig.tight_layout()
+    traj_plots.tight_layout(fig)
     fig.savefig(out / "localization_errors.png", dpi=100)
     plt.close(fig)
 
@@ -238,7 +238,7 @@ def plots(results, suite, suite_path: Path, out: Path):
         generated = sc is not None and sc.generator is not None
         ax.set_title(f"{scenario}: {len(rs)} runs (green passed, red failed)"
                      + (f"\nobstacles drawn: seed {first['seed']}'s field (each seed has its own)" if generated else ""))
-        fig.tight_layout()
+        traj_plots.tight_layout(fig)
         fig.savefig(out / f"trajectories_{scenario}.png", dpi=100)
         plt.close(fig)
 
