@@ -280,6 +280,12 @@ def _update_beam(ranges, pred, z_hit, z_short, z_max, z_rand, sigma, lam, max_ra
     return mx, log_sum, best, n_eff, wn
 
 
+# the fused update and the position of its (particles, sensors) cast: a column slice of the cast's
+# buffer (numba layout 'A') while some sensor has no reading, the whole buffer ('C') when all have
+# (the suite's warm server loads both, wcnav.execution.warm)
+CAST_ARGUMENT = (_update_beam, 1)
+
+
 @numba.njit(cache=True)
 def _moments(p, w, cs):
     """The weighted mean (x, y, circular theta) and :meth:`ParticleFilter.covariance` in one call: one
