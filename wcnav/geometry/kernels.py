@@ -324,26 +324,114 @@ def _visible_shapes(px, py, c, s, sxj, syj, cbj, sbj, half, rects, circles, max_
 @numba.njit(cache=True)
 def cone_culled(px, py, pth, sx, sy, bearing, half, rects, circles, max_range, out):
     """:func:`cone` for a cloud of poses (the particle filter's): per sensor, only the shapes
-    it can read from some pose of the cloud (:func:`_visible_shapes`), in map order, through
-    the same :func:`_cone_one` — the same readings, bit for bit (tests/test_agent_kernels.py)."""
+    it can read from some pose of the cloud (:func:`_visible_shapes`), each shape for every pose
+    in turn (:func:`cone_culled_cs`)."""
     c, s = cos_sin(pth)
     cone_culled_cs(px, py, c, s, sx, sy, bearing, half, rects, circles, max_range, out)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def _slab_span(lo, ld, h):
+    """The entry and exit t of the slab |lo + t ld| <= h, without a branch (the same values as
+    :func:`_ray_rect_local`'s: for ld != 0 the smaller and larger of its two quotients; for ld = 0
+    the whole line inside, else empty). The quotients by 0 are computed and discarded: the caller
+    compiles with numpy's error model."""
+    t1 = (-h - lo) / ld
+    t2 = (h - lo) / ld
+    inside = lo >= -h and lo <= h
+    if ld == 0.0:
+        return (-np.inf, np.inf) if inside else (np.inf, -np.inf)
+    return min(t1, t2), max(t1, t2)
+
+
+@numba.njit(cache=True, inline="always")
+def _rect_first_hit(lx, ly, ldx, ldy, hx, hy):
+    """:func:`_ray_rect_local`'s first hit without ``best`` (inf: none), as selects, not early returns."""
+    yin, yout = _slab_span(ly, ldy, hy)
+    xin, xout = _slab_span(lx, ldx, hx)
+    tmin, tmax = max(yin, xin), min(yout, xout)
+    t = tmin if tmin > 0.0 else 0.0                        # origin inside: range 0
+    return t if tmax >= tmin and tmax >= 0.0 else np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _circle_first_hit(fx, fy, dx, dy, r):
+    """:func:`_ray_circle`'s first hit without ``best`` (inf: none), as selects, not early returns."""
+    cc = fx * fx + fy * fy - r * r
+    b = fx * dx + fy * dy
+    disc = b * b - cc
+    t = cc / (-b + math.sqrt(max(disc, 0.0)))
+    if cc <= 0.0:
+        return 0.0
+    return t if b < 0.0 and disc >= 0.0 else np.inf
+
+
+@numba.njit(cache=True, error_model="numpy")
 def cone_culled_cs(px, py, c, s, sx, sy, bearing, half, rects, circles, max_range, out):
     """:func:`cone_culled` given the headings' cosines ``c`` and sines ``s`` (the particle filter
-    keeps them: its motion model, cast, estimate and covariance share one ``cos``/``sin`` a pose)."""
+    keeps them: its motion model, cast, estimate and covariance share one ``cos``/``sin`` a pose).
+
+    Shape by shape (issue 27, round 8): per sensor, each kept shape's reading from every pose in
+    one loop without branches (LLVM vectorizes it; a branch a shape was one misprediction in a few),
+    the reading the least of them, capped. A shape's reading is :func:`_cone_one`'s — 0 from inside,
+    the nearest point's distance when in the sector, else the nearer edge ray's first hit — but
+    every part is computed and the rest discarded, and no shape is skipped for being farther than
+    the reading so far. So the reading is the least over shapes whatever their order or cull;
+    :func:`cone`'s can differ from it only where its skip of a shape (its nearest point's squared
+    distance against the squared reading so far) and the shape's own reading fall within rounding
+    of each other (tests/test_agent_kernels.py)."""
     cb, sb = cos_sin(bearing)
     ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
+    n = px.shape[0]
+    x0, y0, ca, sa = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    cl, sl, cr, sr = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    best = np.empty(n)
     for j in range(sx.shape[0]):
         r_j, c_j = _visible_shapes(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
-        for i in range(px.shape[0]):
-            x0 = px[i] + c[i] * sx[j] - s[i] * sy[j]
-            y0 = py[i] + s[i] * sx[j] + c[i] * sy[j]
-            ca = c[i] * cb[j] - s[i] * sb[j]
-            sa = s[i] * cb[j] + c[i] * sb[j]
-            out[i, j] = _cone_one(x0, y0, ca, sa, ch, sh, tan_half, r_j, c_j, max_range)
+        for i in range(n):
+            x0[i] = px[i] + c[i] * sx[j] - s[i] * sy[j]
+            y0[i] = py[i] + s[i] * sx[j] + c[i] * sy[j]
+            ca[i] = c[i] * cb[j] - s[i] * sb[j]                # cos(theta + bearing)
+            sa[i] = s[i] * cb[j] + c[i] * sb[j]
+            cl[i], sl[i] = ca[i] * ch - sa[i] * sh, sa[i] * ch + ca[i] * sh      # edge at +alpha
+            cr[i], sr[i] = ca[i] * ch + sa[i] * sh, sa[i] * ch - ca[i] * sh      # edge at -alpha
+            best[i] = max_range
+        for k in range(r_j.shape[0]):
+            qx, qy, hx, hy, rc, rs = r_j[k, 0], r_j[k, 1], r_j[k, 2], r_j[k, 3], r_j[k, 4], r_j[k, 5]
+            for i in range(n):
+                rx = x0[i] - qx
+                ry = y0[i] - qy
+                lx = rc * rx + rs * ry
+                ly = -rs * rx + rc * ry
+                ex = min(max(lx, -hx), hx) - lx                # origin -> nearest point, rectangle frame
+                ey = min(max(ly, -hy), hy) - ly
+                d2 = ex * ex + ey * ey
+                tl = _rect_first_hit(lx, ly, rc * cl[i] + rs * sl[i], -rs * cl[i] + rc * sl[i], hx, hy)
+                tr = _rect_first_hit(lx, ly, rc * cr[i] + rs * sr[i], -rs * cr[i] + rc * sr[i], hx, hy)
+                if d2 == 0.0:
+                    v = 0.0                                    # origin inside (or on) the rectangle
+                elif _in_sector(rc * ex - rs * ey, rs * ex + rc * ey, ca[i], sa[i], tan_half):
+                    v = math.sqrt(d2)
+                else:
+                    v = min(tl, tr)
+                best[i] = v if v < best[i] else best[i]
+        for k in range(c_j.shape[0]):
+            qx, qy, r = c_j[k, 0], c_j[k, 1], c_j[k, 2]
+            for i in range(n):
+                fx = x0[i] - qx
+                fy = y0[i] - qy
+                dc = math.sqrt(fx * fx + fy * fy)
+                tl = _circle_first_hit(fx, fy, cl[i], sl[i], r)
+                tr = _circle_first_hit(fx, fy, cr[i], sr[i], r)
+                if dc <= r:
+                    v = 0.0
+                elif _in_sector(-fx, -fy, ca[i], sa[i], tan_half):
+                    v = dc - r
+                else:
+                    v = min(tl, tr)
+                best[i] = v if v < best[i] else best[i]
+        for i in range(n):
+            out[i, j] = best[i]
 
 
 CULL_MIN_POSES = 32    # fewer poses: the plain loop (culling costs a pass over the cloud per sensor)
