@@ -424,13 +424,52 @@ def test_slab_entry_first_is_both_slabs():
     assert 0.1 < np.mean(out[:, 0] < best) < 0.9                            # hits and misses
 
 
+@numba.njit(cache=False, error_model="numpy")   # the branch-free tests divide by 0 and discard it
+def _first_hits_both_ways(rays, out):
+    for i in range(rays.shape[0]):
+        lx, ly, ldx, ldy, hx, hy = rays[i, :6]
+        out[i, 0] = kernels._ray_rect_local(lx, ly, ldx, ldy, hx, hy, np.inf)
+        out[i, 1] = kernels._rect_first_hit(lx, ly, ldx, ldy, hx, hy)
+        out[i, 2] = kernels._ray_circle(lx, ly, ldx, ldy, hx, np.inf)
+        out[i, 3] = kernels._circle_first_hit(lx, ly, ldx, ldy, hx)
+
+
+def test_branch_free_first_hits_are_the_ray_tests():
+    """The shape-by-shape cast's first hits without a branch (issue 27, round 8:
+    ``kernels._rect_first_hit``, ``_circle_first_hit``) are the reference ray tests' (``_ray_rect_local``,
+    ``_ray_circle``), with ``==``: random rays about rectangles and circles, origins inside, rays along
+    an axis (a slab's quotient by 0) and origins on a face's line. Caught (each planted once): a slab
+    along its axis taken as the whole line whether the origin is inside it or not; an origin inside
+    read as its negative entry (the clamp to 0 dropped); a circle's ray leaving it (b >= 0) read as
+    a hit."""
+    rng = np.random.default_rng(17)
+    n = 400000
+    lx, ly = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
+    ang = rng.uniform(-math.pi, math.pi, n)
+    ldx, ldy = np.cos(ang), np.sin(ang)
+    axis = rng.random(n)
+    ldx[axis < 0.05], ldy[(axis > 0.05) & (axis < 0.1)] = 0.0, 0.0          # rays along an axis
+    ldx[(axis > 0.1) & (axis < 0.12)] = -0.0
+    hx, hy = rng.uniform(0.0, 1.5, n), rng.uniform(0.0, 1.5, n)
+    edge = rng.random(n) < 0.05
+    lx[edge] = hx[edge] * rng.choice([-1.0, 1.0], edge.sum())              # origins on a face's line
+    out = np.empty((n, 4))
+    _first_hits_both_ways(np.column_stack([lx, ly, ldx, ldy, hx, hy]), out)
+    assert np.array_equal(out[:, 1], out[:, 0])
+    assert np.array_equal(out[:, 3], out[:, 2])
+    for t in (out[:, 0], out[:, 2]):
+        assert 0.05 < np.mean(t == 0.0) < 0.5 and 0.1 < np.mean(np.isinf(t)) < 0.9   # inside, hits and misses
+
+
 @pytest.mark.parametrize("name, seed", [("clutter", 0), ("paper-fig5", 0), ("hallway", 0), ("clutter", 7)])
 def test_culled_cone_is_the_cone(name, seed):
     """The particle filter's cast with each sensor's shapes culled to those the cloud can read
     (kernels.cone_culled) reads what the full loop (kernels.cone) reads, for the filter's own
     clouds and wider ones, some partly inside obstacles. Caught: the behind test without the
     origins' spread radius; the range test without it; the spread of the axes not counted (a
-    cone turned away from the mean axis culls what it sees)."""
+    cone turned away from the mean axis culls what it sees). Since round 8 of issue 27 the culled
+    cast goes shape by shape (every part of a shape's reading computed, none skipped): caught
+    there, the -alpha edge ray cast along +alpha; a circle's in-sector test on the vector from it."""
     sc = load_scenario(name, seed=seed)
     world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
     sonar = geometry.Sonar.from_config(sc.sensors)
