@@ -551,11 +551,16 @@ def _filter_clouds(name: str, seed: int, steps: int, every: int):
 def test_culled_echo_is_the_echo(name, seed):
     """The filter's expected echoes with each sensor's shapes culled to those the cloud can echo
     (kernels.cone_echo_culled, the default from CULL_MIN_POSES poses) read what the loop over every
-    shape (kernels.cone_echo) reads, bit for bit: the filter's own clouds of a closed loop, wider
-    clouds around them and around random poses, some inside obstacles, every sensor or some.
-    Caught (each planted once): the critical angles of the whole map passed with the culled shapes
-    (a shape's index is no longer its angle's); the range cull without the origins' spread radius;
-    the behind test without the cone's half-angle (every axis within 90 deg of the mean axis)."""
+    shape (kernels.cone_echo) reads: the filter's own clouds of a closed loop, wider clouds around
+    them and around random poses, some inside obstacles, every sensor or some. Since issue 27's
+    round 8 the culled cast goes shape by shape and takes each cone's axis and edge directions by
+    the addition formula (kernels.cone_echo takes libm's cos and sin of the angles), so the two agree
+    to rounding, not bit for bit: within 1e-9 m (no echo gained or lost; measured 1.8e-13 m at most,
+    4.5 % of 1.8 million readings not equal), and most readings equal. Caught (each planted once):
+    the critical angles of the whole map passed with the culled shapes (a shape's index is no longer
+    its angle's); the range cull without the origins' spread radius; the behind test without the
+    cone's half-angle (every axis within 90 deg of the mean axis); since round 8, a rectangle's hit
+    normal along y reversed; the beam pattern's range not applied beyond the edge's range."""
     sonar, world, clouds = _filter_clouds(name, seed, 160, 8)
     crit, edge_range, blind = sonar.echo
     x0, x1, y0, y1 = world.bounds()
@@ -572,7 +577,7 @@ def test_culled_echo_is_the_echo(name, seed):
         cases.append((centre + rng.normal(0.0, [spread, spread, (0.05, 0.3, 1.0, 3.0)[k % 4]], (n, 3)), sensors))
         turn = rng.uniform(1.0, 1.5)                      # headings up to 57-86 deg either side: the behind test's edge
         cases.append((centre + np.column_stack([rng.normal(0.0, 0.05, (n, 2)), rng.uniform(-turn, turn, n)]), None))
-    differ = 0
+    differ = equal = total = 0
     for poses, sensors in cases:
         use = np.ones(sonar.n, bool) if sensors is None else sensors
         cols = [np.ascontiguousarray(poses[:, i]) for i in range(3)]
@@ -581,13 +586,16 @@ def test_culled_echo_is_the_echo(name, seed):
         want, got = np.empty((len(poses), int(use.sum()))), np.empty((len(poses), int(use.sum())))
         kernels.cone_echo(*cols, *args, want)
         kernels.cone_echo_culled(*cols, *args, got)
-        assert np.array_equal(got, want)
-        assert np.array_equal(sonar.read(world, poses, sensors=sensors), want)      # the filter's path
-        assert np.array_equal(sonar.read(world, poses, sensors=sensors, trig=_trig(poses)), want)
+        assert np.abs(got - want).max(initial=0.0) <= 1e-9
+        equal += int((got == want).sum())
+        total += got.size
+        assert np.array_equal(sonar.read(world, poses, sensors=sensors), got)       # the filter's path
+        assert np.array_equal(sonar.read(world, poses, sensors=sensors, trig=_trig(poses)), got)
         cone = sonar.with_cone("exact")
         cone.echo = None
         differ += int((np.abs(cone.read(world, poses, sensors=sensors) - want) > 1e-9).sum())
     assert differ > 0                                     # the echoes are not the plain cone's
+    assert equal > 0.9 * total                            # rounding apart, not another formula
 
 
 def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():

@@ -683,25 +683,105 @@ def cone_echo_culled(px, py, pth, sx, sy, bearing, half, rects, circles, critica
                         blind, out)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def _edge_first_hit(x0, y0, dx, dy, rects, circles, max_range, t, shape, nx, ny):
+    """:func:`_ray_hit`'s first hit within ``max_range`` of the unit rays (dx, dy) from (x0, y0), one
+    a pose, shape by shape (rectangles first, then circles; of equal hits the first shape's), into
+    ``t`` (inf: none), ``shape`` (-1), ``nx``, ``ny`` (the outward unit normal at the hit). The
+    rectangle's normal is that of the slab entered last (x on a tie, as :func:`_rect_hit`)."""
+    n = x0.shape[0]
+    for i in range(n):
+        t[i], shape[i], nx[i], ny[i] = np.inf, -1, 0.0, 0.0
+    for k in range(rects.shape[0]):
+        qx, qy, hx, hy, rc, rs = rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3], rects[k, 4], rects[k, 5]
+        for i in range(n):
+            rx, ry = x0[i] - qx, y0[i] - qy
+            lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+            ldx, ldy = rc * dx[i] + rs * dy[i], -rs * dx[i] + rc * dy[i]
+            yin, yout = _slab_span(ly, ldy, hy)
+            xin, xout = _slab_span(lx, ldx, hx)
+            tmin, tmax = max(yin, xin), min(yout, xout)
+            tk = max(tmin, 0.0) if tmax >= tmin and tmax >= 0.0 else np.inf
+            if tk < t[i] and tk <= max_range:
+                if yin > xin:
+                    nlx, nly = 0.0, -math.copysign(1.0, ldy)
+                else:
+                    nlx, nly = -math.copysign(1.0, ldx), 0.0
+                t[i], shape[i], nx[i], ny[i] = tk, k, rc * nlx - rs * nly, rs * nlx + rc * nly
+    n_r = rects.shape[0]
+    for k in range(circles.shape[0]):
+        qx, qy, r = circles[k, 0], circles[k, 1], circles[k, 2]
+        for i in range(n):
+            fx, fy = x0[i] - qx, y0[i] - qy
+            tk = _circle_first_hit(fx, fy, dx[i], dy[i], r)
+            if tk < t[i] and tk <= max_range:
+                t[i], shape[i], nx[i], ny[i] = tk, n_r + k, (fx + tk * dx[i]) / r, (fy + tk * dy[i]) / r
+
+
+@numba.njit(cache=True, error_model="numpy")
 def cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range,
                         blind, out):
     """:func:`cone_echo_culled` given the headings' cosines ``c`` and sines ``s`` (as
-    :func:`cone_culled_cs`)."""
-    tan_half = math.tan(half)
+    :func:`cone_culled_cs`), shape by shape (issue 27, round 8): per sensor, each kept shape's
+    nearest-point echo from every pose in one loop, then each edge ray's first hit over the kept
+    shapes (:func:`_edge_first_hit`), then :func:`_echo_one`'s rules per pose. The same rules and
+    arithmetic as :func:`_echo_one`, whose shape skips (a nearest point beyond the echo so far, by a
+    relative 1e-12) leave out only shapes that could not echo nearer; the readings are its own but
+    where rounding decides between two shapes' equal distances."""
+    ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
     cb, sb = cos_sin(bearing)
     n_r = rects.shape[0]
     crit = np.full(n_r + circles.shape[0], -np.inf)      # a shape without a critical angle: no edge echo
     m = min(crit.shape[0], critical.shape[0])
     crit[:m] = critical[:m]
+    n = px.shape[0]
+    edge_beam = max_range * edge_range                    # r_max at the cone's edge, the least in it
+    x0, y0, ca, sa, best = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    dxe, dye, te, nxe, nye = np.empty((2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n))
+    she = np.empty((2, n), np.int64)
     for j in range(sx.shape[0]):
         keep_r, keep_c = _visible(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
         crit_j = np.concatenate((crit[:n_r][keep_r], crit[n_r:][keep_c]))
         r_j, c_j = rects[keep_r], circles[keep_c]
-        for i in range(px.shape[0]):
-            out[i, j] = _echo_one(px[i] + c[i] * sx[j] - s[i] * sy[j], py[i] + s[i] * sx[j] + c[i] * sy[j],
-                                  pth[i] + bearing[j], half, tan_half, r_j, c_j, crit_j, max_range, edge_range,
-                                  blind)
+        for i in range(n):
+            x0[i] = px[i] + c[i] * sx[j] - s[i] * sy[j]
+            y0[i] = py[i] + s[i] * sx[j] + c[i] * sy[j]
+            ca[i] = c[i] * cb[j] - s[i] * sb[j]                # cos(theta + bearing)
+            sa[i] = s[i] * cb[j] + c[i] * sb[j]
+            dxe[0, i], dye[0, i] = ca[i] * ch - sa[i] * sh, sa[i] * ch + ca[i] * sh      # edge at +alpha
+            dxe[1, i], dye[1, i] = ca[i] * ch + sa[i] * sh, sa[i] * ch - ca[i] * sh      # edge at -alpha
+            best[i] = np.inf
+        for k in range(r_j.shape[0] + c_j.shape[0]):
+            for i in range(n):
+                if k < r_j.shape[0]:
+                    rc, rs, ex, ey = _rect_offset(x0[i], y0[i], r_j, k)
+                    vx, vy = rc * ex - rs * ey, rs * ex + rc * ey
+                    d = math.sqrt(vx * vx + vy * vy)
+                else:
+                    q = k - r_j.shape[0]
+                    d, vx, vy = _circle_offset(x0[i], y0[i], c_j[q, 0], c_j[q, 1], c_j[q, 2])
+                if d == 0.0:
+                    best[i] = 0.0
+                elif d < best[i] and d <= max_range and _in_sector(vx, vy, ca[i], sa[i], tan_half):
+                    if d <= edge_beam:
+                        best[i] = d
+                    else:
+                        x = math.atan2(-vx * sa[i] + vy * ca[i], vx * ca[i] + vy * sa[i]) / half
+                        if d <= max_range * edge_range ** (x * x):
+                            best[i] = d
+        for e in range(2):
+            _edge_first_hit(x0, y0, dxe[e], dye[e], r_j, c_j, max_range, te[e], she[e], nxe[e], nye[e])
+        for i in range(n):
+            b = best[i]
+            for e in range(2):
+                t, shape = te[e, i], she[e, i]
+                if shape < 0 or t >= b or t > edge_beam:
+                    continue
+                cos_inc = -(dxe[e, i] * nxe[e, i] + dye[e, i] * nye[e, i])
+                inc = math.acos(min(1.0, max(0.0, cos_inc))) if t > 0.0 else 0.0
+                if inc <= crit_j[shape]:
+                    b = t
+            out[i, j] = max_range if b == np.inf else min(max(b, blind), max_range)
 
 
 @numba.njit(cache=True, parallel=True)
