@@ -402,11 +402,9 @@ def _both_ray_tests(rays, out):
         out[i, 1] = _ray_rect_both_slabs(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
 
 
-def test_slab_entry_first_is_both_slabs():
-    """The ray-rectangle test that stops at a slab's entry beyond the best range gives the full
-    test's range. Caught: the y slab's entry taken as its exit for ld > 0; the early stop at an
-    entry beyond half the best range."""
-    rng = np.random.default_rng(7)
+def _random_rays(rng, n):
+    """Rays (lx, ly) + t (ldx, ldy) in a rectangle's frame with half sizes (hx, hy): 5 % along each
+    axis (a direction component 0), 5 % from a face's line; and the draw that chose the axis ones."""
     n = 400000
     lx, ly = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
     ang = rng.uniform(-math.pi, math.pi, n)
@@ -416,9 +414,18 @@ def test_slab_entry_first_is_both_slabs():
     hx, hy = rng.uniform(0.0, 1.5, n), rng.uniform(0.0, 1.5, n)
     edge = rng.random(n) < 0.05
     lx[edge] = hx[edge] * rng.choice([-1.0, 1.0], edge.sum())              # origins on a face's line
-    best = rng.choice([4.0, 1.0, 0.3], n)
+    return lx, ly, ldx, ldy, hx, hy, axis
+
+
+def test_slab_entry_first_is_both_slabs():
+    """The ray-rectangle test that stops at a slab's entry beyond the best range gives the full
+    test's range. Caught: the y slab's entry taken as its exit for ld > 0; the early stop at an
+    entry beyond half the best range."""
+    rng = np.random.default_rng(7)
+    lx, ly, ldx, ldy, hx, hy, _ = _random_rays(rng, 400000)
+    best = rng.choice([4.0, 1.0, 0.3], len(lx))
     rays = np.column_stack([lx, ly, ldx, ldy, hx, hy, best])
-    out = np.empty((n, 2))
+    out = np.empty((len(lx), 2))
     _both_ray_tests(rays, out)
     assert np.array_equal(out[:, 0], out[:, 1])
     assert 0.1 < np.mean(out[:, 0] < best) < 0.9                            # hits and misses
@@ -442,18 +449,9 @@ def test_branch_free_first_hits_are_the_ray_tests():
     along its axis taken as the whole line whether the origin is inside it or not; an origin inside
     read as its negative entry (the clamp to 0 dropped); a circle's ray leaving it (b >= 0) read as
     a hit."""
-    rng = np.random.default_rng(17)
-    n = 400000
-    lx, ly = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
-    ang = rng.uniform(-math.pi, math.pi, n)
-    ldx, ldy = np.cos(ang), np.sin(ang)
-    axis = rng.random(n)
-    ldx[axis < 0.05], ldy[(axis > 0.05) & (axis < 0.1)] = 0.0, 0.0          # rays along an axis
-    ldx[(axis > 0.1) & (axis < 0.12)] = -0.0
-    hx, hy = rng.uniform(0.0, 1.5, n), rng.uniform(0.0, 1.5, n)
-    edge = rng.random(n) < 0.05
-    lx[edge] = hx[edge] * rng.choice([-1.0, 1.0], edge.sum())              # origins on a face's line
-    out = np.empty((n, 4))
+    lx, ly, ldx, ldy, hx, hy, axis = _random_rays(np.random.default_rng(17), 400000)
+    ldx[(axis > 0.1) & (axis < 0.12)] = -0.0                                 # and along -0
+    out = np.empty((len(lx), 4))
     _first_hits_both_ways(np.column_stack([lx, ly, ldx, ldy, hx, hy]), out)
     assert np.array_equal(out[:, 1], out[:, 0])
     assert np.array_equal(out[:, 3], out[:, 2])
