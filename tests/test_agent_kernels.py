@@ -402,11 +402,9 @@ def _both_ray_tests(rays, out):
         out[i, 1] = _ray_rect_both_slabs(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
 
 
-def test_slab_entry_first_is_both_slabs():
-    """The ray-rectangle test that stops at a slab's entry beyond the best range gives the full
-    test's range. Caught: the y slab's entry taken as its exit for ld > 0; the early stop at an
-    entry beyond half the best range."""
-    rng = np.random.default_rng(7)
+def _random_rays(rng, n):
+    """Rays (lx, ly) + t (ldx, ldy) in a rectangle's frame with half sizes (hx, hy): 5 % along each
+    axis (a direction component 0), 5 % from a face's line; and the draw that chose the axis ones."""
     n = 400000
     lx, ly = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
     ang = rng.uniform(-math.pi, math.pi, n)
@@ -416,12 +414,49 @@ def test_slab_entry_first_is_both_slabs():
     hx, hy = rng.uniform(0.0, 1.5, n), rng.uniform(0.0, 1.5, n)
     edge = rng.random(n) < 0.05
     lx[edge] = hx[edge] * rng.choice([-1.0, 1.0], edge.sum())              # origins on a face's line
-    best = rng.choice([4.0, 1.0, 0.3], n)
+    return lx, ly, ldx, ldy, hx, hy, axis
+
+
+def test_slab_entry_first_is_both_slabs():
+    """The ray-rectangle test that stops at a slab's entry beyond the best range gives the full
+    test's range. Caught: the y slab's entry taken as its exit for ld > 0; the early stop at an
+    entry beyond half the best range."""
+    rng = np.random.default_rng(7)
+    lx, ly, ldx, ldy, hx, hy, _ = _random_rays(rng, 400000)
+    best = rng.choice([4.0, 1.0, 0.3], len(lx))
     rays = np.column_stack([lx, ly, ldx, ldy, hx, hy, best])
-    out = np.empty((n, 2))
+    out = np.empty((len(lx), 2))
     _both_ray_tests(rays, out)
     assert np.array_equal(out[:, 0], out[:, 1])
     assert 0.1 < np.mean(out[:, 0] < best) < 0.9                            # hits and misses
+
+
+@numba.njit(cache=False, error_model="numpy")   # the branch-free tests divide by 0 and discard it
+def _first_hits_both_ways(rays, out):
+    for i in range(rays.shape[0]):
+        lx, ly, ldx, ldy, hx, hy = rays[i, :6]
+        out[i, 0] = kernels._ray_rect_local(lx, ly, ldx, ldy, hx, hy, np.inf)
+        out[i, 1] = kernels._rect_first_hit(lx, ly, ldx, ldy, hx, hy)
+        out[i, 2] = kernels._ray_circle(lx, ly, ldx, ldy, hx, np.inf)
+        out[i, 3] = kernels._circle_first_hit(lx, ly, ldx, ldy, hx)
+
+
+def test_branch_free_first_hits_are_the_ray_tests():
+    """The shape-by-shape cast's first hits without a branch (issue 27, round 8:
+    ``kernels._rect_first_hit``, ``_circle_first_hit``) are the reference ray tests' (``_ray_rect_local``,
+    ``_ray_circle``), with ``==``: random rays about rectangles and circles, origins inside, rays along
+    an axis (a slab's quotient by 0) and origins on a face's line. Caught (each planted once): a slab
+    along its axis taken as the whole line whether the origin is inside it or not; an origin inside
+    read as its negative entry (the clamp to 0 dropped); a circle's ray leaving it (b >= 0) read as
+    a hit."""
+    lx, ly, ldx, ldy, hx, hy, axis = _random_rays(np.random.default_rng(17), 400000)
+    ldx[(axis > 0.1) & (axis < 0.12)] = -0.0                                 # and along -0
+    out = np.empty((len(lx), 4))
+    _first_hits_both_ways(np.column_stack([lx, ly, ldx, ldy, hx, hy]), out)
+    assert np.array_equal(out[:, 1], out[:, 0])
+    assert np.array_equal(out[:, 3], out[:, 2])
+    for t in (out[:, 0], out[:, 2]):
+        assert 0.05 < np.mean(t == 0.0) < 0.5 and 0.1 < np.mean(np.isinf(t)) < 0.9   # inside, hits and misses
 
 
 @pytest.mark.parametrize("name, seed", [("clutter", 0), ("paper-fig5", 0), ("hallway", 0), ("clutter", 7)])
@@ -430,7 +465,9 @@ def test_culled_cone_is_the_cone(name, seed):
     (kernels.cone_culled) reads what the full loop (kernels.cone) reads, for the filter's own
     clouds and wider ones, some partly inside obstacles. Caught: the behind test without the
     origins' spread radius; the range test without it; the spread of the axes not counted (a
-    cone turned away from the mean axis culls what it sees)."""
+    cone turned away from the mean axis culls what it sees). Since round 8 of issue 27 the culled
+    cast goes shape by shape (every part of a shape's reading computed, none skipped): caught
+    there, the -alpha edge ray cast along +alpha; a circle's in-sector test on the vector from it."""
     sc = load_scenario(name, seed=seed)
     world = geometry.Map.from_obstacles(sc.obstacles, known_only=True)
     sonar = geometry.Sonar.from_config(sc.sensors)
@@ -512,11 +549,16 @@ def _filter_clouds(name: str, seed: int, steps: int, every: int):
 def test_culled_echo_is_the_echo(name, seed):
     """The filter's expected echoes with each sensor's shapes culled to those the cloud can echo
     (kernels.cone_echo_culled, the default from CULL_MIN_POSES poses) read what the loop over every
-    shape (kernels.cone_echo) reads, bit for bit: the filter's own clouds of a closed loop, wider
-    clouds around them and around random poses, some inside obstacles, every sensor or some.
-    Caught (each planted once): the critical angles of the whole map passed with the culled shapes
-    (a shape's index is no longer its angle's); the range cull without the origins' spread radius;
-    the behind test without the cone's half-angle (every axis within 90 deg of the mean axis)."""
+    shape (kernels.cone_echo) reads: the filter's own clouds of a closed loop, wider clouds around
+    them and around random poses, some inside obstacles, every sensor or some. Since issue 27's
+    round 8 the culled cast goes shape by shape and takes each cone's axis and edge directions by
+    the addition formula (kernels.cone_echo takes libm's cos and sin of the angles), so the two agree
+    to rounding, not bit for bit: within 1e-9 m (no echo gained or lost; measured 1.8e-13 m at most,
+    4.5 % of 1.8 million readings not equal), and most readings equal. Caught (each planted once):
+    the critical angles of the whole map passed with the culled shapes (a shape's index is no longer
+    its angle's); the range cull without the origins' spread radius; the behind test without the
+    cone's half-angle (every axis within 90 deg of the mean axis); since round 8, a rectangle's hit
+    normal along y reversed; the beam pattern's range not applied beyond the edge's range."""
     sonar, world, clouds = _filter_clouds(name, seed, 160, 8)
     crit, edge_range, blind = sonar.echo
     x0, x1, y0, y1 = world.bounds()
@@ -533,7 +575,7 @@ def test_culled_echo_is_the_echo(name, seed):
         cases.append((centre + rng.normal(0.0, [spread, spread, (0.05, 0.3, 1.0, 3.0)[k % 4]], (n, 3)), sensors))
         turn = rng.uniform(1.0, 1.5)                      # headings up to 57-86 deg either side: the behind test's edge
         cases.append((centre + np.column_stack([rng.normal(0.0, 0.05, (n, 2)), rng.uniform(-turn, turn, n)]), None))
-    differ = 0
+    differ = equal = total = 0
     for poses, sensors in cases:
         use = np.ones(sonar.n, bool) if sensors is None else sensors
         cols = [np.ascontiguousarray(poses[:, i]) for i in range(3)]
@@ -542,13 +584,16 @@ def test_culled_echo_is_the_echo(name, seed):
         want, got = np.empty((len(poses), int(use.sum()))), np.empty((len(poses), int(use.sum())))
         kernels.cone_echo(*cols, *args, want)
         kernels.cone_echo_culled(*cols, *args, got)
-        assert np.array_equal(got, want)
-        assert np.array_equal(sonar.read(world, poses, sensors=sensors), want)      # the filter's path
-        assert np.array_equal(sonar.read(world, poses, sensors=sensors, trig=_trig(poses)), want)
+        assert np.abs(got - want).max(initial=0.0) <= 1e-9
+        equal += int((got == want).sum())
+        total += got.size
+        assert np.array_equal(sonar.read(world, poses, sensors=sensors), got)       # the filter's path
+        assert np.array_equal(sonar.read(world, poses, sensors=sensors, trig=_trig(poses)), got)
         cone = sonar.with_cone("exact")
         cone.echo = None
         differ += int((np.abs(cone.read(world, poses, sensors=sensors) - want) > 1e-9).sum())
     assert differ > 0                                     # the echoes are not the plain cone's
+    assert equal > 0.9 * total                            # rounding apart, not another formula
 
 
 def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
