@@ -201,6 +201,35 @@ def test_a_blocking_reset_or_step_is_timed_out_at_its_own_step(where, step):
         proc.close()
 
 
+def test_the_agents_process_leaves_ctrl_c_to_the_run():
+    """Ctrl-C reaches the run's whole process group, the agent's process too; the run's process
+    decides what it means (it ends the run, closes its log, exits 130: test_logs). The agent's
+    process ignores it and still answers. Before: it died of the KeyboardInterrupt in its socket's
+    recv, and a run that saw the dead socket before its own interrupt ended as an agent crash,
+    exit 1 (CI, tests/test_logs.py::test_ctrl_c_ends_the_run_with_a_complete_log)."""
+    import os
+    import signal
+
+    from sessions import HANG_GUARD
+
+    from wcnav import config
+    from wcnav.agent.protocol import AgentSpec
+    from wcnav.execution.isolation import AgentProcess
+    from wcnav.world.kinematic import KinematicWorld
+    sc = config.load_scenario("paper-fig3", {"agent.kind": "agent_fixtures:blind"})
+    proc = AgentProcess(HANG_GUARD, None, "run")
+    try:
+        proc.build(AgentSpec.from_scenario(sc), 0)
+        proc.reset()
+        ts = KinematicWorld(sc, seed=0).reset()
+        proc.act_and_report(ts, 0)
+        os.kill(proc.proc.pid, signal.SIGINT)
+        action, _ = proc.act_and_report(ts, 1)                 # still there, still answering
+        assert np.all(np.isfinite(action)) and proc.proc.poll() is None
+    finally:
+        proc.close()
+
+
 @pytest.mark.parametrize("hard", ["", "1"])
 @pytest.mark.parametrize("process", ["own", "in"])
 def test_a_module_that_exits_at_import_gets_a_verdict(process, hard, tmp_path, monkeypatch, capsys):

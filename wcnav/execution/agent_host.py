@@ -9,6 +9,7 @@ what comes back (:mod:`wcnav.agent.fault`); the child exits when its socket clos
 """
 from __future__ import annotations
 
+import signal
 import sys
 from multiprocessing.connection import Connection
 from typing import Any
@@ -72,6 +73,10 @@ def serve(conn: Connection) -> None:
 
 
 def main() -> None:
+    # Ctrl-C reaches the whole process group: the run's process decides (it ends the run, closes
+    # its log and this socket). A host that died of it first made the run's own interrupt an
+    # agent crash (exit 1, not 130) whenever the run saw the dead socket before its KeyboardInterrupt.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn = Connection(int(sys.argv[1]))
     try:
         serve(conn)
