@@ -262,6 +262,9 @@ def test_a_module_factorys_version_is_its_distributions_by_record(tmp_path, monk
     bad.mkdir()
     installed(good, "wcnav-api-rec", version="4.5.6",
               record="wcnav_api_rec_pkg/__init__.py,,\nwcnav_api_rec_single.py,,\n")
+    (good / "wcnav_api_rec_pkg").mkdir()                 # the files exist (Python 3.12's files skips those that do not)
+    (good / "wcnav_api_rec_pkg" / "__init__.py").write_text("")
+    (good / "wcnav_api_rec_single.py").write_text("")
     installed(bad, "wcnav-api-broken-record", record="x.py,sha256=abc,3,an extra field\n")
     monkeypatch.syspath_prepend(str(good))
     monkeypatch.syspath_prepend(str(bad))                # searched first
