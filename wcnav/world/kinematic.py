@@ -192,7 +192,8 @@ class KinematicWorld(dm_env.Environment):
         reward = 1.0 if ending.inside_target(pose[0], pose[1], self.scenario.target) else 0.0
         v0, v1 = self._rim_speeds(omega)
         settled = self._settling.update(self._t, (v0 + v1) / 2, (v1 - v0) / self.true_track,
-                                        self._people_clearance(pose))
+                                        people.waiting_clearance(self.crowd, self.footprint, pose,
+                                                                  self.scenario.episode.wait_near))
         if (self._truth[CONTACT] or self._people_contact) and self.scenario.episode.end_on_collision:
             self._reason, self._reset_next = "collision", True
             return dm_env.termination(reward, obs)
@@ -218,14 +219,6 @@ class KinematicWorld(dm_env.Environment):
         if self.crowd is None:
             return self.map
         return people.with_discs(self.map, self.crowd.discs())
-
-    def _people_clearance(self, pose) -> float:
-        """The footprint's true clearance to the nearest person (inf: no people, or the ending
-        does not ask: ``[episode] wait_near`` = 0)."""
-        if self.crowd is None or not self.scenario.episode.wait_near:
-            return math.inf
-        return float(geometry.clearance_at(self.footprint, pose[0], pose[1], pose[2], people.NO_RECTS,
-                                           self.crowd.discs()))
 
     def _step_with_people(self, pose, omega, track, slips) -> int:
         """One control period substep by substep: the crowd moves to each substep's start (with

@@ -66,6 +66,14 @@ _KEY = 0x9E0B1E             # the speeds' random stream
 NO_RECTS = np.zeros((0, 4, 2))   # no rectangles: clearance against the people's discs alone
 
 
+def waiting_clearance(crowd, footprint, pose, wait_near: float) -> float:
+    """The footprint's true clearance at ``pose`` to the nearest person, for the ending's
+    ``[episode] wait_near`` (inf: no people, or ``wait_near`` = 0 and the people are not asked)."""
+    if crowd is None or not wait_near:
+        return math.inf
+    return float(geometry.clearance_at(footprint, pose[0], pose[1], pose[2], NO_RECTS, crowd.discs()))
+
+
 def nearest_on_rects(p: np.ndarray, rects: np.ndarray) -> np.ndarray:
     """Nearest points (P, N, 2) of oriented rectangles (map rows: cx, cy, hx, hy, cos, sin, ...)
     to points (P, 2); a point inside a rectangle is its own nearest point."""

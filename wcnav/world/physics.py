@@ -733,9 +733,8 @@ class Navigate(base.Task):
         t[MIN_CLEARANCE] = min(t[MIN_CLEARANCE], t[CLEARANCE])
         x, y, _ = pose
         self._inside = ending.inside_target(x, y, self.scenario.target)
-        near = (geometry.clearance_at(self.footprint, x, y, pose[2], people.NO_RECTS, self.crowd.discs())
-                if self.crowd is not None and self.scenario.episode.wait_near else math.inf)
-        settled = self._settling.update(float(physics.data.time), *physics.chair_velocity(), float(near))
+        near = people.waiting_clearance(self.crowd, self.footprint, pose, self.scenario.episode.wait_near)
+        settled = self._settling.update(float(physics.data.time), *physics.chair_velocity(), near)
         if physics.divergence is not None:
             self.termination = "diverged"
         elif (self._collisions > 0 or self._collisions_people > 0) and self.scenario.episode.end_on_collision:
