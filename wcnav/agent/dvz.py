@@ -101,15 +101,15 @@ def bins_and_deformation(px, py, u: float, p) -> tuple[np.ndarray, np.ndarray, D
         rho, beta = polar_bins(px, py, n)
         return rho, beta, deformation(rho, beta, u, p)
     z = Zone.for_speed(u, p)
-    rho, beta = np.full(n, np.inf), _sector_centres(n).copy()
+    rho, beta = _empty_sectors(n).copy(), _sector_centres(n).copy()
     out = _bins_deform(np.asarray(px, float), np.asarray(py, float), rho, beta, *_zone_terms(z, p))
     return rho, beta, _deformation_of(z, beta, u, p, *out)
 
 
 @numba.njit(cache=True)
 def _bins_deform(px, py, rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance):
-    """:func:`_nearest_per_sector` then :func:`_deform`."""
-    _nearest_per_sector(px, py, rho, beta)
+    """:func:`_nearest_ahead` (:func:`_nearest_per_sector`'s sectors) then :func:`_deform`."""
+    _nearest_ahead(px, py, rho, beta)
     return _deform(rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance)
 
 
@@ -118,9 +118,37 @@ FUSED = True
 
 
 @functools.cache
+def _empty_sectors(n_bins: int) -> np.ndarray:
+    """rho of sectors with no point yet (copied by :func:`bins_and_deformation`)."""
+    return np.full(n_bins, np.inf)
+
+
+@functools.cache
 def _sector_centres(n_bins: int) -> np.ndarray:
     edges = np.linspace(-math.pi / 2, math.pi / 2, n_bins + 1)
     return 0.5 * (edges[:-1] + edges[1:])
+
+
+# a point this far behind the axle's line, |x| > BEHIND |y| with x < 0, bears beyond +-pi/2 by more
+# than atan(BEHIND) ~ 1e-6 rad: no sector's, for any count of sectors up to 180 (eq. 10's front half)
+BEHIND = 1e-6
+
+
+@numba.njit(cache=True)
+def _nearest_ahead(px, py, rho, beta):
+    """:func:`_nearest_per_sector`, its hypot and atan2 left out for the points clearly behind the
+    chair (``BEHIND``): the same sectors, rho and beta (a point just behind, whose bearing rounds
+    to +-pi/2, is still binned as there; tests/test_navigator_step.py)."""
+    n_bins = rho.shape[0]
+    for i in range(px.shape[0]):
+        x, y = px[i], py[i]
+        if x < 0.0 and -x > BEHIND * abs(y):
+            continue
+        r = math.hypot(x, y)
+        b = math.atan2(y, x)
+        k = math.floor((b + math.pi / 2) / (math.pi / n_bins))
+        if 0 <= k < n_bins and math.isfinite(r) and r < rho[k]:
+            rho[k], beta[k] = r, b
 
 
 @numba.njit(cache=True)

@@ -34,6 +34,7 @@ kept until it ages out of the memory.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
@@ -44,8 +45,13 @@ from wcnav import geometry
 
 def arc_offsets(sonar: geometry.Sonar) -> np.ndarray:
     """The off-axis angles of an arc's samples: the centres of k equal parts of the cone."""
-    k = len(sonar.ray_x) // sonar.n
-    return sonar.half_angle * (2.0 * np.arange(k) + 1.0 - k) / k
+    return _offsets(float(sonar.half_angle), len(sonar.ray_x) // sonar.n).copy()
+
+
+@functools.cache
+def _offsets(half_angle: float, k: int) -> np.ndarray:
+    """:func:`arc_offsets`, once per cone (read only: :func:`remember_arcs` passes it on each step)."""
+    return half_angle * (2.0 * np.arange(k) + 1.0 - k) / k
 
 
 def axis_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
@@ -57,6 +63,7 @@ def axis_points(sonar: geometry.Sonar, ranges, keep) -> np.ndarray:
                             sonar.y[keep] + r[keep] * np.sin(sonar.bearing[keep])])
 
 
+@functools.cache
 def depths(depth: float, layer: float) -> tuple[float, ...]:
     """The layers behind an echo (module docstring): ``layer``, 2·``layer``, ... up to ``depth``."""
     n = int(math.floor(depth / layer + 1e-9)) if depth > 0.0 else 0
@@ -179,15 +186,22 @@ def remember_arcs(memory: np.ndarray, sonar: geometry.Sonar, odom_pose, ranges, 
     the newest ``most`` kept — what ``CollisionMonitor.remember`` of those arcs after the erasure
     gives, with numpy's operation order: the same values to the bit (tests/test_agent_kernels.py)."""
     x, y, th = (float(v) for v in odom_pose)
-    layers = np.array([0.0, *behind]) if len(behind) else _NO_LAYERS
+    layers = _layers(tuple(behind)) if len(behind) else _NO_LAYERS
     return _remember_arcs(np.ascontiguousarray(memory, dtype=float), x, y, math.cos(th), math.sin(th), sonar.x,
-                          sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range, arc_offsets(sonar), layers,
+                          sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range,
+                          _offsets(float(sonar.half_angle), len(sonar.ray_x) // sonar.n), layers,
                           np.asarray(ranges, float), np.asarray(fresh, np.bool_), np.asarray(keep, np.bool_),
                           float(margin), float(edge_range), float(t), float(cell), float(memory_time),
                           float(memory_radius), int(most))
 
 
 _NO_LAYERS = np.zeros(0)
+
+
+@functools.cache
+def _layers(behind: tuple[float, ...]) -> np.ndarray:
+    """0 and the depths ``behind``, once per setting (:func:`remember_arcs`' ``layers``)."""
+    return np.array([0.0, *behind])
 
 
 @numba.njit(cache=True)

@@ -193,7 +193,9 @@ class Navigator:
                    "V_L": float(self.wheels[0]), "V_R": float(self.wheels[1])}
         if df is not None:
             beta, d = np.asarray(df.beta, float), np.asarray(df.d, float)
-            zone = np.column_stack([d * np.cos(beta), d * np.sin(beta)])
+            zone = np.empty((len(d), 2))
+            np.multiply(d, np.cos(beta), out=zone[:, 0])
+            np.multiply(d, np.sin(beta), out=zone[:, 1])
             scalars.update(c_x=float(df.zone.cx), c_y=float(df.zone.cy), a_x=float(df.zone.ax))
         if self.monitor is not None:
             scalars["safety_scale"] = float(self.safety_scale)
@@ -273,11 +275,14 @@ class Navigator:
             self._replan_if_blocked(t)
 
         # waypoint passed? target reached?
+        est = self.estimate                       # np.hypot of the scalar differences: the same values
         while (self.goal_index < len(self.goals) - 1 and
-               np.hypot(*(self.goals[self.goal_index] - self.estimate[:2])) <= self.cfg.waypoint_radius):
+               np.hypot(self.goals[self.goal_index][0] - est[0], self.goals[self.goal_index][1] - est[1])
+               <= self.cfg.waypoint_radius):
             self.events.append(f"waypoint {self.goal_index} passed")
             self.goal_index += 1
-        d_goal = float(np.hypot(*(self.target - self.estimate[:2]))) if self.final_goal else np.inf
+        goal_xy = self.goals[self.goal_index]
+        d_goal = float(np.hypot(goal_xy[0] - est[0], goal_xy[1] - est[1])) if self.final_goal else np.inf
         at_target = d_goal <= self.cfg.stop_radius
         if self.agreement is not None:
             self.agreement.add(obs["ranges"], fresh, self.estimate)
@@ -814,20 +819,28 @@ class Navigator:
                  prefer_turn: float | None = None) -> Array:
         """Rim speeds (m/s) -> wheel angular speeds (rad/s), scaled to respect the limit, then
         through the collision monitor (when on, and the chair is not stopping)."""
-        w = np.array([v_left, v_right]) / self.radius
+        # in plain floats: numpy's elementwise arithmetic on the pair, the same values (a NaN
+        # propagates to the peak as np.max's does)
+        rad = self.radius
+        wl, wr = v_left / rad, v_right / rad
         lim = min(self.max_wheel, limit or self.max_wheel)
-        peak = float(np.max(np.abs(w)))
+        al, ar = abs(wl), abs(wr)
+        peak = al if al >= ar or al != al else ar
         if peak > lim:
-            w *= lim / peak
-        self.wheels = w * self.radius
-        self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+            k = lim / peak
+            wl, wr = wl * k, wr * k
+        vl, vr = wl * rad, wr * rad
+        self.u, self.r = forward(vl, vr, self.track)
         slow = self.cfg.safety.blocked_speed      # the route is blocked, no other way: the fastest footprint
         if slow > 0.0 and self.monitor is not None and self._t - self._kept_at < self.cfg.replan_period:
             reach = abs(self.u) + abs(self.r) * self.monitor.corner_radius     # point (a corner) at most this
             if reach > slow:
-                w *= slow / reach
-                self.wheels = w * self.radius
-                self.u, self.r = forward(self.wheels[0], self.wheels[1], self.track)
+                k = slow / reach
+                wl, wr = wl * k, wr * k
+                vl, vr = wl * rad, wr * rad
+                self.u, self.r = forward(vl, vr, self.track)
+        self.wheels = np.array([vl, vr])
+        w = np.array([wl, wr])
         if self.arbiter is not None and prefer_turn is not None:
             u, r = self.arbiter.command(self.u, self.r, self._t, self._pivot_free)   # a turn against the held side
             if (u, r) == (self.u, 0.0) and self.r != 0.0 and self._free_way():
@@ -838,7 +851,7 @@ class Navigator:
                 w = self.wheels / self.radius
         if self.monitor is not None and prefer_turn is not None:
             w = self._monitored(prefer_turn)
-        if self.arbiter is not None:
+        if self.arbiter is not None and self.arbiter.events:
             self.events += self.arbiter.take_events()
         return w
 
