@@ -80,7 +80,7 @@ def test_points_behind_skipped_bin_as_the_reference(pts, n, seed):
     among them points just behind the axle's line whose bearing rounds to -pi/2 (sector 0 for
     every count) or +pi/2 (the last sector for some counts), and inf/NaN. Caught: skipping every
     x < 0 (the point (-1e-20, -1) lost from sector 0), and the test ``-x > BEHIND * y`` without
-    abs (points behind on the right binned... and lost)."""
+    abs (every point behind with y < 0 skipped: that point lost too)."""
     px, py = (np.array(a, float) for a in pts)
     rng = np.random.default_rng(seed)
     k = len(px)
