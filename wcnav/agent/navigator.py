@@ -230,7 +230,7 @@ class Navigator:
         fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
         if not self._moved_enough():
             pass                                  # no new place since the last update: no new evidence
-        elif fresh.all():
+        elif all(fresh.tolist()):                 # ndarray.all's value, without its Python wrapper
             self.localizer.update(obs["ranges"])
         else:                                     # some sensors did not fire: their readings are old
             self.localizer.update(obs["ranges"], fresh=fresh)
@@ -240,7 +240,7 @@ class Navigator:
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
 
         # a known door on the way? (wcnav.agent.doors)
-        door = next((d for d in self.doors if self._in_door(d)), None)
+        door = next((d for d in self.doors if self._in_door(d)), None) if self.doors else None
         if door is not self.door:
             self.events.append(f"door at ({door.centre[0]:.2f}, {door.centre[1]:.2f}), {door.width:.2f} m"
                                if door is not None else "door passed")
