@@ -196,13 +196,36 @@ def build(scenario: Scenario, pose=None, seed: int = 0) -> mjcf.RootElement:
 
     The chair's reference point (axle midpoint) is placed over (x, y) with heading theta.
     ``seed`` draws the disturbances of ``physics.disturbances`` (none by default)."""
-    arena = mjcf.RootElement(model=scenario.name.replace("/", "_") or "arena")
+    arena = _world(scenario, seed)
+    x, y, th = (scenario.start.x, scenario.start.y, scenario.start.theta) if pose is None else pose
+    chair = chair_model(scenario)
+    _occupant(chair, scenario, seed)
+    _attach(arena, chair, [x, y, 0.0], yaw_quat(th))
+    return arena
+
+
+def _header(scenario: Scenario, model: str) -> mjcf.RootElement:
+    """A root with the arena's compiler, option and visual settings (nothing else)."""
+    arena = mjcf.RootElement(model=model)
     arena.compiler.angle = "radian"
     arena.compiler.autolimits = True
     arena.option.integrator = "implicitfast"
     arena.option.timestep = scenario.physics.timestep
     arena.visual.headlight.ambient = [0.3, 0.3, 0.3]
     arena.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    return arena
+
+
+def _attach(arena: mjcf.RootElement, chair: mjcf.RootElement, pos, quat) -> None:
+    frame = arena.worldbody.attach(chair)
+    frame.pos = pos
+    frame.quat = quat
+    frame.add("freejoint", name="chair_root")
+
+
+def _world(scenario: Scenario, seed: int) -> mjcf.RootElement:
+    """The arena of :func:`build` without the chair."""
+    arena = _header(scenario, scenario.name.replace("/", "_") or "arena")
     wb = arena.worldbody
     wb.add("light", pos=[0, 0, 6], dir=[0, 0, -1], directional=True)
 
@@ -238,12 +261,104 @@ def build(scenario: Scenario, pose=None, seed: int = 0) -> mjcf.RootElement:
     t = scenario.target
     wb.add("site", name="target", type="cylinder", pos=[t.x, t.y, 0.002], size=[t.tolerance, 0.002],
            rgba=[0.1, 0.8, 0.2, 0.4])
-
-    x, y, th = (scenario.start.x, scenario.start.y, scenario.start.theta) if pose is None else pose
-    chair = chair_model(scenario)
-    _occupant(chair, scenario, seed)
-    frame = wb.attach(chair)
-    frame.pos = [x, y, 0.0]
-    frame.quat = yaw_quat(th)
-    frame.add("freejoint", name="chair_root")
     return arena
+
+
+# -- the arena's MJCF text with the chair's part made once per process (its edits cost more than the room's)
+CACHED_CHAIR = True        # False: every text from build(...).to_xml_string() (the reference)
+_CONTENT = ("default", "asset", "worldbody", "deformable", "contact", "tendon", "equality", "actuator", "sensor",
+            "custom", "keyframe")    # the sections whose elements the room and the chair each add
+_ROOT_DEFAULT = '    <default class="/"/>'
+_FRAME = '    <body pos="0 0 0" quat="1 0 0 0" name="'    # the template chair's attachment frame
+_CHAIRS: dict = {}
+
+
+def _sections(text: str) -> tuple[str, dict[str, list[str]]]:
+    """An MJCF text of ``to_xml_string`` split into its first line and its top-level sections' lines."""
+    lines = text.splitlines()
+    sections: dict[str, list[str]] = {}
+    for line in lines[1:-1]:
+        if line.startswith("  <") and not line.startswith("  </"):
+            tag = line[3:].split(" ", 1)[0].split(">", 1)[0].rstrip("/")
+            sections[tag] = []
+        sections[tag].append(line)
+    return lines[0], sections
+
+
+def _chair_text(scenario: Scenario, seed: int) -> tuple[dict[str, list[str]], dict[str, list[str]], dict]:
+    """The sections of the chair attached at the origin to a root with only the arena's header,
+    those of the header alone, and the chair's assets: once per process for each chair, sensor
+    layout, timestep and occupant (and seed, where the occupant's spread draws from it)."""
+    d = scenario.physics.disturbances
+    spread = d.occupant_mass_std > 0 or any(d.occupant_com_std)
+    key = (str(chair_path()), scenario.chair.model_dump_json(), scenario.sensors.model_dump_json(),
+           scenario.physics.timestep, d.occupant_mass, tuple(d.occupant_com), d.occupant_mass_std,
+           tuple(d.occupant_com_std), seed if spread else None)
+    hit = _CHAIRS.get(key)
+    if hit is None:
+        root = _header(scenario, "chair")
+        header = _sections(root.to_xml_string())[1]
+        chair = chair_model(scenario)
+        _occupant(chair, scenario, seed)
+        _attach(root, chair, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
+        hit = _CHAIRS[key] = (_sections(root.to_xml_string())[1], header, root.get_assets())
+        if len(_CHAIRS) > 16:
+            _CHAIRS.pop(next(iter(_CHAIRS)))
+    return hit
+
+
+def _floats(values) -> str:
+    """An array attribute as PyMJCF writes it (``np.savetxt``, ``%.17g``)."""
+    return " ".join(f"{v:.17g}" for v in np.asarray(values, float))
+
+
+def xml(scenario: Scenario, seed: int = 0) -> tuple[str, dict]:
+    """``build(scenario, seed=seed)``'s MJCF text and assets, the same bytes: the room from PyMJCF,
+    the chair's sections (:func:`_chair_text`) added after the room's in each section, its frame
+    at the start pose. Where the room's text is not of the expected form, the reference."""
+    if CACHED_CHAIR:
+        spliced = _splice(scenario, seed)
+        if spliced is not None:
+            return spliced
+    model = build(scenario, seed=seed)
+    return model.to_xml_string(), model.get_assets()
+
+
+def _splice(scenario: Scenario, seed: int) -> tuple[str, dict] | None:
+    chair, header, chair_assets = _chair_text(scenario, seed)
+    world = _world(scenario, seed)
+    first, room = _sections(world.to_xml_string())
+    out = [first]
+    for tag in schema_order():
+        mine, theirs = room.get(tag), chair.get(tag)
+        if theirs is None:
+            out += mine or []
+        elif tag not in _CONTENT:          # compiler, option, visual: the header and the chair's, merged
+            if mine != header.get(tag):
+                return None
+            out += theirs
+        elif mine is None:
+            out += theirs
+        else:
+            body = theirs[1:-1]
+            if tag == "default":
+                if body[:1] != [_ROOT_DEFAULT]:
+                    return None
+                body = body[1:]
+            if tag == "worldbody":
+                if not body or not body[0].startswith(_FRAME):
+                    return None
+                x, y, th = scenario.start.x, scenario.start.y, scenario.start.theta
+                body = [f'    <body pos="{_floats([x, y, 0.0])}" quat="{_floats(yaw_quat(th))}" name="'
+                        + body[0][len(_FRAME):], *body[1:]]
+            if len(mine) < 2:              # a section without elements of its own (never seen)
+                return None
+            out += mine[:-1] + body + mine[-1:]
+    out.append("</mujoco>")
+    return "\n".join(out) + "\n", {**world.get_assets(), **chair_assets}
+
+
+def schema_order() -> tuple[str, ...]:
+    """MJCF's top-level sections in the order PyMJCF writes them."""
+    from dm_control.mjcf import schema
+    return tuple(schema.MUJOCO.children)

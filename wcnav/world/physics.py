@@ -231,17 +231,17 @@ _ARENAS: collections.OrderedDict = collections.OrderedDict()     # per process: 
 
 
 def _arena_xml(scenario: Scenario, seed: int) -> tuple[str, dict]:
-    """The arena's MJCF text and assets (:func:`arena.build`), built once per process for each
-    scenario and, where the seed draws something in it (``physics.disturbances``: rough floor,
-    random patches, occupant spread), each seed: a suite's runs of one scenario share it."""
+    """The arena's MJCF text and assets (:func:`arena.xml`: :func:`arena.build`'s, the chair's part
+    made once per process), once per process for each scenario and, where the seed draws something
+    in it (``physics.disturbances``: rough floor, random patches, occupant spread), each seed: a
+    suite's runs of one scenario share it."""
     d = scenario.physics.disturbances
     seeded = (d.roughness_height > 0.0 or d.random_patches > 0 or d.occupant_mass_std > 0
               or any(d.occupant_com_std))
     key = (scenario.model_dump_json(), seed if seeded else None)
     hit = _ARENAS.get(key)
     if hit is None:
-        model = arena.build(scenario, seed=seed)
-        hit = _ARENAS[key] = (model.to_xml_string(), model.get_assets())
+        hit = _ARENAS[key] = arena.xml(scenario, seed)
         while len(_ARENAS) > 8:
             _ARENAS.popitem(last=False)
     _ARENAS.move_to_end(key)
