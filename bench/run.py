@@ -53,7 +53,8 @@ world_step_over_mujoco  the physics world's control step alone (env.step of a cl
                         (the same arithmetic), and world_compiled_over_python
 setup_s                 a kinematic clutter room's wall time before its first control step
                         (scenario, family generator, world, agent, route, resets), median over
-                        seeds 1-5 in a warm process (seed 0 first, untimed)
+                        seeds 1-5 in a warm process (seed 0 first, untimed); setup_physics_s:
+                        the same in the physics world (each seed a new room: MJCF, compile)
 dask_vs_local           a 16-run kinematic suite (paper-fig4, seeds 0-15) with --jobs 2 over the
                         same suite on a 2-worker Dask LocalCluster (>= 1: Dask is as fast)
 clutter_physics_100_wall_s
@@ -548,17 +549,20 @@ def bench_setup() -> dict:
         return orig(self, ts)
 
     navigator.Navigator.__call__ = call
+    out = {}
     try:
-        times = []
-        for seed in range(6):
-            first.clear()
-            t0 = time.perf_counter()
-            wcnav.run("clutter", seed=seed, engine="kinematic", log=False, plot=False, overrides={"time_limit": 0.2})
-            if seed:                                             # seed 0 warms the process
-                times.append(first[0] - t0)
+        for engine, key in (("kinematic", "setup_s"), ("physics", "setup_physics_s")):
+            times = []
+            for seed in range(6):
+                first.clear()
+                t0 = time.perf_counter()
+                wcnav.run("clutter", seed=seed, engine=engine, log=False, plot=False, overrides={"time_limit": 0.2})
+                if seed:                                             # seed 0 warms the process
+                    times.append(first[0] - t0)
+            out |= {key: float(np.median(times)), f"{key}_max": max(times)}
     finally:
         navigator.Navigator.__call__ = orig
-    return {"setup_s": float(np.median(times)), "setup_s_max": max(times)}
+    return out
 
 
 def bench_dask(tmp: Path) -> dict:
