@@ -23,6 +23,10 @@ group  geoms
 Contact friction is decided by the floor (priority 1) and the patches (priority 2), never by a
 max with the tyre's: a patch's friction really replaces the floor's under the wheels. A patch is
 a 1 mm mat, so a wheel on it does not also touch the floor (contact penetration is ~0.1 mm).
+
+:func:`xml` is :func:`build`'s text, with the chair's part (most of the PyMJCF work) made once
+per process for each chair, sonar layout, timestep and occupant: tests/test_arena_text.py checks
+that the bytes and the compiled MjModel are :func:`build`'s.
 """
 from __future__ import annotations
 
