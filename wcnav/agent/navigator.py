@@ -669,6 +669,8 @@ class Navigator:
         mon = self.monitor
         assert mon is not None
         fresh = np.asarray(fresh, bool)
+        if mon.free is not None:                    # where the readings have looked (wcnav.agent.free_space)
+            mon.free.mark(self.sonar, self.odometry.pose, self._ranges, fresh, sc.carve_margin, sc.carve_edge_range, t)
         keep = ~self._explained & fresh             # the fresh readings the map does not explain
         if mon.tracker is not None:                 # the moving echoes' tracks (wcnav.agent.tracks)
             mon.track(echoes.axis_points(self.sonar, self._ranges, keep & (self._ranges < self.sonar.max_range)),

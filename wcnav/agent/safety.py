@@ -49,7 +49,7 @@ import numba
 import numpy as np
 
 from wcnav import geometry
-from wcnav.agent import echoes, tracks
+from wcnav.agent import echoes, free_space, tracks
 from wcnav.agent.protocol import LocalizerTelemetry
 from wcnav.geometry.kernels import sweep_first_hit
 
@@ -173,6 +173,7 @@ class CollisionMonitor:
         x0, x1, y0, y1 = self.rect
         self.corner_radius = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
         self.tracker = tracks.Tracker(cfg.tracks) if cfg.tracks.enabled else None
+        self.free: free_space.FreeSpace | None = None   # free_time: where the sonar has looked (wcnav.agent.free_space)
         self.reset()
 
     def reset(self) -> None:
@@ -184,6 +185,8 @@ class CollisionMonitor:
         self.floor = math.inf                   # wall_band: a map sample is a hit only below this (this check's)
         if self.tracker is not None:
             self.tracker.reset()
+        if self.cfg.free_time > 0.0:
+            self.free = free_space.FreeSpace(self.rect, self.cfg.free_time)
         self.movers = (_NO_POINTS, _NO_POINTS)  # the moving tracks' positions, velocities (chair frame)
 
     def track(self, points: np.ndarray, odom_pose, t: float) -> None:
@@ -246,10 +249,26 @@ class CollisionMonitor:
         cfg = self.cfg
         reach = abs(u) + abs(r) * self.corner_radius            # fastest footprint point, m/s
         n = int(min(cfg.max_samples, max(2, math.ceil(reach * horizon / cfg.resolution))))
+        if self.free is not None and u < free_space.PIVOT_SPEED and (u != 0.0 or r != 0.0):
+            return min(self._unseen_first_hit(u, r, horizon, n, odom_pose),
+                       self._first_hit(u, r, horizon, n, estimate, odom_pose, inflation))
+        return self._first_hit(u, r, horizon, n, estimate, odom_pose, inflation)
+
+    def _first_hit(self, u: float, r: float, horizon: float, n: int, estimate, odom_pose,
+                   inflation: float) -> float:
+        """:meth:`time_to_collision` against what was seen: the map, the echoes, the moving tracks."""
         if len(self.movers[0]):
             return min(self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation),
                        self._moving_first_hit(u, r, horizon, n))
         return self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation)
+
+    def _unseen_first_hit(self, u: float, r: float, horizon: float, n: int, odom_pose) -> float:
+        """``free_time``: the first sample of a turn on the spot or a backing up at which the footprint's
+        outline comes where the sonar has not looked (wcnav.agent.free_space); inf when it has looked everywhere."""
+        assert self.free is not None
+        tau = np.linspace(0.0, horizon, n + 1)
+        k = self.free.first_unseen(odom_pose, arc(u, r, tau))
+        return math.inf if k < 0 else float(tau[k])
 
     def _static_first_hit(self, u: float, r: float, horizon: float, n: int, estimate, odom_pose,
                           inflation: float) -> float:

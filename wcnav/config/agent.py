@@ -286,6 +286,10 @@ class Safety(Strict):
         0.0, description="m/s; for replan_period s after the route is blocked by what the map does not know with no "
                          "other way, the command is slowed (u and r by one factor) so that its fastest footprint "
                          "point, |u| + |r| x the corner radius, moves at most this fast; 0: off")
+    free_time: NonNeg = Field(
+        0.0, description="s; a turn on the spot is a hit where its footprint's outline comes into a cell (odometry "
+                         "frame) no fresh reading has seen through, and the footprint not covered, within this "
+                         "many seconds: turn only where the sonar has looked (wcnav.agent.free_space); 0: off")
     arbiter: bool = Field(True, description="one owner of every turn decision (wcnav.agent.arbiter): the blocked pivot, "
                                             "the monitor's escape and the controller keep one side")
     turn_hold: NonNeg = Field(1.5, description="s the arbiter keeps a side after its last reason ended")
