@@ -28,7 +28,7 @@ def sonar():
 def seen_region(s, j, r):
     """Sensor j's cone seen through by a reading r (chair frame), traced from the definition."""
     th = np.linspace(-s.half_angle, s.half_angle, 721)
-    rho = np.minimum(r, s.max_range * EDGE ** ((th / s.half_angle) ** 2)) - MARGIN
+    rho = np.minimum(np.minimum(r, s.max_range * EDGE ** ((th / s.half_angle) ** 2)), free_space.FAR) - MARGIN
     ang = s.bearing[j] + th
     return shapely.Polygon([(s.x[j], s.y[j])] + list(zip(s.x[j] + rho * np.cos(ang), s.y[j] + rho * np.sin(ang))))
 
@@ -42,9 +42,10 @@ def footprint(x, y, th):
 
 def test_a_cell_is_free_where_a_reading_saw_through_its_centre_or_the_footprint_covers_it():
     """Every cell of the grid against shapely: its centre in the union of the fresh sensors' seen
-    regions or in the footprint (placed at an odometry pose off the grid's cells). Seen to fail with
-    the reading's own range trusted to the cone's edge (the beam's reach, R(theta), dropped) and with
-    the footprint not marked."""
+    regions (to ``FAR``) or in the footprint (placed at an odometry pose off the grid's cells), or,
+    at this first step, within the corners' radius of the start. Seen to fail with the reading's own
+    range trusted to the cone's edge (the beam's reach, R(theta), dropped), with the footprint not
+    marked, with the start's disc not marked and with the cells beyond ``FAR`` marked."""
     s = sonar()
     pose = (0.37, -0.21, 0.6)
     ranges = np.array([2.5, 1.2, s.max_range, 0.8])
@@ -54,7 +55,8 @@ def test_a_cell_is_free_where_a_reading_saw_through_its_centre_or_the_footprint_
     x, y, th = pose
     c, sn = math.cos(th), math.sin(th)
     chair = unary_union([seen_region(s, j, ranges[j]) for j in range(s.n) if fresh[j]])
-    world = unary_union([shapely.affinity.affine_transform(chair, [c, -sn, sn, c, x, y]), footprint(*pose)])
+    start = shapely.Point(x, y).buffer(max(math.hypot(a, b) for a in FOOTPRINT[:2] for b in FOOTPRINT[2:]), 256)
+    world = unary_union([shapely.affinity.affine_transform(chair, [c, -sn, sn, c, x, y]), footprint(*pose), start])
     n = fs.grid.shape[0]
     i, k = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     cx, cy = (fs.origin[0] + i + 0.5) * CELL, (fs.origin[1] + k + 0.5) * CELL
@@ -114,7 +116,8 @@ def test_the_monitor_turns_and_backs_up_only_where_it_has_looked_and_drives_forw
     off = CollisionMonitor(FOOTPRINT, empty, Safety())
     p = np.zeros(3)
     s = sonar()
-    on.free.mark(s, p, np.full(s.n, s.max_range), np.zeros(s.n, bool), MARGIN, EDGE, 1.0)   # no fresh reading
+    far = (5.0, 0.0, 0.0)                                 # the start, where the chair may turn, is 5 m away
+    on.free.mark(s, far, np.full(s.n, s.max_range), np.zeros(s.n, bool), MARGIN, EDGE, 1.0)   # no fresh reading
     assert not on.pivot_free(1.0, p, p) and not on.pivot_free(-1.0, p, p)
     assert off.pivot_free(1.0, p, p) and off.pivot_free(-1.0, p, p)
     assert on.time_to_collision(-0.1, 0.0, 1.0, p, p) < math.inf

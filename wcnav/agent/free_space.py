@@ -12,7 +12,13 @@ This memory keeps, per ``CELL`` of the odometry frame, the last time a cell was 
 
 - seen through by a fresh reading — the sonar model's one rule (wcnav.agent.echoes.seen_through):
   in the reading's cone, nearer than min(reading, R(theta)) - ``carve_margin``, at the cell's centre;
-- or covered by the chair's own footprint (its centre inside the footprint at the odometry pose).
+- or covered by the chair's own footprint (its centre inside the footprint at the odometry pose);
+- and, at the first step, the disc the footprint's corners sweep turning on the spot where it
+  stands (the one assumption: the chair starts where it can turn; without it, it cannot turn at
+  all before it has driven — rooms 10133, 10143 settled at the start).
+
+Cells farther than ``FAR`` from a sensor are not marked (a turn or a backing up reaches about 1 m;
+the cone's cells to 4 m cost ~6 ms a step).
 
 A turn on the spot or a backing up (u < ``PIVOT_SPEED``) is then a hit at the first sample of
 its sweep where a point of the footprint's outline (``OUTLINE`` apart) outside the footprint at
@@ -35,6 +41,7 @@ from wcnav import geometry
 CELL = 0.05          # m, a cell of the grid
 SIZE = 256           # cells a side (12.8 m)
 OUTLINE = 0.05       # m between the footprint outline's points that a sweep tests
+FAR = 2.5            # m: cells farther from a sensor are not marked (a turn or a backing up reaches ~1 m)
 PIVOT_SPEED = 0.05   # m/s: a command slower than this (a turn on the spot, backing up) is tested against the memory
 
 
@@ -52,29 +59,38 @@ def outline(rect, spacing: float = OUTLINE) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _mark(grid, ox, oy, cell, x, y, c, s, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range,
-          rect, t):
+def _mark(grid, ox, oy, cell, x, y, th, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range,
+          rect, far, t):
     """Set to ``t`` the cells whose centre a fresh reading sees through (echoes.seen_through_into's
-    rule) or the footprint ``rect`` covers, the chair at (x, y) with heading cosine/sine (c, s)."""
+    rule) nearer than ``far`` or the footprint ``rect`` covers, the chair at (x, y, th)."""
+    c, s = math.cos(th), math.sin(th)
     n = grid.shape[0]
     x0, x1, y0, y1 = rect
     for j in range(sx.shape[0] + 1):
         if j < sx.shape[0]:
             if not fresh[j]:
                 continue
-            reach = min(ranges[j], max_range) - margin
+            reach = min(ranges[j], max_range, far) - margin
             if reach <= 0.0:
                 continue
             wx, wy = x + c * sx[j] - s * sy[j], y + s * sx[j] + c * sy[j]
             cb, sb = math.cos(bearing[j]), math.sin(bearing[j])
+            ax0 = ax1 = wx                              # the cone's bounding box: the sensor, the arc
+            ay0 = ay1 = wy
+            for q in range(9):
+                a = th + bearing[j] + half * (q / 4.0 - 1.0)
+                ax0, ax1 = min(ax0, wx + reach * math.cos(a)), max(ax1, wx + reach * math.cos(a))
+                ay0, ay1 = min(ay0, wy + reach * math.sin(a)), max(ay1, wy + reach * math.sin(a))
+            ax0, ax1, ay0, ay1 = ax0 - cell, ax1 + cell, ay0 - cell, ay1 + cell   # the arc between samples
         else:                                          # the footprint itself
             reach = math.hypot(max(-x0, x1), max(-y0, y1))
             wx, wy = x, y
             cb, sb = 1.0, 0.0
-        i0 = max(0, int(math.floor((wx - reach) / cell)) - ox)
-        i1 = min(n - 1, int(math.floor((wx + reach) / cell)) - ox)
-        k0 = max(0, int(math.floor((wy - reach) / cell)) - oy)
-        k1 = min(n - 1, int(math.floor((wy + reach) / cell)) - oy)
+            ax0, ax1, ay0, ay1 = wx - reach, wx + reach, wy - reach, wy + reach
+        i0 = max(0, int(math.floor(ax0 / cell)) - ox)
+        i1 = min(n - 1, int(math.floor(ax1 / cell)) - ox)
+        k0 = max(0, int(math.floor(ay0 / cell)) - oy)
+        k1 = min(n - 1, int(math.floor(ay1 / cell)) - oy)
         for i in range(i0, i1 + 1):
             px = (ox + i + 0.5) * cell
             for k in range(k0, k1 + 1):
@@ -93,7 +109,7 @@ def _mark(grid, ox, oy, cell, x, y, c, s, sx, sy, bearing, half, max_range, rang
                 off = abs((math.atan2(qy, qx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
                 if off > half:
                     continue
-                if rho < min(ranges[j], max_range * edge_range ** ((off / half) ** 2)) - margin:
+                if rho < min(ranges[j], max_range * edge_range ** ((off / half) ** 2), far) - margin:
                     grid[i, k] = t
 
 
@@ -120,6 +136,13 @@ def _first_unseen(grid, ox, oy, cell, x, y, th, rel, pts, rect, since):
     return -1
 
 
+def _disc(origin, cell: float, n: int, x: float, y: float, radius: float) -> np.ndarray:
+    """The cells (n x n booleans) whose centre lies within ``radius`` of (x, y)."""
+    c = (np.arange(n) + 0.5) * cell
+    cx, cy = origin[0] * cell + c, origin[1] * cell + c
+    return np.hypot(cx[:, None] - x, cy[None, :] - y) <= radius
+
+
 class FreeSpace:
     """Last time each cell of the odometry frame was known free (module docstring)."""
 
@@ -131,6 +154,9 @@ class FreeSpace:
         self.origin = (-size // 2, -size // 2)       # cell index of grid[0, 0]
         self.now = 0.0
         self.points = outline(self.rect)
+        x0, x1, y0, y1 = self.rect
+        self.start_radius = max(math.hypot(px, py) for px in (x0, x1) for py in (y0, y1))
+        self.started = False
 
     def _recentre(self, x: float, y: float) -> None:
         """Move the grid so that the chair is at its centre when it is within a quarter of an edge."""
@@ -153,10 +179,13 @@ class FreeSpace:
         x, y, th = (float(v) for v in odom_pose)
         self._recentre(x, y)
         self.now = float(t)
-        _mark(self.grid, self.origin[0], self.origin[1], self.cell, x, y, math.cos(th), math.sin(th),
+        if not self.started:                         # the start: the chair may turn where it stands
+            self.started = True
+            self.grid[_disc(self.origin, self.cell, self.grid.shape[0], x, y, self.start_radius)] = self.now
+        _mark(self.grid, self.origin[0], self.origin[1], self.cell, x, y, th,
               sonar.x, sonar.y, sonar.bearing, float(sonar.half_angle), float(sonar.max_range),
               np.asarray(ranges, float), np.asarray(fresh, bool), float(margin), float(edge_range),
-              self.rect, self.now)
+              self.rect, FAR, self.now)
 
     def first_unseen(self, odom_pose, rel: np.ndarray) -> int:
         """:func:`_first_unseen` for the sweep ``rel`` from ``odom_pose``, known free within ``free_time``."""
