@@ -70,6 +70,8 @@ class Navigator:
             ln = self.cfg.lane
             goals, self._lanes0 = lane.lanes(self.known_map, (spec.start.x, spec.start.y), goals,
                                              self.half_width, ln.wall_gap, ln.corridor, ln.lead)
+        # the goals that end a stretch of a corridor leg: its lead in, its lane, its lead out (dvz.pivot_limit)
+        self._corridor = {g for q, (leg, d) in self._lanes0.items() for g in (leg.point(leg.lead, d), q, leg.b)}
         self._wall_safety = self.cfg.safety.model_copy(update={"margin": self.cfg.doors.margin,
                                                                "max_inflation": self.cfg.doors.margin})
         self.doors: list[doors.Door] = []
@@ -166,6 +168,13 @@ class Navigator:
         return bool(self._lanes) and (float(self.target[0]), float(self.target[1])) in self._lanes
 
     @property
+    def _in_corridor(self) -> bool:
+        """Is the chair on a leg along a corridor (wcnav.agent.lane.lanes: its lane, or the lead into
+        or out of it)? Only there does ``dvz.pivot_limit`` act."""
+        key = (float(self.target[0]), float(self.target[1]))
+        return key in self._corridor or key in self._lanes
+
+    @property
     def final_goal(self) -> bool:
         return self.goal_index == len(self.goals) - 1
 
@@ -226,12 +235,15 @@ class Navigator:
             self.localizer.predict(dl, dr)
         age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
         fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
+        use = fresh
+        if self.cfg.lane.wait_gap > 0.0 and self.cfg.safety.enabled and self._in_lane:
+            use = fresh & self._map_explains(obs["ranges"])
         if not self._moved_enough():
             pass                                  # no new place since the last update: no new evidence
-        elif fresh.all():
+        elif use.all():
             self.localizer.update(obs["ranges"])
         else:                                     # some sensors did not fire: their readings are old
-            self.localizer.update(obs["ranges"], fresh=fresh)
+            self.localizer.update(obs["ranges"], fresh=use)
         self._ranges = self.perception(obs["ranges"], fresh)      # what the DVZ and the blocked test act on
         self._fresh = fresh
         self.estimate = self.localizer.estimate() if self.cfg.use_estimate else self.odometry_pose
@@ -417,6 +429,16 @@ class Navigator:
         if not lined and self._pivot_free(side):  # the creep is not free: line up on the spot, then stand
             return self._command(*inverse(0.0, side * self.cfg.dvz.min_turn_rate, self.track))
         return self._stand()
+
+    def _map_explains(self, ranges: Array) -> NDArray[np.bool_]:
+        """``lane.wait_gap``: which readings the known map explains, cast from the predicted
+        estimate (within ``safety.explained`` of the map's range, or longer). In a lane with the
+        wait the filter is updated with those only: a person passing a chair drawn in to the wall
+        is the one echo on its free side, and the cloud turned to put the wall there (MuJoCo's
+        scripted hallway, docs/people.md: 0.17 rad in 0.2 s, then into the wall)."""
+        expected = self.sonar.read(self.known_map, self.localizer.estimate())[0]
+        ok: NDArray[np.bool_] = np.asarray(ranges, float) >= expected - self.cfg.safety.explained
+        return ok
 
     def _stand(self) -> Array:
         """Stand still (the monitor is not asked: standing sweeps nothing)."""
@@ -746,7 +768,7 @@ class Navigator:
             elif self._turn == 0.0:
                 self._turn = math.copysign(1.0, wanted)
             r = self._turn * max(abs(r_dvz), p.min_turn_rate)
-            if p.pivot_limit > 0.0 and abs(phi) >= p.pivot_limit and r * phi < 0.0:
+            if p.pivot_limit > 0.0 and abs(phi) >= p.pivot_limit and r * phi < 0.0 and self._in_corridor:
                 r = 0.0                           # no further from the goal: stand until the way is clear
         elif p.goal_behind and abs(phi) > 0.5 * math.pi:
             # the goal behind (|phi| > 90 deg): eq. (14)'s speed without the creep floor, and the

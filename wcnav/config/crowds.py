@@ -13,6 +13,11 @@ people's lateral places, delays and routes (their speeds, when unset, are the cr
   suite's matrix sweeps the density), each walking a loop through three random points of the room.
 
 ``behaviour`` (default ``scripted``) is every generated person's.
+
+``SETTINGS``: a family's own defaults of the agent and the episode, set where the scenario (or a
+``--set``, a suite's matrix) leaves them unset. ``hallway-people`` waits at the wall: the lane
+with pure pursuit, the wait 0.1 m from the wall, the pivot's limit, and the ending's
+``wait_near`` (docs/people.md, "Waiting at the wall").
 """
 from __future__ import annotations
 
@@ -113,3 +118,7 @@ def _crowd(g: dict, start, target, rng, half_width):
 
 
 FAMILIES = {"hallway-people": _hallway_people, "crossing": _crossing, "crowd": _crowd}
+SETTINGS: dict[str, dict] = {
+    "hallway-people": {"agent": {"lane": {"enabled": True, "pursuit": 1.0, "wait_gap": 0.1},
+                                 "dvz": {"pivot_limit": 1.0}},
+                       "episode": {"wait_near": 1.2}}}

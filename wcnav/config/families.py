@@ -156,6 +156,18 @@ def _doorways(g: dict, start, target, rng, half_width):
 FAMILIES = {"clutter": _clutter, "doorways": _doorways, **crowds.FAMILIES}    # crowds: with people
 
 
+def _unset(data: dict, settings: dict) -> dict:
+    """``data`` with each of a family's ``settings`` (nested tables) where it has none."""
+    out = dict(data)
+    for k, v in settings.items():
+        if isinstance(v, dict):
+            have = out.get(k)
+            out[k] = _unset(have if isinstance(have, dict) else {}, v)
+        else:
+            out.setdefault(k, v)
+    return out
+
+
 def generate(data: dict, seed: int, tries: int = 200) -> dict:
     """Raw scenario data with the generated obstacles appended (the generator section is kept)."""
     g = dict(data["generator"])
@@ -174,7 +186,7 @@ def generate(data: dict, seed: int, tries: int = 200) -> dict:
         # a door is passable with 2 cm to spare (its frames are in the map); elsewhere 10 cm
         if connected(obs, start, target, half_width + (0.02 if kind == "doorways" else 0.1), bounds,
                      cell=0.02 if kind == "doorways" else 0.1):
-            out = dict(data)
+            out = _unset(data, crowds.SETTINGS.get(kind, {}))
             frac = float(g.get("unknown_fraction", 0.0))
             if frac > 0.0:
                 pick = np.random.default_rng([int(seed), _KEY, 1])
