@@ -50,9 +50,10 @@ def test_no_lane_in_an_open_room_or_through_a_door():
 
 
 def test_the_navigator_drives_its_lane_only_when_asked():
-    """Off (the default): the paper's goals; on: the lane's two waypoints before the target."""
-    off = wcnav.make_agent("hallway-people", seed=2001, engine="kinematic")
-    on = wcnav.make_agent("hallway-people", seed=2001, overrides={"agent.lane.enabled": True}, engine="kinematic")
+    """Off: the paper's goals; on (hallway-people's own default, crowds.SETTINGS): the lane's two
+    waypoints before the target."""
+    off = wcnav.make_agent("hallway-people", seed=2001, overrides={"agent.lane.enabled": False}, engine="kinematic")
+    on = wcnav.make_agent("hallway-people", seed=2001, engine="kinematic")
     assert [tuple(g) for g in off.goals] == [(10.0, 0.0)]
     assert len(on.goals) == 3 and tuple(on.goals[-1]) == (10.0, 0.0) and on.goals[0][1] < -0.3
 
@@ -148,3 +149,71 @@ def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives
     assert result["metrics"]["collisions_people"] == 0
     assert (person[:, 0] < truth[:, 0] - 1.0).any()                              # the person got by
     assert result["stop"] == "arrived"
+
+
+WAIT = {"agent.lane.enabled": True, "agent.lane.pursuit": 1.0, "agent.lane.wait_gap": 0.1,
+        "agent.dvz.pivot_limit": 1.0, "episode.wait_near": 1.2}
+
+
+def _settings(sc) -> dict:
+    return {"agent.lane.enabled": sc.agent.lane.enabled, "agent.lane.pursuit": sc.agent.lane.pursuit,
+            "agent.lane.wait_gap": sc.agent.lane.wait_gap, "agent.dvz.pivot_limit": sc.agent.dvz.pivot_limit,
+            "episode.wait_near": sc.episode.wait_near}
+
+
+def test_hallway_people_waits_at_the_wall_by_default_and_a_set_still_decides():
+    """crowds.SETTINGS: the family hallway-people sets the wait (lane, pursuit, wait_gap, the
+    pivot's limit, the ending's wait_near) where the scenario leaves them unset; a ``--set``
+    (or a matrix) still decides each; the other families keep the settings' own defaults (read
+    from the config's models, not from the family). Planted and seen failing: the family's
+    settings written over the scenario's (``setdefault`` -> assignment: the ``--set`` lost), and
+    the settings given to every family (crossing waits too)."""
+    assert _settings(config.load_scenario("hallway-people", {}, seed=3)) == WAIT
+    off = _settings(config.load_scenario("hallway-people", {"agent.lane.wait_gap": 0.0,
+                                                            "agent.dvz.pivot_limit": 0.0}, seed=3))
+    assert off == {**WAIT, "agent.lane.wait_gap": 0.0, "agent.dvz.pivot_limit": 0.0}
+    plain = {"agent.lane.enabled": config.agent.Lane().enabled, "agent.lane.pursuit": config.agent.Lane().pursuit,
+             "agent.lane.wait_gap": config.agent.Lane().wait_gap, "agent.dvz.pivot_limit": config.agent.DVZ().pivot_limit,
+             "episode.wait_near": 0.0}
+    for name in ("crossing", "crowd", "clutter"):
+        assert _settings(config.load_scenario(name, {}, seed=3)) == plain, name
+
+
+def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_not_explain():
+    """agent.lane.wait_gap: in its lane the chair's filter is updated only with the readings the
+    known map explains (Navigator._map_explains). The bug it guards against: in MuJoCo's scripted
+    hallway (people-physics s0, s7) a person passing a chair drawn in to the wall was the one echo
+    on its left, the cloud turned 0.17 rad in 0.2 s to put the left wall there, and the chair drove
+    into the right wall (docs/people.md). The oracle: the kinematic world without people or noise
+    reads the known map itself, so its readings are the map's; one reading is made 0.5 m shorter
+    (a person beside the chair). With the wait that sensor is left out and every other fresh one
+    kept; without the wait (lane on, wait_gap 0) every fresh reading is used. Planted and seen
+    failing: the filter given ``fresh`` unchanged (the person's echo used), and the test reversed
+    (``<`` for ``>=``: only the person's echo used)."""
+    over = {"generator.people": 0, "sensors.range_noise_std": 0.0}
+    for wait_gap in (0.1, 0.0):
+        o = {**over, "agent.lane.wait_gap": wait_gap}
+        env = wcnav.load("hallway-people", engine="kinematic", seed=2001, overrides=o)
+        nav = wcnav.make_agent("hallway-people", seed=2001, overrides=o, engine="kinematic")
+        ts = env.reset()
+        ts = env.step(nav(ts))
+        nav.goal_index = 1                        # in its lane (the goal ends it)
+        assert nav._in_lane
+        got = []
+        update = nav.localizer.update
+        nav.localizer.update = lambda r, fresh=None: got.append((np.array(r), fresh)) or update(r, fresh)
+        ranges = np.array(ts.observation["ranges"], float)
+        k = int(np.argmin(ranges))
+        person = ranges.copy()
+        person[k] = ranges[k] - 0.5
+        assert ranges[k] > 0.6
+        ts.observation["ranges"] = person
+        age = ts.observation.get("range_age")
+        fresh = np.ones(len(ranges), bool) if age is None else np.asarray(age) < nav.cfg.control_period - 1e-9
+        nav(ts)
+        assert len(got) == 1
+        used = np.ones(len(ranges), bool) if got[0][1] is None else np.asarray(got[0][1], bool)
+        want = fresh.copy()
+        if wait_gap > 0.0:
+            want[k] = False
+        assert used.tolist() == want.tolist(), (wait_gap, used, want)

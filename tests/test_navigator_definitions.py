@@ -523,12 +523,23 @@ def test_with_a_pivot_limit_the_blocked_turn_never_turns_the_goal_further_off_th
     while the goal is less than the limit off the heading or the turn brings it nearer the
     heading; else the chair stands (u = r = 0) until the way is clear. "Further off" is read from
     the geometry: the goal's bearing phi after a small turn r dt, |remainder(phi - r dt)| > |phi|.
-    Off (0, the default) it turns whatever phi (the paper's). Planted and seen failing: the test of
-    the turn's direction reversed (``r * phi > 0``), ``>=`` -> ``>`` at the limit (kept by the
-    limit itself among the phis), the limit applied with the setting off."""
+    Off (0, the default) it turns whatever phi (the paper's). The limit acts only on a leg along a
+    corridor (Navigator._in_corridor: hallway-people's lead into its lane, the first goal), never
+    in a room (paper-fig3 emptied), where standing instead of turning cost clutter-unknown two
+    rooms (docs/people.md). Planted and seen failing: the test of the turn's direction reversed
+    (``r * phi > 0``), ``>=`` -> ``>`` at the limit (kept by the limit itself among the phis),
+    the limit applied with the setting off, the limit applied in a room (``_in_corridor`` left
+    out)."""
     limit = 1.0
-    for setting in (limit, 0.0):
-        nav = navigator(**{"agent.safety.arbiter": False, "agent.dvz.pivot_limit": setting})
+    hallway = {"agent.safety.arbiter": False, "generator.people": 0, "sensors.range_noise_std": 0.0}
+    for setting, room in ((limit, False), (0.0, False), (limit, True)):
+        if room:
+            nav = navigator(**{"agent.safety.arbiter": False, "agent.dvz.pivot_limit": setting})
+        else:
+            sc = load_scenario("hallway-people", {**hallway, "agent.dvz.pivot_limit": setting}, seed=2001)
+            nav = Navigator(AgentSpec.from_scenario(sc), seed=0)
+            nav._explained = np.zeros(nav.sonar.n, bool)
+            assert nav._in_corridor
         p = nav.cfg.dvz
         n, mx = nav.sonar.n, nav.sonar.max_range
         ahead = np.full(n, mx)
@@ -541,7 +552,7 @@ def test_with_a_pivot_limit_the_blocked_turn_never_turns_the_goal_further_off_th
                 u, r = nav._avoid(none, 0.0, 0.1, float(phi), 0.0, np.zeros(0), np.zeros(0))
                 turn = side * p.min_turn_rate
                 further = abs(math.remainder(phi - turn * 0.01, 2.0 * math.pi)) > abs(phi)
-                want = 0.0 if setting > 0.0 and abs(phi) >= limit and further else turn
-                assert (u, r) == (0.0, want), (setting, phi, side)
+                want = 0.0 if setting > 0.0 and not room and abs(phi) >= limit and further else turn
+                assert (u, r) == (0.0, want), (setting, room, phi, side)
                 stood += want == 0.0
-        assert (stood > 40) == (setting > 0.0)
+        assert (stood > 40) == (setting > 0.0 and not room)
