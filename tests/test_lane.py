@@ -172,25 +172,25 @@ def test_hallway_people_waits_at_the_wall_by_default_and_a_set_still_decides():
     off = _settings(config.load_scenario("hallway-people", {"agent.lane.wait_gap": 0.0,
                                                             "agent.dvz.pivot_limit": 0.0}, seed=3))
     assert off == {**WAIT, "agent.lane.wait_gap": 0.0, "agent.dvz.pivot_limit": 0.0}
-    plain = {"agent.lane.enabled": config.agent.Lane().enabled, "agent.lane.pursuit": config.agent.Lane().pursuit,
-             "agent.lane.wait_gap": config.agent.Lane().wait_gap, "agent.dvz.pivot_limit": config.agent.DVZ().pivot_limit,
-             "episode.wait_near": 0.0}
+    ln, dv = config.agent.Lane(), config.agent.DVZ()
+    plain = {"agent.lane.enabled": ln.enabled, "agent.lane.pursuit": ln.pursuit, "agent.lane.wait_gap": ln.wait_gap,
+             "agent.dvz.pivot_limit": dv.pivot_limit, "episode.wait_near": config.scenario.EpisodeSettings().wait_near}
     for name in ("crossing", "crowd", "clutter"):
         assert _settings(config.load_scenario(name, {}, seed=3)) == plain, name
 
 
 def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_not_explain():
-    """agent.lane.wait_gap: in its lane the chair's filter is updated only with the readings the
-    known map explains (Navigator._map_explains). The bug it guards against: in MuJoCo's scripted
-    hallway (people-physics s0, s7) a person passing a chair drawn in to the wall was the one echo
-    on its left, the cloud turned 0.17 rad in 0.2 s to put the left wall there, and the chair drove
-    into the right wall (docs/people.md). The oracle: the kinematic world without people or noise
-    reads the known map itself, so its readings are the map's; one reading is made 0.5 m shorter
-    (a person beside the chair). With the wait that sensor is left out and every other fresh one
-    kept; without the wait (lane on, wait_gap 0) every fresh reading is used. Planted and seen
-    failing: the filter given ``fresh`` unchanged (the person's echo used), and the test reversed
-    (``<`` for ``>=``: only the person's echo used)."""
-    over = {"generator.people": 0, "sensors.range_noise_std": 0.0}
+    """agent.lane.wait_filter (an option, off) with wait_gap: in its lane the chair's filter is
+    updated only with the readings the known map explains (Navigator._map_explains). The bug it
+    guards against: in MuJoCo's scripted hallway (people-physics s0, s7) a person passing a chair
+    drawing in to the wall was the one echo on its left, the cloud turned 0.17 rad in 0.2 s to
+    put the left wall there, and the chair drove into the right wall (docs/people.md). The
+    oracle: the kinematic world without people or noise reads the known map itself, so its
+    readings are the map's; one reading is made 0.5 m shorter (a person beside the chair). With
+    the wait that sensor is left out and every other fresh one kept; without the wait (lane on,
+    wait_gap 0) every fresh reading is used. Planted and seen failing: the filter given
+    ``fresh`` unchanged (the person's echo used)."""
+    over = {"generator.people": 0, "sensors.range_noise_std": 0.0, "agent.lane.wait_filter": True}
     for wait_gap in (0.1, 0.0):
         o = {**over, "agent.lane.wait_gap": wait_gap}
         env = wcnav.load("hallway-people", engine="kinematic", seed=2001, overrides=o)
@@ -199,9 +199,12 @@ def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_no
         ts = env.step(nav(ts))
         nav.goal_index = 1                        # in its lane (the goal ends it)
         assert nav._in_lane
-        got = []
-        update = nav.localizer.update
-        nav.localizer.update = lambda r, fresh=None: got.append((np.array(r), fresh)) or update(r, fresh)
+        got: list = []
+
+        def update(r, fresh=None, got=got, real=nav.localizer.update):
+            got.append((np.array(r), fresh))
+            return real(r, fresh)
+        nav.localizer.update = update
         ranges = np.array(ts.observation["ranges"], float)
         k = int(np.argmin(ranges))
         person = ranges.copy()

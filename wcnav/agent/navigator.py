@@ -236,7 +236,7 @@ class Navigator:
         age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
         fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
         use = fresh
-        if self.cfg.lane.wait_gap > 0.0 and self.cfg.safety.enabled and self._in_lane:
+        if self.cfg.lane.wait_filter and self.cfg.lane.wait_gap > 0.0 and self.cfg.safety.enabled and self._in_lane:
             use = fresh & self._map_explains(obs["ranges"])
         if not self._moved_enough():
             pass                                  # no new place since the last update: no new evidence
@@ -431,11 +431,11 @@ class Navigator:
         return self._stand()
 
     def _map_explains(self, ranges: Array) -> NDArray[np.bool_]:
-        """``lane.wait_gap``: which readings the known map explains, cast from the predicted
+        """``lane.wait_filter``: which readings the known map explains, cast from the predicted
         estimate (within ``safety.explained`` of the map's range, or longer). In a lane with the
-        wait the filter is updated with those only: a person passing a chair drawn in to the wall
-        is the one echo on its free side, and the cloud turned to put the wall there (MuJoCo's
-        scripted hallway, docs/people.md: 0.17 rad in 0.2 s, then into the wall)."""
+        wait the filter is then updated with those only: a person passing a chair drawn in to the
+        wall was the one echo on its free side, and the cloud turned to put the wall there
+        (MuJoCo's scripted hallway, docs/people.md: 0.17 rad in 0.2 s, then into the wall)."""
         expected = self.sonar.read(self.known_map, self.localizer.estimate())[0]
         ok: NDArray[np.bool_] = np.asarray(ranges, float) >= expected - self.cfg.safety.explained
         return ok

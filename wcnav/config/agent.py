@@ -212,9 +212,11 @@ class DVZ(Strict):
     max_speed: PosFloat = Field(0.5, description="m/s, linear speed limit in avoidance mode")
     max_yaw_rate: PosFloat = Field(1.0, description="rad/s, yaw-rate limit in avoidance mode")
     creep_speed: NonNeg = Field(0.3, description="m/s, least forward speed in avoidance while the front is clear")
-    pivot_limit: NonNeg = Field(0.0, description="rad; > 0: a blocked turn on the spot stops once the goal is this "
-                                                 "far off the heading (the chair stands until the way ahead is clear) "
-                                                 "instead of turning it away from the goal; 0: off (the paper's)")
+    pivot_limit: NonNeg = Field(0.0, description="rad; > 0: on a leg along a corridor (agent.lane finds them) a "
+                                                 "blocked turn on the spot stops once the goal is this far off the "
+                                                 "heading (the chair stands until the way ahead is clear) instead of "
+                                                 "turning it away from the goal; 0: off (the paper's; hallway-people "
+                                                 "sets 1.0)")
     goal_behind: bool = Field(False, description="in avoidance with the goal more than 90 deg off the heading: eq. (14)'s "
                                                  "speed without the creep floor and the target's yaw rate unfaded (off: "
                                                  "the creep floor always; docs/people.md)")
@@ -354,7 +356,8 @@ class Doors(Strict):
 
 
 class Lane(Strict):
-    """Keeping to the right of a corridor (wcnav.agent.lane): an addition to the paper, off by default."""
+    """Keeping to the right of a corridor (wcnav.agent.lane): an addition to the paper, off by default
+    (the family hallway-people sets enabled, pursuit 1.0 and wait_gap 0.1: wcnav.config.crowds.SETTINGS)."""
     enabled: bool = Field(False, description="move each leg of the way that runs along a corridor of the known map "
                                              "to its right, so that people can pass on the left")
     wall_gap: NonNeg = Field(0.25, description="m between the chair's right side and the corridor's right wall")
@@ -375,6 +378,9 @@ class Lane(Strict):
     wait_reach: PosFloat = Field(1.5, description="m; a fresh reading the map does not explain nearer than this keeps "
                                                   "the chair waiting")
     wait_clear: NonNeg = Field(1.0, description="s without anything in the way after which the chair comes out again")
+    wait_filter: bool = Field(False, description="with wait_gap: in its lane the filter is updated only with the "
+                                                 "readings the known map explains (a person's echo left out; "
+                                                 "docs/people.md, tenth round: measured, off)")
 
 
 class AgentSettings(Strict):

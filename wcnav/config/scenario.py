@@ -93,14 +93,16 @@ class EpisodeSettings(Strict):
     settle_time: PosFloat = Field(2.0, description="s at rest after moving that end the episode (settled); "
                                   "also the longest wait for rest after the agent declares arrival")
     wait_near: NonNeg = Field(0.0, description="m; a chair at rest with a person's disc nearer its footprint than "
-                              "this is waiting, not settled (0: never; docs/people.md)")
+                              "this is waiting, not settled (0: never; hallway-people sets 1.2; docs/people.md)")
     rest_speed: PosFloat = Field(0.01, description="m/s; at rest: true |v| at most this ...")
     rest_yaw_rate: PosFloat = Field(0.02, description="rad/s ... and true |omega| at most this")
 
 
 class Generator(Strict):
     """Random scenario families: a seed derives the obstacle field."""
-    kind: Literal["clutter", "doorways", "hallway-people", "crossing", "crowd"]
+    kind: Literal["clutter", "doorways", "hallway-people", "crossing", "crowd"] = Field(
+        description="the family; hallway-people also sets the wait at the wall where the scenario leaves it "
+                    "unset (agent.lane, agent.dvz.pivot_limit, episode.wait_near: docs/people.md)")
     room: tuple[PosFloat, PosFloat] = Field((10.0, 10.0), description="m, room size (clutter)")
     obstacles: Annotated[int, Field(ge=0, le=10_000)] = Field(8, description="number of obstacles (clutter)")
     size_range: tuple[PosFloat, PosFloat] = Field((0.3, 0.8), description="m, obstacle size range")
