@@ -370,15 +370,13 @@ def test_recovery_follows_table_8_3_and_redraws_around_the_estimate():
     assert abs(far.sum() - pf.injected * math.exp(-0.5 * (0.2 / 0.4) ** 2)) < 5 * math.sqrt(pf.injected)
 
 
-def test_the_normalizers_erf_is_libms_erf():
-    """The beam model's normalizer takes erf = +-1 at once for |x| >= 6 (particle_filter._erf): libm's
-    value there, so the weights are unchanged. Checked against math.erf (libm) on a dense grid and
-    at the threshold's neighbours, and the likelihood with the shortcut against the mixture computed
-    with math.erf in Python. Caught: the shortcut from |x| >= 5 (erf(5) = 1 - 1.5e-12)."""
-    xs = np.concatenate([np.linspace(-40.0, 40.0, 200001), [6.0, -6.0, math.nextafter(6.0, 0.0),
-                                                             math.nextafter(-6.0, 0.0), 5.87, -5.87]])
-    for x in xs:
-        assert particle_filter._erf(float(x)) == math.erf(float(x))
+def test_the_beam_density_is_table_6_1_with_libms_erf():
+    """The likelihood (``beam_density``, the filter's kernel, whose normalizer is ``wcnav.agent.erfc``'s
+    table since issue 27's round 9) against the mixture computed with math.erf in Python: for z* in
+    [0, z_max] (the cast's) within 1e-15 relative (the normalizer, >= 1/2 there, is within 1.5 ulps of 1
+    of libm's, tests/test_erfc.py), and exactly where the normalizer is 1 (z* 6 sigma sqrt 2 from 0 and
+    z_max); beyond, where both take the normalizer as a difference of nearly equal terms, within 1e-11.
+    Caught: the shortcut from |x| >= 5 (erf(5) = 1 - 1.5e-12: the old kernel's bug, planted as X_MAX = 5)."""
     beam, max_range = config.BeamModel(), 4.0
     rng = np.random.default_rng(3)
     z, zs = rng.uniform(0.0, max_range, 2000), rng.uniform(-0.5, max_range + 0.5, 2000)
@@ -388,4 +386,7 @@ def test_the_normalizers_erf_is_libms_erf():
         e = (a - b) / beam.sigma_hit
         want = beam.z_rand / max_range + (beam.z_hit * math.exp(-0.5 * e * e)
                                           / (beam.sigma_hit * math.sqrt(2.0 * math.pi) * mass) if mass > 0.0 else 0.0)
-        assert particle_filter.beam_density(a, b, beam, max_range)[()] == want
+        got = particle_filter.beam_density(a, b, beam, max_range)[()]
+        assert got == pytest.approx(want, rel=1e-15 if 0.0 <= b <= max_range else 1e-11, abs=0.0)
+        if min(b, max_range - b) >= 6.0 * s2:
+            assert got == want

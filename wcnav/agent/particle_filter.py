@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from wcnav import geometry
+from wcnav.agent.erfc import erfc
 from wcnav.agent.kinematics import wrap, wrap_one
 from wcnav.agent.odometry import heading_trig, noise_model
 
@@ -71,15 +72,13 @@ def _weigh(ranges, pred, sigma, product, log_w, w):
 
 
 @numba.njit(cache=True, inline="always")
-def _erf(x):
-    """``math.erf``, its value +-1 given at once for |x| >= 6, where libm's erf is +-(1 - tiny) = +-1.0
-    too (glibc's s_erf.c; the exact erf is within erfc(6) = 2e-17 of 1, below half an ulp):
-    the hit component's normalizer needs no call for an expected range 6 sigma from 0 and z_max."""
-    if x >= 6.0:
-        return 1.0
-    if x <= -6.0:
-        return -1.0
-    return math.erf(x)
+def _hit_mass(zs, sigma, max_range):
+    """1 / eta of p_hit on [0, z_max] (Table 6.1), (erf((z_max - z*) / (sigma sqrt 2)) + erf(z* / (sigma sqrt 2))) / 2,
+    as 1 - (erfc(.) + erfc(.)) / 2 by :func:`wcnav.agent.erfc.erfc` (no libm call; 1.0 exactly where both
+    arguments are 6 or more). Within about an ulp of libm's erf difference it replaced (issue 27, round 9:
+    results change in the last bits; tests/test_erfc.py)."""
+    r = sigma * math.sqrt(2.0)
+    return 1.0 - 0.5 * (erfc((max_range - zs) / r) + erfc(zs / r))
 
 
 @numba.njit(cache=True, inline="always")
@@ -93,8 +92,7 @@ def _beam_parts(z, zs, z_hit, z_short, z_max, z_rand, sigma, lam, max_range):
     short = 0.0
     if not at_max:
         e = (z - zs) / sigma
-        mass = 0.5 * (_erf((max_range - zs) / (sigma * math.sqrt(2.0))) -
-                      _erf(-zs / (sigma * math.sqrt(2.0))))                    # eta of p_hit on [0, z_max]
+        mass = _hit_mass(zs, sigma, max_range)                              # eta of p_hit on [0, z_max]
         if mass > 0.0:
             p += z_hit * math.exp(-0.5 * e * e) / (sigma * math.sqrt(2.0 * math.pi) * mass)
         if z_short != 0.0 and z <= zs and zs > 0.0:       # without a short component its term is 0
