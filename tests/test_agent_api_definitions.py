@@ -206,6 +206,13 @@ def test_agent_spec_from_scenario_copies_so_the_scenario_is_left_alone():
     assert spec.known_map[0] is not sc.obstacles[0] and spec.start is not sc.start
     assert spec.sensors is not sc.sensors and spec.agent is not sc.agent
     assert isinstance(spec.known_map[0], config.Cylinder)
+    # the agent's table is copied deeply: its nested tables too (kills model_copy(deep=True) -> False,
+    # under which the spec's dvz table was the scenario's own object)
+    assert spec.agent.dvz is not sc.agent.dvz and spec.agent.params is not sc.agent.params
+    before = spec.agent.dvz.model_dump()
+    sc.agent.params["x"] = 1
+    sc.agent.dvz.k_u = 2.0 * sc.agent.dvz.k_u + 1.0
+    assert spec.agent.dvz.model_dump() == before and "x" not in spec.agent.params
 
 
 def test_only_the_wcnav_agents_group_names_agents(tmp_path, monkeypatch):
@@ -310,3 +317,11 @@ def test_build_without_a_seed_is_seed_0():
     0 -> 1."""
     assert registry.build(_spec("paper")).seed == 0
     assert registry.build(_spec("paper-ekf")).seed == 0
+
+
+@pytest.mark.parametrize("factory", [stacks.paper, stacks.paper_ekf, stacks.paper_ukf, stacks.odometry])
+def test_each_shipped_factory_without_a_seed_is_seed_0(factory):
+    """The shipped factories' own default seed is 0 (``paper(spec, seed=0)``), as build's: a user who
+    calls a factory directly gets the run of seed 0. Kills the default 0 -> 1 / -1 in stacks.py."""
+    kind = {"paper": "paper", "paper_ekf": "paper-ekf", "paper_ukf": "paper-ukf", "odometry": "odometry"}
+    assert factory(_spec(kind[factory.__name__])).seed == 0
