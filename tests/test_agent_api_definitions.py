@@ -325,3 +325,27 @@ def test_each_shipped_factory_without_a_seed_is_seed_0(factory):
     calls a factory directly gets the run of seed 0. Kills the default 0 -> 1 / -1 in stacks.py."""
     kind = {"paper": "paper", "paper_ekf": "paper-ekf", "paper_ukf": "paper-ukf", "odometry": "odometry"}
     assert factory(_spec(kind[factory.__name__])).seed == 0
+
+
+def test_an_agent_spec_is_frozen_and_its_sensors_are_a_deep_copy():
+    """AgentSpec is a frozen dataclass (the agent cannot rebind what the chair knows; kills
+    ``frozen=True`` -> False), and its sensors table is the scenario's copied deeply (kills
+    ``sensors.model_copy(deep=True)`` -> False: the layout list and the ultrasonic table were shared)."""
+    import dataclasses
+    sc = load_scenario("paper-fig3")
+    spec = AgentSpec.from_scenario(sc)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        spec.control_period = 1.0                      # type: ignore[misc]
+    assert spec.sensors.layout is not sc.sensors.layout
+    assert spec.sensors.ultrasonic is not sc.sensors.ultrasonic
+    before = spec.sensors.model_dump()
+    sc.sensors.layout.pop()
+    assert spec.sensors.model_dump() == before
+
+
+def test_of_two_bad_params_the_first_is_named():
+    """validate_params names pydantic's first error (``e.errors()[0]``), the first field in the
+    model's order; kills ``[0]`` -> ``[-1]``, which named the last."""
+    with pytest.raises(registry.AgentError, match=r"agent\.params\.lost_window: ") as e:
+        registry.build(_spec("paper-ekf", {"lost_window": 0, "ukf_alpha": 5.0}))
+    assert "ukf_alpha" not in str(e.value)
