@@ -129,19 +129,25 @@ def seen_through_into(pts, sx, sy, bearing, half, max_range, ranges, fresh, marg
             continue
         cb, sb = math.cos(bearing[j]), math.sin(bearing[j])
         for q in range(pts.shape[0]):
-            if out[q]:
-                continue
-            dx, dy = pts[q, 0] - sx[j], pts[q, 1] - sy[j]
-            rho = math.hypot(dx, dy)
-            along = dx * cb + dy * sb
-            if rho >= ranges[j] - margin or along <= 0.0 or along < rho * outside:
-                continue          # not nearer than the reading (so than min(reading, R)), behind, or out of the cone
-            off = abs((math.atan2(dy, dx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
-            if off > half:
-                continue
-            free = min(ranges[j], max_range * edge_range ** ((min(off, half) / half) ** 2)) - margin
-            if rho < free:
+            if not out[q] and sees_through(pts[q, 0] - sx[j], pts[q, 1] - sy[j], cb, sb, bearing[j], ranges[j],
+                                           half, max_range, edge_range, margin, outside):
                 out[q] = True
+
+
+@numba.njit(cache=True, inline="always")
+def sees_through(dx, dy, cb, sb, bearing, reading, half, max_range, edge_range, margin, outside):
+    """The one rule for one point and one reading: (dx, dy) from the sensor (axis at ``bearing``,
+    cos and sin ``cb``, ``sb``) is in the cone, nearer than min(``reading``, R(theta)) - ``margin``.
+    ``outside``: the cosine to the axis below which a point is out of the cone without its angle
+    computed (:func:`seen_through_into`'s slack; -1: always computed)."""
+    rho = math.hypot(dx, dy)
+    along = dx * cb + dy * sb
+    if rho >= reading - margin or along <= 0.0 or along < rho * outside:
+        return False          # not nearer than the reading (so than min(reading, R)), behind, or out of the cone
+    off = abs((math.atan2(dy, dx) - bearing + math.pi) % (2.0 * math.pi) - math.pi)
+    if off > half:
+        return False
+    return rho < min(reading, max_range * edge_range ** ((min(off, half) / half) ** 2)) - margin
 
 
 @numba.njit(cache=True)

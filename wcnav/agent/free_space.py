@@ -37,6 +37,7 @@ import numba
 import numpy as np
 
 from wcnav import geometry
+from wcnav.agent.echoes import sees_through
 
 CELL = 0.05          # m, a cell of the grid
 SIZE = 256           # cells a side (12.8 m)
@@ -61,8 +62,8 @@ def outline(rect, spacing: float = OUTLINE) -> np.ndarray:
 @numba.njit(cache=True)
 def _mark(grid, ox, oy, cell, x, y, th, sx, sy, bearing, half, max_range, ranges, fresh, margin, edge_range,
           rect, far, t):
-    """Set to ``t`` the cells whose centre a fresh reading sees through (echoes.seen_through_into's
-    rule) nearer than ``far`` or the footprint ``rect`` covers, the chair at (x, y, th)."""
+    """Set to ``t`` the cells whose centre a fresh reading sees through (echoes.sees_through, the
+    one rule) nearer than ``far`` or the footprint ``rect`` covers, the chair at (x, y, th)."""
     c, s = math.cos(th), math.sin(th)
     n = grid.shape[0]
     x0, x1, y0, y1 = rect
@@ -101,15 +102,8 @@ def _mark(grid, ox, oy, cell, x, y, th, sx, sy, bearing, half, max_range, ranges
                     if x0 <= lx <= x1 and y0 <= ly <= y1:
                         grid[i, k] = t
                     continue
-                qx, qy = lx - sx[j], ly - sy[j]
-                rho = math.hypot(qx, qy)
-                along = qx * cb + qy * sb
-                if rho >= ranges[j] - margin or along <= 0.0:
-                    continue
-                off = abs((math.atan2(qy, qx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
-                if off > half:
-                    continue
-                if rho < min(ranges[j], max_range * edge_range ** ((off / half) ** 2), far) - margin:
+                if sees_through(lx - sx[j], ly - sy[j], cb, sb, bearing[j], min(ranges[j], far), half, max_range,
+                                edge_range, margin, -1.0):
                     grid[i, k] = t
 
 
