@@ -389,6 +389,42 @@ def test_ctrl_c_stops_the_suite_keeps_what_finished_and_leaves_no_process(tmp_pa
     assert left == []
 
 
+STOP_WHILE_RUNS_END = textwrap.dedent("""
+    import sys, time
+    from wcnav.execution.executors import Processes
+
+    def nap():
+        time.sleep(60)
+
+    if __name__ == "__main__":
+        sys.setswitchinterval(1e-6)             # threads interleave at every few bytecodes
+        for i in range(int(sys.argv[1])):
+            pool = Processes(2, timeout=600)
+            futures = [pool.submit(nap) for _ in range(6)]   # two running, four queued
+            while len(pool._live) < 2:
+                time.sleep(0.01)
+            pool.shutdown()                     # SIGINT: both runs end now, their threads reap them
+            assert not pool._live and all(f.done() for f in futures)
+        print("stopped", i + 1)
+""")
+
+
+def test_a_stop_while_the_runs_end_returns_every_time(tmp_path):
+    """``Processes.shutdown`` at the moment its runs end (a Ctrl-C): it signals the runs and waits
+    for their threads, and never joins a process itself. Caught: the shutdown joining the runs'
+    processes as their own threads did (round 9's code): a forkserver process's exit status is read
+    from a descriptor its thread closes, whose number the thread's next pipe takes, and the
+    shutdown then waited on that pipe forever — CI's interrupted suite that never exited. With
+    threads switching every microsecond that code hung once in about 50 stops here (and waited
+    out its 10 s kill deadline in one in seven); 40 stops, so a hang guard, not a wall budget."""
+    probe = tmp_path / "stop.py"
+    probe.write_text(STOP_WHILE_RUNS_END)
+    proc = subprocess.Popen([sys.executable, str(probe), "40"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    out, err = communicate(proc, "the stops")
+    assert proc.returncode == 0 and out.split() == ["stopped", "40"], err[-2000:]
+
+
 def test_dask_workers_fork_from_the_warm_server():
     """A LocalCluster's workers are forked from the suite's warm server, as the local backend's
     processes are (wcnav.execution.warm imported: the world, the agent and their compiled kernels

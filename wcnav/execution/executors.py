@@ -13,7 +13,6 @@ import os
 import signal
 import sys
 import threading
-import time
 from pathlib import Path
 
 from wcnav import config
@@ -144,20 +143,31 @@ class Processes(cf.Executor):
             with _warm_runs(warm_runs):
                 multiprocessing.forkserver.ensure_running()
         self._threads = cf.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="wcnav-run")
-        self._live: set = set()
+        self._live: set = set()            # processes started and not yet being reaped by their thread
         self._lock = threading.Lock()
+        self._reaped = threading.Condition(self._lock)
         self._closing = False
 
     def submit(self, fn, /, *args, **kwargs):
         return self._threads.submit(self._carry_out, fn, args)
 
     def _carry_out(self, fn, args):
-        recv, send = self._ctx.Pipe(duplex=False)
-        proc = self._ctx.Process(target=_child, args=(send, fn, args), daemon=True)
+        # The thread that starts a run's process is the only one that joins and closes it: a
+        # forkserver process's exit status is read once from its sentinel, and a second thread
+        # joining it (a shutdown's join did) could read that descriptor after the owner closed
+        # it and another pipe took its number, and wait on that pipe forever (seen in CI: an
+        # interrupted suite that never exited). :meth:`shutdown` only signals and waits.
         with self._lock:
             if self._closing:
                 raise cf.CancelledError()
-            proc.start()
+            recv, send = self._ctx.Pipe(duplex=False)
+            proc = self._ctx.Process(target=_child, args=(send, fn, args), daemon=True)
+            try:
+                proc.start()
+            except BaseException:
+                recv.close()
+                send.close()
+                raise
             self._live.add(proc)
         send.close()
         try:
@@ -168,30 +178,33 @@ class Processes(cf.Executor):
                                    "(its time_budget and a grace): killed")
                 return recv.recv()
             except EOFError:
-                proc.join()
+                self._reap(proc)
                 raise WorkerLost(_death(proc.exitcode)) from None
         finally:
-            proc.join()
+            self._reap(proc)
             recv.close()
             proc.close()
-            with self._lock:
-                self._live.discard(proc)
+
+    def _reap(self, proc):
+        """Out of the live set (no signal reaches it from now on), then joined: by its own thread only."""
+        with self._lock:
+            self._live.discard(proc)
+            self._reaped.notify_all()
+        proc.join()
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
-        """Stop: runs still going are interrupted (SIGINT: each closes its log), then killed."""
+        """Stop: runs still going are interrupted (SIGINT: each closes its log), then killed; their
+        threads reap them (this one joins none of them)."""
+        self._threads.shutdown(wait=False, cancel_futures=True)
         with self._lock:
             self._closing = True
-            live = list(self._live)
-        for p in live:
-            with contextlib.suppress(OSError, ValueError):
-                os.kill(p.pid, signal.SIGINT)
-        deadline = time.monotonic() + 10.0
-        for p in live:
-            with contextlib.suppress(ValueError):
-                p.join(max(0.0, deadline - time.monotonic()))
-                if p.exitcode is None:
+            for p in self._live:
+                with contextlib.suppress(OSError):
+                    os.kill(p.pid, signal.SIGINT)
+            if not self._reaped.wait_for(lambda: not self._live, timeout=10.0):
+                for p in self._live:
                     p.kill()
-        self._threads.shutdown(wait=True, cancel_futures=True)
+        self._threads.shutdown(wait=True)
 
 
 def lost_types() -> tuple:
