@@ -390,18 +390,22 @@ def test_ctrl_c_stops_the_suite_keeps_what_finished_and_leaves_no_process(tmp_pa
 
 
 STOP_WHILE_RUNS_END = textwrap.dedent("""
-    import sys, time
+    import os, sys, time
+    from pathlib import Path
     from wcnav.execution.executors import Processes
 
-    def nap():
-        time.sleep(60)
+    def nap(here):
+        Path(here, str(os.getpid())).touch()    # running (its SIGINT handler is Python's again)
+        time.sleep(600)
 
     if __name__ == "__main__":
         sys.setswitchinterval(1e-6)             # threads interleave at every few bytecodes
-        for i in range(int(sys.argv[1])):
-            pool = Processes(2, timeout=600)
-            futures = [pool.submit(nap) for _ in range(6)]   # two running, four queued
-            while len(pool._live) < 2:
+        for i in range(int(sys.argv[2])):
+            here = Path(sys.argv[1], str(i))
+            here.mkdir()
+            pool = Processes(2, timeout=3600, stop_grace=3600)   # a kill only after an hour
+            futures = [pool.submit(nap, here) for _ in range(6)]    # two running, four queued
+            while len(list(here.iterdir())) < 2:
                 time.sleep(0.01)
             pool.shutdown()                     # SIGINT: both runs end now, their threads reap them
             assert not pool._live and all(f.done() for f in futures)
@@ -409,18 +413,19 @@ STOP_WHILE_RUNS_END = textwrap.dedent("""
 """)
 
 
-def test_a_stop_while_the_runs_end_returns_every_time(tmp_path):
-    """``Processes.shutdown`` at the moment its runs end (a Ctrl-C): it signals the runs and waits
-    for their threads, and never joins a process itself. Caught: the shutdown joining the runs'
-    processes as their own threads did (round 9's code): a forkserver process's exit status is read
-    from a descriptor its thread closes, whose number the thread's next pipe takes, and the
-    shutdown then waited on that pipe forever — CI's interrupted suite that never exited. With
-    threads switching every microsecond that code hung once in about 50 stops here (and waited
-    out its 10 s kill deadline in one in seven); 40 stops, so a hang guard, not a wall budget."""
+def test_a_stop_while_the_runs_end_returns_as_they_end(tmp_path):
+    """``Processes.shutdown`` at the moment its runs end (a Ctrl-C) returns once they have ended:
+    it signals them and waits for their threads to reap them, and never joins a process itself.
+    The kill deadline is an hour, so a shutdown that waits for anything but the runs' end is a
+    hang (caught by the guard), not a wall budget. Caught (planted in this code): the shutdown
+    joining the processes as their own threads do (round 9's code) — a forkserver process's exit
+    status is read from a descriptor its thread closes and its next pipe reuses, and the shutdown
+    then waited on that pipe (CI stop 40: an interrupted suite that never exited; round 9's code
+    waited out its deadline in about one stop in seven with threads switching every µs)."""
     probe = tmp_path / "stop.py"
     probe.write_text(STOP_WHILE_RUNS_END)
-    proc = subprocess.Popen([sys.executable, str(probe), "40"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen([sys.executable, str(probe), str(tmp_path), "40"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     out, err = communicate(proc, "the stops")
     assert proc.returncode == 0 and out.split() == ["stopped", "40"], err[-2000:]
 

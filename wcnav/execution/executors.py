@@ -136,8 +136,10 @@ class Processes(cf.Executor):
     that dies takes only its own run with it: that run's future raises :class:`WorkerLost` with
     the signal or exit status, and the other runs go on."""
 
-    def __init__(self, jobs: int, timeout: float | None = None, warm_runs: list | None = None):
+    def __init__(self, jobs: int, timeout: float | None = None, warm_runs: list | None = None,
+                 stop_grace: float = 10.0):
         self._timeout = timeout
+        self._stop_grace = stop_grace    # s a run has to end after its SIGINT at a shutdown, then killed
         self._ctx = warm_server()
         if warm_runs:                    # the server starts now, told what to warm (if not running yet)
             with _warm_runs(warm_runs):
@@ -193,15 +195,15 @@ class Processes(cf.Executor):
         proc.join()
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
-        """Stop: runs still going are interrupted (SIGINT: each closes its log), then killed; their
-        threads reap them (this one joins none of them)."""
+        """Stop: runs still going are interrupted (SIGINT: each closes its log), then killed after
+        ``stop_grace`` s; their threads reap them (this one joins none of them)."""
         self._threads.shutdown(wait=False, cancel_futures=True)
         with self._lock:
             self._closing = True
             for p in self._live:
                 with contextlib.suppress(OSError):
                     os.kill(p.pid, signal.SIGINT)
-            if not self._reaped.wait_for(lambda: not self._live, timeout=10.0):
+            if not self._reaped.wait_for(lambda: not self._live, timeout=self._stop_grace):
                 for p in self._live:
                     p.kill()
         self._threads.shutdown(wait=True)
