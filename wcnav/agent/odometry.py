@@ -35,8 +35,12 @@ from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 from numpy.typing import ArrayLike
 
+from wcnav.agent.draws import bit_source, standard_normal
 from wcnav.agent.kinematics import step, wrap, wrap_one
 
 if TYPE_CHECKING:
@@ -253,12 +257,27 @@ def dead_reckon(increments, pose0, track: float, integration: str = "euler") -> 
     return out
 
 
+@intrinsic
+def sincos(typingctx, x):
+    """(cos x, sin x) by one call of libm's ``sincos``: the values of its ``cos`` and ``sin`` (glibc
+    computes all three by the same reduction and polynomials; tests/test_motion_fused.py checks ==
+    on 10^7 headings), in about 60 % of their two calls' time."""
+    def codegen(context, builder, signature, args):
+        dbl = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [dbl, dbl.as_pointer(),
+                                                                                            dbl.as_pointer()]),
+                                            "sincos")
+        s, c = cgutils.alloca_once(builder, dbl), cgutils.alloca_once(builder, dbl)
+        builder.call(fn, [args[0], s, c])
+        return context.make_tuple(builder, signature.return_type, [builder.load(c), builder.load(s)])
+    return types.UniTuple(types.float64, 2)(types.float64), codegen
+
+
 @numba.njit(cache=True)
 def heading_trig(poses, cs):
-    """``cs`` (2, N) := the cosines and sines of the headings of ``poses`` (N, 3)."""
+    """``cs`` (2, N) := the cosines and sines of the headings of ``poses`` (N, 3) (:func:`sincos`)."""
     for i in range(poses.shape[0]):
-        cs[0, i] = math.cos(poses[i, 2])
-        cs[1, i] = math.sin(poses[i, 2])
+        cs[0, i], cs[1, i] = sincos(poses[i, 2])
 
 
 @numba.njit(cache=True)
@@ -276,6 +295,23 @@ def _move_wheels(particles, cs, d, std, z, track, out):
         out[i, 2] = wrap_one(th + (dr - dl) / track)
         cs[0, i] = math.cos(out[i, 2])
         cs[1, i] = math.sin(out[i, 2])
+
+
+@numba.njit(cache=True)
+def _move_wheels_drawn(particles, cs, d_left, d_right, std_left, std_right, track, src, out):
+    """:func:`_move_wheels` drawing its normals itself, left then right a particle (the order of
+    ``standard_normal((N, 2))``'s rows) from the bit generator at ``src`` (:mod:`wcnav.agent.draws`),
+    the moved headings' cosines and sines by :func:`sincos`: the same particles and draws, bit for bit,
+    in one pass (tests/test_motion_fused.py)."""
+    for i in range(particles.shape[0]):
+        dl = d_left + standard_normal(src) * std_left
+        dr = d_right + standard_normal(src) * std_right
+        ds = 0.5 * (dr + dl)
+        th = particles[i, 2]
+        out[i, 0] = particles[i, 0] + ds * cs[0, i]
+        out[i, 1] = particles[i, 1] + ds * cs[1, i]
+        out[i, 2] = wrap_one(th + (dr - dl) / track)
+        cs[0, i], cs[1, i] = sincos(out[i, 2])
 
 
 @numba.njit(cache=True)
@@ -306,6 +342,11 @@ def _move_wheels_general(particles, d, std, z, track, gain, arc, out):
 
 _NO_GAIN = np.empty(0)
 
+# The per-wheel model's common case (no rotation terms, no track factors, eq. 3) in one compiled pass
+# that draws its own normals (issue 27, round 10: :func:`_move_wheels_drawn`); False: the reference,
+# numpy's draws into an array, then :func:`_move_wheels`. The same particles and generator state.
+FUSED = True
+
 
 class WheelNoise:
     """Per-wheel displacement noise: var(ds_i) = a |ds_i| + b ds_i^2 + floor^2, independent per
@@ -323,6 +364,19 @@ class WheelNoise:
         self.a, self.b, self.floor = float(a), float(b), float(floor_std)
         self.c, self.d = (float(v) for v in rotation)
         self.track_std = float(track_std)
+        self._src_of: np.random.Generator | None = None
+        self._src = np.empty(0, np.intp)
+
+    def _source(self, rng: np.random.Generator) -> np.ndarray:
+        """``rng``'s bit generator addresses (:func:`wcnav.agent.draws.bit_source`), kept with ``rng``."""
+        self._src, self._src_of = bit_source(rng), rng
+        return self._src
+
+    def __getstate__(self) -> dict:
+        """A copy (pickle, deepcopy) forgets the addresses: they are this process's and this generator's."""
+        state = self.__dict__.copy()
+        state["_src_of"], state["_src"] = None, np.empty(0, np.intp)
+        return state
 
     @property
     def params(self) -> np.ndarray:
@@ -339,15 +393,25 @@ class WheelNoise:
         Without rotation terms, gains and with eq. (3) the draws and arithmetic are the original
         ones, bit for bit. ``trig`` (2, N): the cosines and sines of the particles' headings
         (:func:`heading_trig`), if at hand; overwritten with those of the moved particles'."""
-        d = np.array([d_left, d_right])
-        std = np.sqrt(self.a * np.abs(d) + self.b * d * d + self.floor ** 2)
+        dl, dr = float(d_left), float(d_right)
+        f2 = self.floor ** 2
         out = np.empty_like(particles)
-        D = d[1] - d[0]
+        D = dr - dl
         sd = math.sqrt(self.c * abs(D) + self.d * D * D)
-        if sd == 0.0 and integration != "arc" and len(gains) == 0:
-            if trig is None:
-                trig = np.empty((2, len(particles)))
-                heading_trig(particles, trig)
+        simple = sd == 0.0 and integration != "arc" and len(gains) == 0
+        if simple and trig is None:
+            trig = np.empty((2, len(particles)))
+            heading_trig(particles, trig)
+        if simple and FUSED:
+            # var(ds_i) in floats: the arithmetic of the arrays' below (a |d| + b d d + floor^2), without their cost
+            std_l = math.sqrt(self.a * abs(dl) + self.b * dl * dl + f2)
+            std_r = math.sqrt(self.a * abs(dr) + self.b * dr * dr + f2)
+            src = self._src if self._src_of is rng else self._source(rng)
+            _move_wheels_drawn(particles, trig, dl, dr, std_l, std_r, track, src, out)
+            return out
+        d = np.array([dl, dr])
+        std = np.sqrt(self.a * np.abs(d) + self.b * d * d + f2)
+        if simple:
             _move_wheels(particles, trig, d, std, rng.standard_normal((len(particles), 2)), track, out)
             return out
         z = rng.standard_normal((len(particles), 3 if sd > 0.0 else 2))
