@@ -63,7 +63,7 @@ def _move(fused, particles, dl, dr, noise, seed, with_trig):
         if with_trig:
             trig = np.empty((2, len(particles)))
             odometry.heading_trig(particles, trig)
-        out = noise.move(particles, dl, dr, 0.55, rng, "euler", odometry._NO_GAIN, trig)
+        out = noise.move(particles, dl, dr, 0.55, rng, "euler", trig=trig)
         return out, trig, rng.bit_generator.state, rng.random()
     finally:
         odometry.FUSED = True
