@@ -425,7 +425,8 @@ def test_a_stop_while_the_runs_end_returns_as_they_end(tmp_path):
     probe = tmp_path / "stop.py"
     probe.write_text(STOP_WHILE_RUNS_END)
     proc = subprocess.Popen([sys.executable, str(probe), str(tmp_path), "40"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=default_sigint)     # the runs must hear SIGINT (see sessions.py)
     out, err = communicate(proc, "the stops")
     assert proc.returncode == 0 and out.split() == ["stopped", "40"], err[-2000:]
 
