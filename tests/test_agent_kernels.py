@@ -344,13 +344,14 @@ def test_scalar_odometry_is_eq3_and_wrap():
 def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
     """A kinematic closed loop in a clutter room with a third of the obstacles unknown (the monitor,
     its memory and the re-planner's at work) with the compiled sweep, echo memories and recent
-    echoes, the fused memories and DVZ call, the fuzzy inference and the blocked test against their
-    references: every action and telemetry equal. Caught: the newest
+    echoes, the fused memories and DVZ call, the zone's step in one call (round 10), the fuzzy inference
+    and the blocked test against their references: every action and telemetry equal. Caught: the newest
     point of a cell replaced by the oldest (the sweep's and the recent echoes' mutants above do
     not change these two runs: their own tests catch them)."""
     from wcnav.agent import dvz, fuzzy, navigator
     flags = [(safety, "COMPILED_SWEEP"), (echoes, "COMPILED"), (echoes, "FUSED"), (perception, "COMPILED"),
-             (perception, "FUSED"), (dvz, "FUSED"), (fuzzy, "COMPILED"), (navigator, "COMPILED_BLOCKED")]
+             (perception, "FUSED"), (dvz, "FUSED"), (fuzzy, "COMPILED"), (navigator, "COMPILED_BLOCKED"),
+             (navigator, "FUSED_STEP")]
 
     def run(compiled):
         old = [getattr(m, f) for m, f in flags]

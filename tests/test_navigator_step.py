@@ -150,3 +150,77 @@ def test_the_telemetrys_zone_is_the_column_stack():
         assert _same(agent.telemetry().zone, want)
         ts, steps = env.step(a), steps + 1
     assert steps > 30
+
+
+@pytest.fixture(scope="module")
+def clutter_nav():
+    """A clutter room's navigator (monitor, arc echoes and DVZ memory on) after 120 kinematic steps."""
+    sc = load_scenario("clutter", seed=0)
+    env, agent = wcnav.load(sc, engine="kinematic", seed=0), wcnav.make_agent(sc, seed=0)
+    ts = env.reset()
+    for _ in range(120):
+        ts = env.step(agent(ts))
+    assert agent._fusable and agent.door is None
+    return agent
+
+
+def _zone_state(nav, rng, n_mem):
+    """A random DVZ memory about the chair (odometry frame: x, y, time, explained) and filter ring."""
+    x, y, _ = nav.odometry.pose
+    t = 30.0
+    mem = np.column_stack([x + rng.uniform(-3.0, 3.0, n_mem), y + rng.uniform(-3.0, 3.0, n_mem),
+                           t - rng.uniform(0.0, 2.0 * nav.cfg.dvz.memory_time, n_mem),
+                           rng.integers(0, 2, n_mem).astype(float)])
+    hist = rng.uniform(0.1, nav.sonar.max_range + 1.0, nav.perception._history.shape)
+    hist[rng.random(hist.shape) < 0.2] = np.nan
+    return t, mem, hist, rng.integers(0, 5, nav.sonar.n)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.integers(0, 60), st.booleans(), st.booleans(),
+       st.floats(0.0, 1.2))
+def test_the_zone_in_one_call_is_the_python_steps(clutter_nav, seed, n_mem, off_map, paper, u):
+    """``dvz.perceive_zone`` (round 10: the median, the explained test, the DVZ memory and what the
+    readings see through, the sectors and the deformation in one compiled call) against the
+    navigator's Python steps it replaces (``Navigator._zone_points`` then
+    ``dvz.bins_and_deformation``), for random readings (max range, beyond it, a NaN), fresh masks,
+    expected readings, memories and filter rings, in a lane (off-map points only) or not, median
+    or raw: every output and the filter's ring to the bit. Caught: the explained test without the
+    fresh raw reading; the echoes without ``fresh``; ``off_map`` ignored; the ring not updated."""
+    nav = clutter_nav
+    rng = np.random.default_rng(seed)
+    n, top = nav.sonar.n, nav.sonar.max_range
+    raw = rng.choice([rng.uniform(0.05, top), top, top + 0.5, np.nan], size=n, p=[0.7, 0.15, 0.1, 0.05])
+    raw = np.where(np.isnan(raw), rng.uniform(0.05, top, n), raw) if seed % 3 else raw
+    fresh = rng.random(n) < 0.7
+    expected = rng.uniform(0.05, top, n)
+    t, mem, hist, count = _zone_state(nav, rng, n_mem)
+    p, sc, per = nav.cfg.dvz, nav.cfg.safety, nav.perception
+    lanes, mode = nav._lanes, per.mode
+    try:
+        per.mode = "paper" if paper else "median"
+        nav._lanes = {(float(nav.target[0]), float(nav.target[1])): None} if off_map else {}
+        assert nav._in_lane == off_map
+        nav._memory, per._history, per._count = mem.copy(), hist.copy(), count.copy()
+        read = nav.sonar.read
+        nav.sonar.read = lambda *a: (expected,)
+        try:
+            px, py = nav._zone_points(raw, fresh, t, None)
+        finally:
+            nav.sonar.read = read
+        want = (nav._ranges, nav._explained, nav._memory, per._history, per._count,
+                *dvz.bins_and_deformation(px, py, u, p))
+        per._history, per._count = hist.copy(), count.copy()
+        got = (*dvz.perceive_zone(raw, fresh, per, expected, sc.explained, mem.copy(), nav.sonar,
+                                  nav.odometry.pose, t, u, p, sc.carve_margin, sc.carve_edge_range, off_map),)
+        got = got[:3] + (per._history, per._count) + got[3:]
+    finally:
+        nav._lanes, per.mode = lanes, mode
+    for a, b in zip(got[:7], want[:7]):
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    dg, dw = got[7], want[7]
+    for f in ("beta", "d_h", "d", "intruded"):
+        assert np.asarray(getattr(dg, f)).tobytes() == np.asarray(getattr(dw, f)).tobytes(), f
+    assert dg.zone == dw.zone
+    assert [dg.I, dg.J_u, dg.J_theta, dg.F, dg.G] == [dw.I, dw.J_u, dw.J_theta, dw.F, dw.G] or _same(
+        [dg.I, dg.J_u, dg.J_theta, dg.F, dg.G], [dw.I, dw.J_u, dw.J_theta, dw.F, dw.G])

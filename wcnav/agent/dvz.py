@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from wcnav.agent.perception import MOST_ECHOES, median_filter, recent_unseen_kernel
+
 
 @dataclass(frozen=True)
 class Zone:
@@ -111,6 +113,56 @@ def _bins_deform(px, py, rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, 
     """:func:`_nearest_ahead` (:func:`_nearest_per_sector`'s sectors) then :func:`_deform`."""
     _nearest_ahead(px, py, rho, beta)
     return _deform(rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance)
+
+
+def perceive_zone(raw, fresh, perception, expected, explained_tol: float, memory, sonar, pose, t: float, u: float,
+                  p, margin: float, edge_range: float, off_map: bool):
+    """The navigator's step from the sonar readings to the deformed zone in one compiled call
+    (:func:`zone_step`): (perceived ranges, explained, DVZ memory, rho, beta, deformation at u)."""
+    x, y, th = (float(v) for v in pose)
+    z = Zone.for_speed(u, p)
+    history, count, median = perception.ring()
+    out = zone_step(np.asarray(raw, float), np.asarray(fresh, np.bool_), history, count, median, expected,
+                    explained_tol, memory, sonar.x, sonar.y, sonar.bearing, sonar.half_angle, sonar.max_range,
+                    x, y, math.cos(th), math.sin(th), t, p.memory_time, p.memory_radius, MOST_ECHOES, margin,
+                    edge_range, off_map, _sector_centres(p.sectors), *_zone_terms(z, p))
+    ranges, explained, mem, rho, beta = out[:5]
+    return ranges, explained, mem, rho, beta, _deformation_of(z, beta, u, p, *out[5:])
+
+
+@numba.njit(cache=True)
+def zone_step(raw, fresh, history, count, median, expected, explained_tol, memory, sx, sy, bearing, half, max_range,
+              x, y, c, s, t, memory_time, memory_radius, most, margin, edge_range, off_map, centres,
+              cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance):
+    """The navigator's per-step perception of the zone in one compiled call (round 10), the same
+    values as its Python steps one after the other (``Navigator._zone_reference``): the
+    perceived readings (the median of each sensor's last fresh readings, with ``median``; else
+    the raw ones), which of them the map explains (the perceived or the fresh raw reading within
+    ``explained_tol`` of the ``expected`` one), the DVZ's memory with the fresh echoes added and
+    what they see through dropped (:func:`wcnav.agent.perception.recent_unseen_echoes`; with
+    ``off_map`` only the points the map does not explain enter the zone), and their sectors and
+    deformation (:func:`bins_and_deformation`, eqs. 9-12). Returns (ranges, explained, memory,
+    rho, beta, d_h, d, intruded, I_raw, G, J_theta, F)."""
+    n = raw.shape[0]
+    ranges = raw.copy()
+    if median:
+        median_filter(raw, fresh, history, count, ranges)
+    explained = np.empty(n, np.bool_)
+    echo = np.empty(n, np.bool_)
+    for j in range(n):
+        e = expected[j] - explained_tol
+        explained[j] = ranges[j] >= e or (fresh[j] and raw[j] >= e)
+        echo[j] = ranges[j] < max_range and fresh[j]
+    mem, lx, ly = recent_unseen_kernel(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time,
+                                       memory_radius, most, half, max_range, fresh, margin, edge_range)
+    if off_map:
+        keep = mem[:, 3] == 0.0
+        lx, ly = lx[keep], ly[keep]
+    k = centres.shape[0]
+    rho, beta = np.full(k, np.inf), centres.copy()
+    dh, d, intruded, I_raw, G, J_theta, F = _bins_deform(lx, ly, rho, beta, cx, cy, ax, ay, cx2, cy2, C, C_t,
+                                                         dcy, dax, day, min_distance)
+    return ranges, explained, mem, rho, beta, dh, d, intruded, I_raw, G, J_theta, F
 
 
 # polar_bins and deformation in one compiled call (bins_and_deformation); False: one after the other

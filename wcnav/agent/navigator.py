@@ -39,6 +39,10 @@ Point = tuple[float, float]
 
 # the compiled blocked test; False: its numpy reference (tests/test_agent_kernels.py)
 COMPILED_BLOCKED = True
+# the step from the readings to the deformed zone in one compiled call (dvz.perceive_zone) where it
+# applies (the monitor on, arc echoes, a DVZ memory, at most 128 sectors, no door); False: the
+# Python steps one after the other (_zone_points, the reference; tests/test_navigator_step.py)
+FUSED_STEP = True
 WAIT_LINE = 0.03           # m from its wait line (lane.wait_gap) where a waiting chair stands ...
 WAIT_HEADING = 0.1         # rad ... lined up with the leg within this
 
@@ -100,6 +104,8 @@ class Navigator:
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
         self.localizer: Localizer = localizer(spec)
         self.perception = RangePerception(self.sonar.n, self.cfg.dvz.perception, self.cfg.dvz.perception_window)
+        self._fusable = (self.monitor is not None and self.cfg.dvz.memory_time > 0
+                         and self.cfg.safety.echoes == "arc" and self.cfg.dvz.sectors <= 128)
         self.reset()
 
     def reset(self) -> None:
@@ -246,7 +252,6 @@ class Navigator:
             self.localizer.update(obs["ranges"])
         else:                                     # some sensors did not fire: their readings are old
             self.localizer.update(obs["ranges"], fresh=use)
-        self._ranges = self.perception(obs["ranges"], fresh)      # what the DVZ and the blocked test act on
         self._fresh = fresh
         self.estimate = self.localizer.estimate() if self.cfg.use_estimate else self.odometry_pose
         u_meas = 0.5 * (dl + dr) / dt if not timestep.first() else 0.0
@@ -261,26 +266,25 @@ class Navigator:
             self._realign = self._align = False
         if self.monitor is not None:
             self.monitor.cfg = self._door_safety if door is not None or self._still_leaving() else self.cfg.safety
-            expected = self.sonar.read(self.known_map, self.estimate)[0]
-            # the map explains a reading if it explains the perceived one or the fresh raw one (the
-            # median lags a reading's jump when the chair comes level with an opening)
-            self._explained = ((self._ranges >= expected - self.cfg.safety.explained)
-                               | (fresh & (np.asarray(obs["ranges"], float) >= expected - self.cfg.safety.explained)))
-        else:
-            self._explained = np.zeros(self.sonar.n, bool)
-
-        # perception of the zone at the current speed
         p = self.cfg.dvz
-        px, py = self._obstacle_points(self._ranges, t, fresh)
-        if door is not None:
-            px, py = self._in_opening(door, px, py)
+        fused = (FUSED_STEP and self._fusable and door is None and dvz.FUSED and perception.FUSED
+                 and perception.COMPILED and echoes.COMPILED)
+        if fused:                                 # the steps below to the deformed zone in one compiled call
+            sc = self.cfg.safety
+            self._ranges, self._explained, self._memory, rho, beta, df = dvz.perceive_zone(
+                obs["ranges"], fresh, self.perception, self.sonar.read(self.known_map, self.estimate)[0],
+                sc.explained, self._memory, self.sonar, self.odometry.pose, t, u_meas, p, sc.carve_margin,
+                sc.carve_edge_range, self._in_lane)
+        else:
+            px, py = self._zone_points(obs["ranges"], fresh, t, door)
         if self.monitor is not None:
             self._remember(obs["ranges"], fresh, t)
         if self.sightings is not None:            # the re-planner's own, longer memory
             sc = self.cfg.safety
             self.sightings.update(self.sonar, self.estimate, self._ranges, ~self._explained & fresh, fresh, t,
                                   sc.carve_margin, sc.carve_edge_range)
-        rho, beta, df = dvz.bins_and_deformation(px, py, u_meas, p)
+        if not fused:
+            rho, beta, df = dvz.bins_and_deformation(px, py, u_meas, p)
         self.deformation, self.intrusion = df, df.I
 
         if self.cfg.route and self.monitor is not None and self.cfg.replan:
@@ -366,6 +370,26 @@ class Navigator:
             return self._command(vl, vr, prefer_turn=phi)
         u, r = self._avoid(df, u_meas, dt, phi, (vr - vl) / self.track, rho, beta)
         return self._command(*inverse(u, r, self.track), limit=p.max_wheel_speed, prefer_turn=phi)
+
+    def _zone_points(self, raw: Array, fresh: NDArray[np.bool_], t: float,
+                     door: doors.Door | None) -> tuple[Array, Array]:
+        """The reference of ``dvz.perceive_zone`` (``FUSED_STEP`` off, or where it does not apply): the
+        perceived readings (``self._ranges``), which of them the map explains (``self._explained``),
+        and the zone's points in the chair frame (the current and remembered echoes, cut to a
+        door's opening)."""
+        self._ranges = self.perception(raw, fresh)      # what the DVZ and the blocked test act on
+        if self.monitor is not None:
+            expected = self.sonar.read(self.known_map, self.estimate)[0]
+            # the map explains a reading if it explains the perceived one or the fresh raw one (the
+            # median lags a reading's jump when the chair comes level with an opening)
+            self._explained = ((self._ranges >= expected - self.cfg.safety.explained)
+                               | (fresh & (np.asarray(raw, float) >= expected - self.cfg.safety.explained)))
+        else:
+            self._explained = np.zeros(self.sonar.n, bool)
+        px, py = self._obstacle_points(self._ranges, t, fresh)
+        if door is not None:
+            px, py = self._in_opening(door, px, py)
+        return px, py
 
     def _lane_point(self, lookahead: float, wait: bool = False) -> np.ndarray:
         """``lane.pursuit``: the point of the chair's lane (with ``wait``, of its wait line)

@@ -33,18 +33,23 @@ class RangePerception:
         self._history = np.full((self.window, self.n), np.nan)
         self._count = np.zeros(self.n, np.int64)
 
+    def ring(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The filter's state for a compiled caller (:func:`wcnav.agent.dvz.perceive_zone`): each
+        sensor's ring of readings and its count (updated in place), and whether it is the median."""
+        return self._history, self._count, self.mode != "paper"
+
     def __call__(self, ranges, fresh=None) -> np.ndarray:
         ranges = np.asarray(ranges, float)
         if self.mode == "paper":
             return ranges
         fresh = np.ones(self.n, bool) if fresh is None else np.asarray(fresh, bool)
         out = ranges.copy()
-        _median_filter(ranges, fresh, self._history, self._count, out)
+        median_filter(ranges, fresh, self._history, self._count, out)
         return out
 
 
 @numba.njit(cache=True)
-def _median_filter(ranges, fresh, history, count, out):
+def median_filter(ranges, fresh, history, count, out):
     """Each fresh reading into its sensor's ring of the last ``window`` readings; then each sensor
     that has readings reads the median of them (``np.median``'s value: the middle one, or the mean
     (a + b) / 2 of the two middle ones)."""
@@ -132,7 +137,7 @@ def recent_unseen_echoes(memory, sonar, ranges, echo, explained, pose, t: float,
     (:func:`wcnav.agent.echoes.seen_through` with ``margin`` and ``edge_range``), in one compiled
     call: the same values as the two calls."""
     x, y, th = (float(v) for v in pose)
-    return _recent_unseen_echoes(memory, sonar.x, sonar.y, sonar.bearing, np.asarray(ranges, float),
+    return recent_unseen_kernel(memory, sonar.x, sonar.y, sonar.bearing, np.asarray(ranges, float),
                                  np.asarray(echo, np.bool_), np.asarray(explained, np.bool_), x, y, math.cos(th),
                                  math.sin(th), float(t), float(memory_time), float(memory_radius), int(most),
                                  sonar.half_angle, sonar.max_range, np.asarray(fresh, np.bool_), float(margin),
@@ -140,7 +145,7 @@ def recent_unseen_echoes(memory, sonar, ranges, echo, explained, pose, t: float,
 
 
 @numba.njit(cache=True)
-def _recent_unseen_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time, memory_radius,
+def recent_unseen_kernel(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time, memory_radius,
                           most, half, max_range, fresh, margin, edge_range):
     """:func:`recent_unseen_echoes`, compiled."""
     mem, lx, ly = _recent_echoes(memory, sx, sy, bearing, ranges, echo, explained, x, y, c, s, t, memory_time,
