@@ -119,7 +119,7 @@ def perceive_zone(raw, fresh, perception, expected, explained_tol: float, memory
                   p, margin: float, edge_range: float, off_map: bool):
     """The navigator's step from the sonar readings to the deformed zone in one compiled call
     (:func:`zone_step`): (perceived ranges, explained, DVZ memory, rho, beta, deformation at u)."""
-    x, y, th = (float(v) for v in pose)
+    x, y, th = np.asarray(pose, float).tolist()
     z = Zone.for_speed(u, p)
     history, count, median = perception.ring()
     out = zone_step(np.asarray(raw, float), np.asarray(fresh, np.bool_), history, count, median, expected,
