@@ -603,7 +603,7 @@ def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
     ``Navigator._at_estimate``, and the compiled ``_chair_points`` (``echoes.to_chair``) against its
     numpy, with ``==``: a real clutter room's memory and 2000 random ones, poses near +-pi included.
     Caught: the odometry's rotation transposed (R(theta) for R(-theta)); the estimate's sine term's
-    sign; the chair frame's lateral sign."""
+    sign; the chair frame's lateral sign; the empty memory's shortcut (round 10) as ``np.empty(0)``."""
     sc = load_scenario("clutter", {"generator.unknown_fraction": 0.333}, seed=104)
     env, agent = wcnav.load(sc, engine="kinematic", seed=104), wcnav.make_agent(sc, seed=104)
     ts = env.reset()

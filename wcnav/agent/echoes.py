@@ -312,7 +312,10 @@ def _odometry_to_world(mem, ox, oy, c1, s1, x, y, c2, s2):
 
 def odometry_to_world(mem: np.ndarray, odom_pose, estimate) -> np.ndarray:
     """:func:`_odometry_to_world` of a memory of echoes (the collision monitor's, kept in the odometry
-    frame), bit for bit the chair-frame step then the estimate's (tests/test_agent_kernels.py)."""
+    frame), bit for bit the chair-frame step then the estimate's (tests/test_agent_kernels.py).
+    An empty memory (most steps of most runs) is the kernel's empty result without its call."""
+    if not len(mem):
+        return np.empty((0, 2))
     ox, oy, t1 = (float(v) for v in odom_pose)
     x, y, t2 = (float(v) for v in estimate)
     return _odometry_to_world(np.ascontiguousarray(mem, dtype=float), ox, oy, math.cos(t1), math.sin(t1), x, y,
