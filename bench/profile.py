@@ -150,6 +150,8 @@ def _wrap_all(p: Profiler) -> None:
     p.wrap_function(dvz.deformation, "dvz")
     if hasattr(dvz, "bins_and_deformation"):              # both in one call (round 6)
         p.wrap_function(dvz.bins_and_deformation, "dvz")
+    if hasattr(dvz, "perceive_zone"):                     # the median, the memory and the DVZ in one call (round 10)
+        p.wrap_function(dvz.perceive_zone, "dvz")
     p.wrap(nav, "_avoid", "dvz")
     p.wrap(nav, "_blocked", "dvz")
     p.wrap(nav, "_unexplained_echoes", "monitor")
