@@ -222,5 +222,4 @@ def test_the_zone_in_one_call_is_the_python_steps(clutter_nav, seed, n_mem, off_
     for f in ("beta", "d_h", "d", "intruded"):
         assert np.asarray(getattr(dg, f)).tobytes() == np.asarray(getattr(dw, f)).tobytes(), f
     assert dg.zone == dw.zone
-    assert [dg.I, dg.J_u, dg.J_theta, dg.F, dg.G] == [dw.I, dw.J_u, dw.J_theta, dw.F, dw.G] or _same(
-        [dg.I, dg.J_u, dg.J_theta, dg.F, dg.G], [dw.I, dw.J_u, dw.J_theta, dw.F, dw.G])
+    assert _same([dg.I, dg.J_u, dg.J_theta, dg.F, dg.G], [dw.I, dw.J_u, dw.J_theta, dw.F, dw.G])
