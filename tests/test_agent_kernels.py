@@ -344,13 +344,14 @@ def test_scalar_odometry_is_eq3_and_wrap():
 def test_closed_loop_compiled_agent_is_the_reference_agent(seed):
     """A kinematic closed loop in a clutter room with a third of the obstacles unknown (the monitor,
     its memory and the re-planner's at work) with the compiled sweep, echo memories and recent
-    echoes, the fused memories and DVZ call, the fuzzy inference and the blocked test against their
-    references: every action and telemetry equal. Caught: the newest
+    echoes, the fused memories and DVZ call, the zone's step in one call (round 10), the fuzzy inference
+    and the blocked test against their references: every action and telemetry equal. Caught: the newest
     point of a cell replaced by the oldest (the sweep's and the recent echoes' mutants above do
     not change these two runs: their own tests catch them)."""
     from wcnav.agent import dvz, fuzzy, navigator
     flags = [(safety, "COMPILED_SWEEP"), (echoes, "COMPILED"), (echoes, "FUSED"), (perception, "COMPILED"),
-             (perception, "FUSED"), (dvz, "FUSED"), (fuzzy, "COMPILED"), (navigator, "COMPILED_BLOCKED")]
+             (perception, "FUSED"), (dvz, "FUSED"), (fuzzy, "COMPILED"), (navigator, "COMPILED_BLOCKED"),
+             (navigator, "FUSED_STEP")]
 
     def run(compiled):
         old = [getattr(m, f) for m, f in flags]
@@ -602,7 +603,7 @@ def test_memory_at_the_estimate_in_one_pass_is_the_two_frame_changes():
     ``Navigator._at_estimate``, and the compiled ``_chair_points`` (``echoes.to_chair``) against its
     numpy, with ``==``: a real clutter room's memory and 2000 random ones, poses near +-pi included.
     Caught: the odometry's rotation transposed (R(theta) for R(-theta)); the estimate's sine term's
-    sign; the chair frame's lateral sign."""
+    sign; the chair frame's lateral sign; the empty memory's shortcut (round 10) as ``np.empty(0)``."""
     sc = load_scenario("clutter", {"generator.unknown_fraction": 0.333}, seed=104)
     env, agent = wcnav.load(sc, engine="kinematic", seed=104), wcnav.make_agent(sc, seed=104)
     ts = env.reset()
