@@ -175,6 +175,39 @@ def newest_per_cell(mem: np.ndarray, cell: float) -> np.ndarray:
     return mem[_newest_per_cell(np.ascontiguousarray(mem[:, :2]), float(cell))]
 
 
+def hold_unseen(memory: np.ndarray, sonar: geometry.Sonar, odom_pose, edge_range: float, t: float) -> np.ndarray:
+    """``safety.side_memory`` (an option): the memory (rows x, y in the odometry frame, time) with
+    the time of every point that no cone can see from ``odom_pose`` set to ``t``. A point can be
+    seen when it lies in a cone (|theta| <= alpha, ahead of the sensor) nearer than R(theta)
+    (:func:`reach`); only there can a reading refresh or erase it, so only there does its age run.
+    Beside and behind the chair an echo is kept until it is farther than ``memory_radius`` or
+    dropped by ``memory_points``: the box passed on one side is still there when the chair turns
+    its rear corner into it (docs/paper-notes.md, round 10)."""
+    mem = np.array(memory, dtype=float)
+    if len(mem):
+        x, y, th = (float(v) for v in odom_pose)
+        _hold_unseen(mem, x, y, math.cos(th), math.sin(th), sonar.x, sonar.y, sonar.bearing,
+                     float(sonar.half_angle), float(sonar.max_range), float(edge_range), float(t))
+    return mem
+
+
+@numba.njit(cache=True)
+def _hold_unseen(mem, x, y, c, s, sx, sy, bearing, half, max_range, edge_range, t):
+    """:func:`hold_unseen` in place, compiled."""
+    for i in range(mem.shape[0]):
+        dx, dy = mem[i, 0] - x, mem[i, 1] - y
+        px, py = c * dx + s * dy, -s * dx + c * dy
+        seen = False
+        for j in range(sx.shape[0]):
+            qx, qy = px - sx[j], py - sy[j]
+            off = abs((math.atan2(qy, qx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
+            if off <= half and math.hypot(qx, qy) < max_range * edge_range ** ((off / half) ** 2):
+                seen = True
+                break
+        if not seen:
+            mem[i, 2] = t
+
+
 # the compiled seen_through and newest_per_cell; False: their numpy references (tests/test_agent_kernels.py)
 COMPILED = True
 # the navigator's monitor memory in one pass (remember_arcs); False: seen_through, arc_points, then remember

@@ -698,6 +698,8 @@ class Navigator:
         fresh = np.asarray(fresh, bool)
         if mon.free is not None:                    # where the readings have looked (wcnav.agent.free_space)
             mon.free.mark(self.sonar, self.odometry.pose, self._ranges, fresh, sc.carve_margin, sc.carve_edge_range, t)
+        if sc.side_memory and len(mon.memory):      # out of every cone an echo does not age (echoes.hold_unseen)
+            mon.memory = echoes.hold_unseen(mon.memory, self.sonar, self.odometry.pose, sc.carve_edge_range, t)
         keep = ~self._explained & fresh             # the fresh readings the map does not explain
         if mon.tracker is not None:                 # the moving echoes' tracks (wcnav.agent.tracks)
             mon.track(echoes.axis_points(self.sonar, self._ranges, keep & (self._ranges < self.sonar.max_range)),

@@ -292,6 +292,10 @@ class Safety(Strict):
         0.0, description="s; a turn on the spot is a hit where its footprint's outline comes into a cell (odometry "
                          "frame) no fresh reading has seen through, and the footprint not covered, within this "
                          "many seconds: turn only where the sonar has looked (wcnav.agent.free_space); 0: off")
+    side_memory: bool = Field(
+        False, description="a remembered echo ages (memory_time) only while it lies in a cone within the range a "
+                           "reading is trusted to see there; beside and behind the chair it is kept until farther than "
+                           "memory_radius (wcnav.agent.echoes.hold_unseen); false: every echo ages")
     arbiter: bool = Field(True, description="one owner of every turn decision (wcnav.agent.arbiter): the blocked pivot, "
                                             "the monitor's escape and the controller keep one side")
     turn_hold: NonNeg = Field(1.5, description="s the arbiter keeps a side after its last reason ended")
