@@ -31,8 +31,8 @@ def test_an_echo_ages_only_where_a_cone_can_see_it():
     point's time is t exactly when it lies outside every sensor's view (shapely; points within 2 mm
     of a view's edge skipped), its old time otherwise, and no point moves. Seen to fail with the
     beam's reach dropped (the whole cone to max_range trusted: points beside the cones' edges far out
-    kept ageing) and with the cone's angle test dropped (every point within reach of a sensor aged,
-    the sides and the back included)."""
+    kept ageing), with the cone's angle test dropped (every point within reach of a sensor aged, the
+    sides and the back included) and with the cone twice as wide."""
     s = sonar()
     pose = (1.3, -0.7, 2.1)
     rng = np.random.default_rng(3)

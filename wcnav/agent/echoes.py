@@ -193,15 +193,16 @@ def hold_unseen(memory: np.ndarray, sonar: geometry.Sonar, odom_pose, edge_range
 
 @numba.njit(cache=True)
 def _hold_unseen(mem, x, y, c, s, sx, sy, bearing, half, max_range, edge_range, t):
-    """:func:`hold_unseen` in place, compiled."""
+    """:func:`hold_unseen` in place, compiled: the one rule (:func:`sees_through`) with a reading
+    that sees to the beam's reach (an infinite reading, no margin)."""
+    outside = math.cos(min(half + _CONE_SLACK, math.pi))
     for i in range(mem.shape[0]):
         dx, dy = mem[i, 0] - x, mem[i, 1] - y
         px, py = c * dx + s * dy, -s * dx + c * dy
         seen = False
         for j in range(sx.shape[0]):
-            qx, qy = px - sx[j], py - sy[j]
-            off = abs((math.atan2(qy, qx) - bearing[j] + math.pi) % (2.0 * math.pi) - math.pi)
-            if off <= half and math.hypot(qx, qy) < max_range * edge_range ** ((off / half) ** 2):
+            if sees_through(px - sx[j], py - sy[j], math.cos(bearing[j]), math.sin(bearing[j]), bearing[j], math.inf,
+                            half, max_range, edge_range, 0.0, outside):
                 seen = True
                 break
         if not seen:
