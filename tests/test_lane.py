@@ -179,9 +179,13 @@ def test_hallway_people_waits_at_the_wall_by_default_and_a_set_still_decides():
         assert _settings(config.load_scenario(name, {}, seed=3)) == plain, name
 
 
-def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_not_explain():
-    """agent.lane.wait_filter (an option, off) with wait_gap: in its lane the chair's filter is
-    updated only with the readings the known map explains (Navigator._map_explains). The bug it
+@pytest.mark.parametrize("kind,wait_filter,left_out", [
+    ("paper", True, True), ("paper", None, False), ("paper-ekf", None, True), ("paper-ekf", False, False)])
+def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_not_explain(kind, wait_filter, left_out):
+    """agent.lane.wait_filter with wait_gap: in its lane the chair's filter is updated only with
+    the readings the known map explains (Navigator._map_explains); unset, for every localizer but
+    the paper's particle filter (the eleventh round: the EKF's chair drove into the wall drawing
+    in, its heading pulled 0.1 rad by a person's echo inside its own gate). The bug it
     guards against: in MuJoCo's scripted hallway (people-physics s0, s7) a person passing a chair
     drawing in to the wall was the one echo on its left, the cloud turned 0.17 rad in 0.2 s to
     put the left wall there, and the chair drove into the right wall (docs/people.md). The
@@ -189,8 +193,11 @@ def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_no
     readings are the map's; one reading is made 0.5 m shorter (a person beside the chair). With
     the wait that sensor is left out and every other fresh one kept; without the wait (lane on,
     wait_gap 0) every fresh reading is used. Planted and seen failing: the filter given
-    ``fresh`` unchanged (the person's echo used)."""
-    over = {"generator.people": 0, "sensors.range_noise_std": 0.0, "agent.lane.wait_filter": True}
+    ``fresh`` unchanged (the person's echo used); unset taken as off for every localizer (the
+    EKF's case fails) and as on (the particle filter's fails)."""
+    over = {"generator.people": 0, "sensors.range_noise_std": 0.0, "agent.kind": kind}
+    if wait_filter is not None:
+        over["agent.lane.wait_filter"] = wait_filter
     for wait_gap in (0.1, 0.0):
         o = {**over, "agent.lane.wait_gap": wait_gap}
         env = wcnav.load("hallway-people", engine="kinematic", seed=2001, overrides=o)
@@ -217,6 +224,6 @@ def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_no
         assert len(got) == 1
         used = np.ones(len(ranges), bool) if got[0][1] is None else np.asarray(got[0][1], bool)
         want = fresh.copy()
-        if wait_gap > 0.0:
+        if wait_gap > 0.0 and left_out:
             want[k] = False
         assert used.tolist() == want.tolist(), (wait_gap, used, want)

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
@@ -153,6 +154,30 @@ def test_in_a_2m_corridor_people_pass_a_chair_that_keeps_right_and_not_one_in_th
     force taken from the disc's edge, as before issue 31's fifth round."""
     assert _past_a_standing_chair(0.0, seed) == 0
     assert _past_a_standing_chair(-0.925 + 0.33 + 0.1, seed) == 3
+
+
+@pytest.mark.parametrize("behaviour", ["scripted", "social"])
+def test_no_hallway_person_ends_their_walk_beside_the_chair_at_its_target(behaviour):
+    """hallway-people: where a person's walk ends (their route's last point; walked once, they
+    stand there for the rest of the episode) is farther than the ending's ``wait_near`` from a
+    chair at the target (anywhere within its tolerance along the corridor, facing along it): a
+    person who stands by the target for good leaves the chair neither room to arrive nor, since it
+    waits beside them, an end (docs/people.md, the eleventh round). shapely's distance between the
+    footprint and the disc. Seen failing on the family as it was (the overtakers walked to 0.5 m
+    beyond the target and stood there, 1 m before the corridor's dead end)."""
+    for seed in range(30):
+        sc = config.load_scenario("hallway-people", {"generator.behaviour": behaviour}, seed=seed)
+        (sx, sy), (tx, ty) = (sc.start.x, sc.start.y), (sc.target.x, sc.target.y)
+        heading = math.atan2(ty - sy, tx - sx)
+        x0, x1, y0, y1 = FOOTPRINT
+        for s in (-sc.target.tolerance, 0.0, sc.target.tolerance):
+            cx, cy = tx + s * math.cos(heading), ty + s * math.sin(heading)
+            chair = shapely.affinity.translate(shapely.affinity.rotate(
+                Polygon([(x0, y0), (x1, y0), (x1, y1), (x0, y1)]), heading, origin=(0, 0), use_radians=True), cx, cy)
+            for p in sc.people:
+                if p.repeat == "once":
+                    end = Point(p.route[-1]).buffer(p.radius)
+                    assert chair.distance(end) > sc.episode.wait_near, (seed, p.route[-1])
 
 
 def test_a_scripted_person_walks_the_route_at_its_speed_and_back():

@@ -99,6 +99,9 @@ class Navigator:
         self.odometry = Odometry(self.start, self.radius, self.track, spec.encoder_ticks_per_rev,
                                  scales(self.cfg.localization.motion_model))   # UMBmark corrections
         self.localizer: Localizer = localizer(spec)
+        # lane.wait_filter unset: on for every localizer but the paper's particle filter (_map_explains)
+        wf = self.cfg.lane.wait_filter
+        self._wait_filter = wf if wf is not None else not isinstance(self.localizer, ParticleLocalizer)
         self.perception = RangePerception(self.sonar.n, self.cfg.dvz.perception, self.cfg.dvz.perception_window)
         self.reset()
 
@@ -238,7 +241,7 @@ class Navigator:
         age = obs.get("range_age")                # readings taken since the last step (sonar schedule)
         fresh = np.ones(self.sonar.n, bool) if age is None else np.asarray(age) < self.cfg.control_period - 1e-9
         use = fresh
-        if self.cfg.lane.wait_filter and self.cfg.lane.wait_gap > 0.0 and self.cfg.safety.enabled and self._in_lane:
+        if self._wait_filter and self.cfg.lane.wait_gap > 0.0 and self.cfg.safety.enabled and self._in_lane:
             use = fresh & self._map_explains(obs["ranges"])
         if not self._moved_enough():
             pass                                  # no new place since the last update: no new evidence
@@ -440,7 +443,11 @@ class Navigator:
         estimate (within ``safety.explained`` of the map's range, or longer). In a lane with the
         wait the filter is then updated with those only: a person passing a chair drawn in to the
         wall was the one echo on its free side, and the cloud turned to put the wall there
-        (MuJoCo's scripted hallway, docs/people.md: 0.17 rad in 0.2 s, then into the wall)."""
+        (MuJoCo's scripted hallway, docs/people.md: 0.17 rad in 0.2 s, then into the wall). Unset,
+        it is on for the other localizers: a person walking beside the wall passes the Kalman
+        filters' own chi-square gate, and the EKF's heading went 0.1 rad off while it reported a
+        0.018 rad std, which put the chair's front corner into the wall drawing in
+        (docs/people.md, the eleventh round)."""
         expected = self.sonar.read(self.known_map, self.localizer.estimate())[0]
         ok: NDArray[np.bool_] = np.asarray(ranges, float) >= expected - self.cfg.safety.explained
         return ok

@@ -382,9 +382,10 @@ class Lane(Strict):
     wait_reach: PosFloat = Field(1.5, description="m; a fresh reading the map does not explain nearer than this keeps "
                                                   "the chair waiting")
     wait_clear: NonNeg = Field(1.0, description="s without anything in the way after which the chair comes out again")
-    wait_filter: bool = Field(False, description="with wait_gap: in its lane the filter is updated only with the "
-                                                 "readings the known map explains (a person's echo left out; "
-                                                 "docs/people.md, tenth round: measured, off)")
+    wait_filter: bool | None = Field(None, description="with wait_gap: in its lane the filter is updated only with "
+                                                        "the readings the known map explains (a person's echo left "
+                                                        "out). Unset: on for every localizer but the paper's particle "
+                                                        "filter (docs/people.md, the eleventh round)")
 
 
 class AgentSettings(Strict):

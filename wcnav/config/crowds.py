@@ -4,8 +4,9 @@ people's lateral places, delays and routes (their speeds, when unset, are the cr
 - ``hallway-people``: a 2 m corridor along start -> target; ``people`` persons (default 3), one
   in two walking towards the chair from beyond the target, keeping to one side (0.35-0.63 m off
   the centre line: there is room to pass on the other), the others overtaking it from behind
-  it, from 3.5 m behind its start (0.58-0.63 m off the centre line: they brush past a chair
-  that keeps to the middle), each after a random delay;
+  it, from 3.5 m behind its start to 3.5 m beyond its target (0.58-0.63 m off the centre line:
+  they brush past a chair that keeps to the middle; they walk on past the target, not to a stand
+  beside it: docs/people.md, the eleventh round), each after a random delay;
 - ``crossing``: a wall across the way with a 1.2 m door half-way; beyond it a 7 m wide hall in
   which ``people`` persons (default 2) walk back and forth across the chair's way, 1-2.5 m past
   the door;
@@ -27,7 +28,8 @@ import numpy as np
 
 RADIUS = 0.25            # m, a generated person's disc
 T = 0.15                 # m, wall thickness
-BEHIND = 3.5             # m, hallway-people: where overtakers start behind the chair's start
+BEHIND = 3.5             # m, hallway-people: where overtakers start behind the chair's start, and end
+                         # beyond its target (the corridor goes on 0.5 m further each way)
 
 
 def _frame(start, target):
@@ -62,8 +64,8 @@ def _hallway_people(g: dict, start, target, rng, half_width):
     half = 1.0
     n = 3 if g.get("people") is None else int(g["people"])
     behaviour = g.get("behaviour") or "scripted"
-    back = -BEHIND - 0.5
-    obs = _box(at, back, length + 1.0, half)
+    back, ahead = -BEHIND - 0.5, length + BEHIND + 0.5
+    obs = _box(at, back, ahead, half)
     lat_max = half - T / 2 - RADIUS - 0.05
     people = []
     for k in range(n):
@@ -73,8 +75,9 @@ def _hallway_people(g: dict, start, target, rng, half_width):
             people.append(_person(at(length + 0.5, lateral), [at(-BEHIND, lateral)], behaviour, rng.uniform(0.0, 12.0)))
         else:                   # overtaking: from behind the chair to beyond the target
             lateral = side * float(rng.uniform(0.58, lat_max))
-            people.append(_person(at(-BEHIND, lateral), [at(length + 0.5, lateral)], behaviour, rng.uniform(0.0, 6.0)))
-    return obs, _bounds(at, back, length + 1.0, half), [], people
+            people.append(_person(at(-BEHIND, lateral), [at(length + BEHIND, lateral)], behaviour,
+                                  rng.uniform(0.0, 6.0)))
+    return obs, _bounds(at, back, ahead, half), [], people
 
 
 def _crossing(g: dict, start, target, rng, half_width):

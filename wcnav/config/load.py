@@ -169,7 +169,7 @@ def config_hash(scenario: Scenario) -> str:
         del data["agent"]["localization"]["update_min"]
     if data["agent"]["lane"] == Lane().model_dump(mode="json"):   # the lane came later too
         del data["agent"]["lane"]
-    elif not data["agent"]["lane"]["wait_filter"]:       # and the wait's filter after it
+    elif data["agent"]["lane"]["wait_filter"] is None:   # and the wait's filter after it
         del data["agent"]["lane"]["wait_filter"]
     beam = data["agent"]["localization"]["beam"]
     if beam["skip_error_threshold"] is None:             # the gate's fallback came later too
