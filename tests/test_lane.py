@@ -135,7 +135,9 @@ def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives
     settled), let the person by without contact, come out and arrive. Planted and seen failing:
     the wait line the lane itself (``_lane_wait``'s ``wait = shift``: the person walks into the
     chair, a person collision), and the kinematic world never giving the ending its clearance
-    to the people (the run ends settled before the person has gone by)."""
+    to the people (the run ends settled before the person has gone by). Arriving is the
+    verdict's: within the target's tolerance (since the eleventh round's longer corridor the
+    chair comes out later and its last creep ends settled 0.10 m from the target at 59 s)."""
     over = {"generator.people": 0, "time_limit": 60.0, "episode.wait_near": 1.2,
             "people": [{"start": [4.5, 0.2], "route": [[-3.5, 0.2]], "behaviour": "scripted", "speed": 1.0,
                         "delay": 25.0, "radius": 0.25}],
@@ -148,7 +150,8 @@ def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives
     assert standing.sum() * run.agent.control_period > run.episode.settle_time   # it waited by the person
     assert result["metrics"]["collisions_people"] == 0
     assert (person[:, 0] < truth[:, 0] - 1.0).any()                              # the person got by
-    assert result["stop"] == "arrived"
+    assert result["stop"] in ("arrived", "settled") and result["passed"]
+    assert result["metrics"]["final_distance_m"] <= run.target.tolerance
 
 
 WAIT = {"agent.lane.enabled": True, "agent.lane.pursuit": 1.0, "agent.lane.wait_gap": 0.1,
