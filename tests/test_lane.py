@@ -135,7 +135,9 @@ def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives
     settled), let the person by without contact, come out and arrive. Planted and seen failing:
     the wait line the lane itself (``_lane_wait``'s ``wait = shift``: the person walks into the
     chair, a person collision), and the kinematic world never giving the ending its clearance
-    to the people (the run ends settled before the person has gone by)."""
+    to the people (the run ends settled before the person has gone by). Arriving is the
+    verdict's: within the target's tolerance (since the eleventh round's longer corridor the
+    chair comes out later and its last creep ends settled 0.10 m from the target at 59 s)."""
     over = {"generator.people": 0, "time_limit": 60.0, "episode.wait_near": 1.2,
             "people": [{"start": [4.5, 0.2], "route": [[-3.5, 0.2]], "behaviour": "scripted", "speed": 1.0,
                         "delay": 25.0, "radius": 0.25}],
@@ -148,7 +150,8 @@ def test_a_chair_waiting_at_the_wall_lets_a_person_by_then_comes_out_and_arrives
     assert standing.sum() * run.agent.control_period > run.episode.settle_time   # it waited by the person
     assert result["metrics"]["collisions_people"] == 0
     assert (person[:, 0] < truth[:, 0] - 1.0).any()                              # the person got by
-    assert result["stop"] == "arrived"
+    assert result["stop"] in ("arrived", "settled") and result["passed"]
+    assert result["metrics"]["final_distance_m"] <= run.target.tolerance
 
 
 WAIT = {"agent.lane.enabled": True, "agent.lane.pursuit": 1.0, "agent.lane.wait_gap": 0.1,
@@ -179,9 +182,13 @@ def test_hallway_people_waits_at_the_wall_by_default_and_a_set_still_decides():
         assert _settings(config.load_scenario(name, {}, seed=3)) == plain, name
 
 
-def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_not_explain():
-    """agent.lane.wait_filter (an option, off) with wait_gap: in its lane the chair's filter is
-    updated only with the readings the known map explains (Navigator._map_explains). The bug it
+@pytest.mark.parametrize("kind,wait_filter,left_out", [
+    ("paper", True, True), ("paper", None, False), ("paper-ekf", None, True), ("paper-ekf", False, False)])
+def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_not_explain(kind, wait_filter, left_out):
+    """agent.lane.wait_filter with wait_gap: in its lane the chair's filter is updated only with
+    the readings the known map explains (Navigator._map_explains); unset, for every localizer but
+    the paper's particle filter (the eleventh round: the EKF's chair drove into the wall drawing
+    in, its heading pulled 0.1 rad by a person's echo inside its own gate). The bug it
     guards against: in MuJoCo's scripted hallway (people-physics s0, s7) a person passing a chair
     drawing in to the wall was the one echo on its left, the cloud turned 0.17 rad in 0.2 s to
     put the left wall there, and the chair drove into the right wall (docs/people.md). The
@@ -189,8 +196,11 @@ def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_no
     readings are the map's; one reading is made 0.5 m shorter (a person beside the chair). With
     the wait that sensor is left out and every other fresh one kept; without the wait (lane on,
     wait_gap 0) every fresh reading is used. Planted and seen failing: the filter given
-    ``fresh`` unchanged (the person's echo used)."""
-    over = {"generator.people": 0, "sensors.range_noise_std": 0.0, "agent.lane.wait_filter": True}
+    ``fresh`` unchanged (the person's echo used); unset taken as off for every localizer (the
+    EKF's case fails) and as on (the particle filter's fails)."""
+    over = {"generator.people": 0, "sensors.range_noise_std": 0.0, "agent.kind": kind}
+    if wait_filter is not None:
+        over["agent.lane.wait_filter"] = wait_filter
     for wait_gap in (0.1, 0.0):
         o = {**over, "agent.lane.wait_gap": wait_gap}
         env = wcnav.load("hallway-people", engine="kinematic", seed=2001, overrides=o)
@@ -217,6 +227,6 @@ def test_in_a_lane_with_the_wait_the_filter_leaves_out_a_reading_the_map_does_no
         assert len(got) == 1
         used = np.ones(len(ranges), bool) if got[0][1] is None else np.asarray(got[0][1], bool)
         want = fresh.copy()
-        if wait_gap > 0.0:
+        if wait_gap > 0.0 and left_out:
             want[k] = False
         assert used.tolist() == want.tolist(), (wait_gap, used, want)
