@@ -135,7 +135,7 @@ def zone_step(raw, fresh, history, count, median, expected, explained_tol, memor
               x, y, c, s, t, memory_time, memory_radius, most, margin, edge_range, off_map, centres,
               cx, cy, ax, ay, cx2, cy2, C, C_t, dcy, dax, day, min_distance):
     """The navigator's per-step perception of the zone in one compiled call (round 10), the same
-    values as its Python steps one after the other (``Navigator._zone_reference``): the
+    values as its Python steps one after the other (``Navigator._zone_points``): the
     perceived readings (the median of each sensor's last fresh readings, with ``median``; else
     the raw ones), which of them the map explains (the perceived or the fresh raw reading within
     ``explained_tol`` of the ``expected`` one), the DVZ's memory with the fresh echoes added and
