@@ -25,8 +25,13 @@ its sweep where a point of the footprint's outline (``OUTLINE`` apart) outside t
 the start lies in a cell not known free within ``free_time`` seconds
 (wcnav.agent.safety.CollisionMonitor): "turn only where it has looked" — and back up only where
 the chair has been (9172 again: backing up after its pivot had turned the way it came away from
-its heading). Forward commands are not tested: the front corners' next centimetres are beside
-the sensors, in no cone. The grid is ``SIZE`` cells square and moves with the chair (re-centred
+its heading). Forward commands are not tested (the front corners' next centimetres are beside
+the sensors, in no cone), except, with ``arc_radius`` > 0 (an option, off), a forward arc tighter
+than that radius: its outline points outside the strip straight ahead of the footprint at the start
+(x >= x0, y0 <= y <= y1) — the inner front side sliding sideways, the outer rear corner swinging
+out — must lie in cells known free (within ``free_time`` if set, else ever): a straight move never
+leaves the strip, so starts are as before (clutter-unknown 11001, 11246, 294: tight forward arcs
+into boxes no cone had seen). The grid is ``SIZE`` cells square and moves with the chair (re-centred
 when the chair comes within a quarter of it of an edge); a cell off the grid is not known free.
 """
 from __future__ import annotations
@@ -110,8 +115,8 @@ def _mark(grid, ox, oy, cell, x, y, th, sx, sy, bearing, half, max_range, ranges
 @numba.njit(cache=True)
 def _first_unseen(grid, ox, oy, cell, x, y, th, rel, pts, rect, since):
     """The first sample k of the sweep (relative poses ``rel``) at which an outline point ``pts``
-    outside the footprint ``rect`` at the start lies in a cell known free before ``since`` only
-    (or off the grid); -1 when none."""
+    outside ``rect`` (start chair frame: the footprint, or the strip ahead of it) lies in a cell
+    never known free or known free before ``since`` only (or off the grid); -1 when none."""
     n = grid.shape[0]
     x0, x1, y0, y1 = rect
     for k in range(1, rel.shape[0]):
@@ -125,7 +130,7 @@ def _first_unseen(grid, ox, oy, cell, x, y, th, rel, pts, rect, since):
             wy = y + math.sin(th) * lx + math.cos(th) * ly
             i = int(math.floor(wx / cell)) - ox
             j = int(math.floor(wy / cell)) - oy
-            if i < 0 or j < 0 or i >= n or j >= n or grid[i, j] < since:
+            if i < 0 or j < 0 or i >= n or j >= n or grid[i, j] < since or grid[i, j] == -math.inf:
                 return k
     return -1
 
@@ -181,9 +186,12 @@ class FreeSpace:
               np.asarray(ranges, float), np.asarray(fresh, bool), float(margin), float(edge_range),
               self.rect, FAR, self.now)
 
-    def first_unseen(self, odom_pose, rel: np.ndarray) -> int:
-        """:func:`_first_unseen` for the sweep ``rel`` from ``odom_pose``, known free within ``free_time``."""
+    def first_unseen(self, odom_pose, rel: np.ndarray, strip: bool = False) -> int:
+        """:func:`_first_unseen` for the sweep ``rel`` from ``odom_pose``, known free within ``free_time``
+        (inf: ever); ``strip``: outline points straight ahead of the footprint are not tested (a forward arc)."""
         x, y, th = (float(v) for v in odom_pose)
+        x0, x1, y0, y1 = self.rect
+        rect = (x0, math.inf, y0, y1) if strip else self.rect
         return int(_first_unseen(self.grid, self.origin[0], self.origin[1], self.cell, x, y, th,
-                                 np.ascontiguousarray(rel, dtype=float), self.points, self.rect,
+                                 np.ascontiguousarray(rel, dtype=float), self.points, rect,
                                  self.now - self.free_time))

@@ -173,7 +173,7 @@ class CollisionMonitor:
         x0, x1, y0, y1 = self.rect
         self.corner_radius = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
         self.tracker = tracks.Tracker(cfg.tracks) if cfg.tracks.enabled else None
-        self.free: free_space.FreeSpace | None = None   # free_time: where the sonar has looked (wcnav.agent.free_space)
+        self.free: free_space.FreeSpace | None = None   # free_time, arc_radius: where the sonar has looked (wcnav.agent.free_space)
         self.reset()
 
     def reset(self) -> None:
@@ -185,8 +185,8 @@ class CollisionMonitor:
         self.floor = math.inf                   # wall_band: a map sample is a hit only below this (this check's)
         if self.tracker is not None:
             self.tracker.reset()
-        if self.cfg.free_time > 0.0:
-            self.free = free_space.FreeSpace(self.rect, self.cfg.free_time)
+        if self.cfg.free_time > 0.0 or self.cfg.arc_radius > 0.0:
+            self.free = free_space.FreeSpace(self.rect, self.cfg.free_time or math.inf)
         self.movers = (_NO_POINTS, _NO_POINTS)  # the moving tracks' positions, velocities (chair frame)
 
     def track(self, points: np.ndarray, odom_pose, t: float) -> None:
@@ -249,8 +249,11 @@ class CollisionMonitor:
         cfg = self.cfg
         reach = abs(u) + abs(r) * self.corner_radius            # fastest footprint point, m/s
         n = int(min(cfg.max_samples, max(2, math.ceil(reach * horizon / cfg.resolution))))
-        if self.free is not None and u < free_space.PIVOT_SPEED and (u != 0.0 or r != 0.0):
+        if self.free is not None and cfg.free_time > 0.0 and u < free_space.PIVOT_SPEED and (u != 0.0 or r != 0.0):
             return min(self._unseen_first_hit(u, r, horizon, n, odom_pose),
+                       self._first_hit(u, r, horizon, n, estimate, odom_pose, inflation))
+        if self.free is not None and 0.0 < u < abs(r) * cfg.arc_radius:       # a tight forward arc
+            return min(self._unseen_first_hit(u, r, horizon, n, odom_pose, strip=True),
                        self._first_hit(u, r, horizon, n, estimate, odom_pose, inflation))
         return self._first_hit(u, r, horizon, n, estimate, odom_pose, inflation)
 
@@ -262,12 +265,13 @@ class CollisionMonitor:
                        self._moving_first_hit(u, r, horizon, n))
         return self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation)
 
-    def _unseen_first_hit(self, u: float, r: float, horizon: float, n: int, odom_pose) -> float:
+    def _unseen_first_hit(self, u: float, r: float, horizon: float, n: int, odom_pose, strip: bool = False) -> float:
         """``free_time``: the first sample of a turn on the spot or a backing up at which the footprint's
-        outline comes where the sonar has not looked (wcnav.agent.free_space); inf when it has looked everywhere."""
+        outline comes where the sonar has not looked (wcnav.agent.free_space); inf when it has looked everywhere.
+        ``strip`` (``arc_radius``, a tight forward arc): only the outline outside the strip ahead of the footprint."""
         assert self.free is not None
         tau = np.linspace(0.0, horizon, n + 1)
-        k = self.free.first_unseen(odom_pose, arc(u, r, tau))
+        k = self.free.first_unseen(odom_pose, arc(u, r, tau), strip)
         return math.inf if k < 0 else float(tau[k])
 
     def _static_first_hit(self, u: float, r: float, horizon: float, n: int, estimate, odom_pose,

@@ -292,6 +292,12 @@ class Safety(Strict):
         0.0, description="s; a turn on the spot is a hit where its footprint's outline comes into a cell (odometry "
                          "frame) no fresh reading has seen through, and the footprint not covered, within this "
                          "many seconds: turn only where the sonar has looked (wcnav.agent.free_space); 0: off")
+    arc_radius: NonNeg = Field(
+        0.0, description="m; a forward command whose arc is tighter than this radius (u < |r| x arc_radius) is a hit "
+                         "where its footprint's outline leaves the strip straight ahead of the footprint (beside it or "
+                         "behind) into a cell (odometry frame) no fresh reading has seen through and the footprint not "
+                         "covered (within free_time if set, else ever): a tight arc slides only into ground looked at "
+                         "(wcnav.agent.free_space); straight and wider moves as before; 0: off")
     side_memory: bool = Field(
         False, description="a remembered echo ages (memory_time) only while it lies in a cone within the range a "
                            "reading is trusted to see there; beside and behind the chair it is kept until farther than "
