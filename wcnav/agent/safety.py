@@ -40,8 +40,7 @@ centimetres makes it go forward and back until the time limit (clutter-unknown 3
 narrower than the footprint plus the margin is therefore never entered. With ``free_time`` (an
 option) a turn on the spot or a backing up, and with ``arc_radius`` (an option) a forward arc tighter
 than that radius, is also a hit where its footprint comes into ground the sonar has not looked at
-(wcnav.agent.free_space); a tight arc that would be slowed is first widened to that radius (the same
-u; the action "widen") when the wider arc passes.
+(wcnav.agent.free_space).
 """
 from __future__ import annotations
 
@@ -63,7 +62,7 @@ SHRINK = (0.02, 0.05, 0.1, 0.2)
 _SHRINK = np.array(SHRINK)
 
 # what the monitor did to a command (Decision.action; the navigator's "safety: ..." events)
-SafetyAction = Literal["pass", "slow", "widen", "stop", "turn left", "turn right", "reverse"]
+SafetyAction = Literal["pass", "slow", "stop", "turn left", "turn right", "reverse"]
 
 
 @dataclass(frozen=True)
@@ -369,11 +368,6 @@ class CollisionMonitor:
                 rr = float(self.escape) * cfg.turn_rate
                 return Decision(0.0, rr, 0.0, t_c, "turn left" if rr > 0 else "turn right")
             self.pivot_from = None                # turned in full: a turn escape that way, as any other
-        if (cfg.arc_radius > 0.0 and t_c < cfg.time_before_collision and not self.escape
-                and 0.0 < u < abs(r) * cfg.arc_radius):             # a tight arc: widened to arc_radius if that is free
-            r_wide = math.copysign(u / cfg.arc_radius, r)
-            if self.time_to_collision(u, r_wide, cfg.horizon, estimate, odom_pose, infl) >= cfg.time_before_collision:
-                return Decision(u, r_wide, abs(r_wide / r), t_c, "widen")
         scale = min(1.0, t_c / cfg.time_before_collision)
         after_reverse = False                     # the command passes, but the chair has just backed up
         if scale >= 1.0:
