@@ -196,12 +196,13 @@ def _hold_unseen(mem, x, y, c, s, sx, sy, bearing, half, max_range, edge_range, 
     """:func:`hold_unseen` in place, compiled: the one rule (:func:`sees_through`) with a reading
     that sees to the beam's reach (an infinite reading, no margin)."""
     outside = math.cos(min(half + _CONE_SLACK, math.pi))
+    cb, sb = np.cos(bearing), np.sin(bearing)      # each sensor's axis, once (not once a point)
     for i in range(mem.shape[0]):
         dx, dy = mem[i, 0] - x, mem[i, 1] - y
         px, py = c * dx + s * dy, -s * dx + c * dy
         seen = False
         for j in range(sx.shape[0]):
-            if sees_through(px - sx[j], py - sy[j], math.cos(bearing[j]), math.sin(bearing[j]), bearing[j], math.inf,
+            if sees_through(px - sx[j], py - sy[j], cb[j], sb[j], bearing[j], math.inf,
                             half, max_range, edge_range, 0.0, outside):
                 seen = True
                 break
