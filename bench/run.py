@@ -13,6 +13,7 @@ physics_overhead        closed-loop paper-fig5 physics run (1000 particles) over
 kinematic_rtf           simulated seconds per wall second, kinematic world, full agent
 suite_speedup_2_jobs    an 8-run suite, --jobs 1 over --jobs 2; against two_process_speedup_limit,
                         the speedup of the same kind of runs in two independent processes at once
+                        (the four timings taken in turn, two or three rounds, the least of each)
 safety_step_ms          the paper agent's control step (ms, mean over a kinematic paper-fig5 run), with
                         the collision monitor on; against the same run with it off (safety_overhead_ms:
                         the difference) and one monitor check alone (safety_check_ms)
@@ -56,7 +57,8 @@ setup_s                 a kinematic clutter room's wall time before its first co
                         seeds 1-5 in a warm process (seed 0 first, untimed); setup_physics_s:
                         the same in the physics world (each seed a new room: MJCF, compile)
 dask_vs_local           a 16-run kinematic suite (paper-fig4, seeds 0-15) with --jobs 2 over the
-                        same suite on a 2-worker Dask LocalCluster (>= 1: Dask is as fast)
+                        same suite on a 2-worker Dask LocalCluster (>= 1: Dask is as fast; the
+                        cluster's start included; the two in turn, the least of each)
 clutter_physics_100_wall_s
                         ``wcnav suite clutter-physics --no-log --jobs 2`` (100 physics rooms);
                         only with --long
@@ -407,7 +409,7 @@ def bench_agent_process(repeat: int) -> dict:
     return out
 
 
-def bench_suite(tmp: Path) -> dict:
+def bench_suite(tmp: Path, rounds: int) -> dict:
     run_suite = _run_suite()
     suite = tmp / "eight.toml"
     suite.write_text(textwrap.dedent("""
@@ -416,14 +418,9 @@ def bench_suite(tmp: Path) -> dict:
         seeds = [0, 1, 2, 3, 4, 5, 6, 7]
         engine = "kinematic"
     """))
-    out = {}
     warm = tmp / "warm.toml"          # the worker pool's first start (imports, compiled kernels) is not timed
     warm.write_text('name = "warm"\nscenarios = ["paper-fig4"]\nseeds = [0, 1]\nengine = "kinematic"\n')
     run_suite(warm, tmp / "suite-warm", jobs=2, log=False)
-    for name, jobs in (("j1", 1), ("j2", 2)):
-        t0 = time.perf_counter()
-        run_suite(suite, tmp / f"suite-{name}", jobs=jobs, log=False)
-        out[name] = time.perf_counter() - t0
     # the machine's own limit: the same runs in two independent processes at once, against one alone
     # (two busy cores share caches, memory and clocks)
     code = ("import time, wcnav; wcnav.run('paper-fig4', engine='kinematic', log=False, plot=False); "
@@ -434,11 +431,23 @@ def bench_suite(tmp: Path) -> dict:
         ps = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) for _ in range(n)]
         return max(float(p.communicate()[0]) for p in ps)
 
-    limit = 2 * processes(1) / processes(2)
-    speedup = out["j1"] / out["j2"]
+    def suite_jobs(jobs):
+        t0 = time.perf_counter()
+        run_suite(suite, tmp / f"suite-j{jobs}", jobs=jobs, log=False, overwrite=True)
+        return time.perf_counter() - t0
+
+    # each of the four timings the least of `rounds`, taken in turn (a change of load hits all four):
+    # a single 8-run suite is a few seconds, and one pass varied 0.6-1.1 in its ratio on a quiet machine
+    best = {"j1": float("inf"), "j2": float("inf"), "p1": float("inf"), "p2": float("inf")}
+    for _ in range(rounds):
+        for key, fn in (("j1", lambda: suite_jobs(1)), ("j2", lambda: suite_jobs(2)),
+                        ("p1", lambda: processes(1)), ("p2", lambda: processes(2))):
+            best[key] = min(best[key], fn())
+    limit = 2 * best["p1"] / best["p2"]
+    speedup = best["j1"] / best["j2"]
     return {"suite_speedup_2_jobs": speedup, "two_process_speedup_limit": limit,
             "suite_speedup_vs_limit": speedup / limit,
-            "suite_jobs1_wall_s": out["j1"], "suite_jobs2_wall_s": out["j2"]}
+            "suite_jobs1_wall_s": best["j1"], "suite_jobs2_wall_s": best["j2"]}
 
 
 def bench_memory(tmp: Path) -> dict:
@@ -565,7 +574,7 @@ def bench_setup() -> dict:
     return out
 
 
-def bench_dask(tmp: Path) -> dict:
+def bench_dask(tmp: Path, rounds: int) -> dict:
     run_suite = _run_suite()
     suite = tmp / "sixteen.toml"
     suite.write_text('name = "sixteen"\nscenarios = ["paper-fig4"]\nseeds = [' +
@@ -573,12 +582,16 @@ def bench_dask(tmp: Path) -> dict:
     warm = tmp / "warm16.toml"
     warm.write_text('name = "warm"\nscenarios = ["paper-fig4"]\nseeds = [0, 1]\nengine = "kinematic"\n')
     run_suite(warm, tmp / "d-warm-local", jobs=2, log=False)
-    t0 = time.perf_counter()
-    run_suite(suite, tmp / "d-local", jobs=2, log=False)
-    local = time.perf_counter() - t0
-    t0 = time.perf_counter()                                     # the cluster's start is part of the run
-    run_suite(suite, tmp / "d-dask", jobs=2, backend="dask", log=False)
-    dask = time.perf_counter() - t0
+
+    def timed(backend):                                          # the cluster's start is part of the run
+        t0 = time.perf_counter()
+        run_suite(suite, tmp / f"d-{backend}", jobs=2, backend=backend, log=False, overwrite=True)
+        return time.perf_counter() - t0
+
+    local = dask = float("inf")
+    for _ in range(rounds):                                      # in turn, the least of each
+        local = min(local, timed("local"))
+        dask = min(dask, timed("dask"))
     return {"dask_vs_local": local / dask, "dask_16_wall_s": dask, "local_16_jobs2_wall_s": local}
 
 
@@ -685,11 +698,12 @@ def measure(only, long: bool, rep: int) -> dict:
         tmp = Path(tmp_name)
         for name in parts:
             fn = {"pf": lambda: bench_pf(rep), "physics": lambda: bench_physics(tmp),
-                  "kinematic": lambda: bench_kinematic(max(2, rep // 2)), "suite": lambda: bench_suite(tmp),
+                  "kinematic": lambda: bench_kinematic(max(2, rep // 2)),
+                  "suite": lambda: bench_suite(tmp, max(2, rep // 2)),
                   "safety": lambda: bench_safety(max(2, rep // 2)),
                   "memory": lambda: bench_memory(tmp), "monitor": lambda: bench_physics_monitor(tmp),
                   "setup": bench_setup, "world": lambda: bench_world(max(2, rep // 2)),
-                  "dask": lambda: bench_dask(tmp), "long": lambda: bench_long(tmp),
+                  "dask": lambda: bench_dask(tmp, max(2, rep // 2)), "long": lambda: bench_long(tmp),
                   "terrain": lambda: bench_terrain(max(2, rep // 2)),
                   "agent": lambda: bench_agent_process(max(2, rep // 2)),
                   "people": lambda: bench_people(max(2, rep // 2))}[name]
