@@ -27,7 +27,7 @@ FAMILY_WARM_S = 10.0        # s simulated of each family run
 # kernels given a cast's (particles, sensors) array: a column slice of its buffer (layout 'A') when
 # some sensors have no reading, the whole buffer ('C') when all have: which one a run meets first
 # depends on its room (the argument's position)
-_CAST_ARRAY_ARGUMENT = ((kernels.cone_echo_culled_cs, 15), particle_filter.CAST_ARGUMENT)
+_CAST_ARRAY_ARGUMENT = ((kernels.cone_echo_bounded_cs, 16), particle_filter.CAST_ARGUMENT)
 
 
 def _both_layouts(dispatcher, k: int) -> None:

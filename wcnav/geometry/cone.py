@@ -14,10 +14,12 @@ from wcnav.geometry.kernels import (
     EDGE_COLS,
     EDGE_T,
     PARALLEL_MIN_POSES,
+    beam_bounds,
     cone,
     cone_culled,
     cone_culled_cs,
     cone_echo,
+    cone_echo_bounded_cs,
     cone_echo_culled,
     cone_echo_culled_cs,
     cone_echo_parallel,
@@ -31,6 +33,9 @@ from wcnav.geometry.map import Map
 # A cloud's cast (from kernels.CULL_MIN_POSES poses) reads each sensor's shapes culled to those the
 # cloud can read (False: every shape, kernels.cone / cone_echo, their reference; the same readings).
 CULLED = True
+# A cloud's echo cast with its cosines at hand through kernels.cone_echo_bounded_cs (issue 27, round
+# 11); False: kernels.cone_echo_culled_cs, its reference. The same readings, bit for bit.
+BOUNDED = True
 
 
 class ConeView:
@@ -83,6 +88,7 @@ class Sonar:
         self.n = len(layout)
         self._subsets: dict = {}
         self.echo: tuple[np.ndarray, float, float] | None = None
+        self.beam_bounds = np.empty((2, 0))      # kernels.beam_bounds of the echoes' beam pattern
 
     @classmethod
     def from_config(cls, sensors) -> Sonar:
@@ -104,6 +110,7 @@ class Sonar:
         ``blind`` the blind zone (m). An exact cone only."""
         other = self.with_cone("exact")
         other.echo = (np.ascontiguousarray(critical, dtype=float), float(edge_range), float(blind))
+        other.beam_bounds = beam_bounds(self.max_range, float(edge_range), self.half_angle)
         return other
 
     def read(self, world: Map, poses: np.ndarray, rays_out: np.ndarray | None = None,
@@ -125,6 +132,10 @@ class Sonar:
             px, py, pth = (np.ascontiguousarray(poses[:, k]) for k in range(3))
             if self.echo is not None:
                 crit, edge_range, blind = self.echo
+                if culled and trig is not None and BOUNDED:
+                    cone_echo_bounded_cs(px, py, pth, trig[0], trig[1], sx, sy, bearing, self.half_angle, world.rects,
+                                         world.circles, crit, self.max_range, edge_range, blind, self.beam_bounds, out)
+                    return out
                 if culled and trig is not None:
                     cone_echo_culled_cs(px, py, pth, trig[0], trig[1], sx, sy, bearing, self.half_angle, world.rects,
                                         world.circles, crit, self.max_range, edge_range, blind, out)

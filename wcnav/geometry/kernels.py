@@ -718,6 +718,35 @@ def _edge_first_hit(x0, y0, dx, dy, rects, circles, max_range, t, shape, nx, ny)
                 t[i], shape[i], nx[i], ny[i] = tk, n_r + k, (fx + tk * dx[i]) / r, (fy + tk * dy[i]) / r
 
 
+@numba.njit(cache=True, inline="always")
+def _echo_frames(j, px, py, c, s, sx, sy, cb, sb, ch, sh, half, rects, circles, crit, max_range, x0, y0, ca, sa,
+                 dxe, dye, best):
+    """Sensor j's part of a cloud's echo cast: its kept shapes (:func:`_visible`) with their
+    critical angles, and per pose its origin (x0, y0), unit axis (ca, sa), edge rays (dxe, dye)
+    and ``best`` = inf."""
+    n_r = rects.shape[0]
+    keep_r, keep_c = _visible(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
+    crit_j = np.concatenate((crit[:n_r][keep_r], crit[n_r:][keep_c]))
+    for i in range(px.shape[0]):
+        x0[i] = px[i] + c[i] * sx[j] - s[i] * sy[j]
+        y0[i] = py[i] + s[i] * sx[j] + c[i] * sy[j]
+        ca[i] = c[i] * cb[j] - s[i] * sb[j]                # cos(theta + bearing)
+        sa[i] = s[i] * cb[j] + c[i] * sb[j]
+        dxe[0, i], dye[0, i] = ca[i] * ch - sa[i] * sh, sa[i] * ch + ca[i] * sh      # edge at +alpha
+        dxe[1, i], dye[1, i] = ca[i] * ch + sa[i] * sh, sa[i] * ch - ca[i] * sh      # edge at -alpha
+        best[i] = np.inf
+    return rects[keep_r], circles[keep_c], crit_j
+
+
+@numba.njit(cache=True, inline="always")
+def _critical_padded(critical, n_shapes):
+    """Each shape's critical angle; -inf (no edge echo) for a shape without one."""
+    crit = np.full(n_shapes, -np.inf)
+    m = min(crit.shape[0], critical.shape[0])
+    crit[:m] = critical[:m]
+    return crit
+
+
 @numba.njit(cache=True, error_model="numpy")
 def cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles, critical, max_range, edge_range,
                         blind, out):
@@ -727,30 +756,19 @@ def cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles
     shapes (:func:`_edge_first_hit`), then :func:`_echo_one`'s rules per pose. The same rules and
     arithmetic as :func:`_echo_one`, whose shape skips (a nearest point beyond the echo so far, by a
     relative 1e-12) leave out only shapes that could not echo nearer; the readings are its own but
-    where rounding decides between two shapes' equal distances."""
+    where rounding decides between two shapes' equal distances. The reference of
+    :func:`cone_echo_bounded_cs`."""
     ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
     cb, sb = cos_sin(bearing)
-    n_r = rects.shape[0]
-    crit = np.full(n_r + circles.shape[0], -np.inf)      # a shape without a critical angle: no edge echo
-    m = min(crit.shape[0], critical.shape[0])
-    crit[:m] = critical[:m]
+    crit = _critical_padded(critical, rects.shape[0] + circles.shape[0])
     n = px.shape[0]
     edge_beam = max_range * edge_range                    # r_max at the cone's edge, the least in it
     x0, y0, ca, sa, best = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     dxe, dye, te, nxe, nye = np.empty((2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n))
     she = np.empty((2, n), np.int64)
     for j in range(sx.shape[0]):
-        keep_r, keep_c = _visible(px, py, c, s, sx[j], sy[j], cb[j], sb[j], half, rects, circles, max_range)
-        crit_j = np.concatenate((crit[:n_r][keep_r], crit[n_r:][keep_c]))
-        r_j, c_j = rects[keep_r], circles[keep_c]
-        for i in range(n):
-            x0[i] = px[i] + c[i] * sx[j] - s[i] * sy[j]
-            y0[i] = py[i] + s[i] * sx[j] + c[i] * sy[j]
-            ca[i] = c[i] * cb[j] - s[i] * sb[j]                # cos(theta + bearing)
-            sa[i] = s[i] * cb[j] + c[i] * sb[j]
-            dxe[0, i], dye[0, i] = ca[i] * ch - sa[i] * sh, sa[i] * ch + ca[i] * sh      # edge at +alpha
-            dxe[1, i], dye[1, i] = ca[i] * ch + sa[i] * sh, sa[i] * ch - ca[i] * sh      # edge at -alpha
-            best[i] = np.inf
+        r_j, c_j, crit_j = _echo_frames(j, px, py, c, s, sx, sy, cb, sb, ch, sh, half, rects, circles, crit,
+                                        max_range, x0, y0, ca, sa, dxe, dye, best)
         for k in range(r_j.shape[0] + c_j.shape[0]):
             for i in range(n):
                 if k < r_j.shape[0]:
@@ -780,6 +798,160 @@ def cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles
                 cos_inc = -(dxe[e, i] * nxe[e, i] + dye[e, i] * nye[e, i])
                 inc = math.acos(min(1.0, max(0.0, cos_inc))) if t > 0.0 else 0.0
                 if inc <= crit_j[shape]:
+                    b = t
+            out[i, j] = max_range if b == np.inf else min(max(b, blind), max_range)
+
+
+BEAM_BINS = 256        # bins of the beam pattern's bounds (:func:`beam_bounds`) over (r_max(alpha), max_range]
+BOUND_MARGIN = 1e-9    # relative: what a bound leaves to the exact test (rounding is ~1e-15)
+
+
+@numba.njit(cache=True)
+def _tan2_within(d, max_range, edge_range, half):
+    """tan^2 of the off-axis angle theta at which the beam pattern's range max_range *
+    edge_range^((theta / half)^2) is d (max_range * edge_range <= d <= max_range)."""
+    return math.tan(half * math.sqrt(math.log(d / max_range) / math.log(edge_range))) ** 2
+
+
+@numba.njit(cache=True)
+def beam_bounds(max_range, edge_range, half):
+    """Bounds (2, BEAM_BINS) that decide the beam pattern's test d <= r_max(theta) (docs/sensors.md,
+    rule 1) without its atan2 and pow for most d: for d in bin b of (r_max(alpha), max_range], a
+    point at (lat, along) off and along the axis is inside when lat^2 <= bounds[0, b] along^2 and
+    outside when lat^2 >= bounds[1, b] along^2 (tan^2 of the angle where r_max is the bin's far and
+    near end, each moved outwards by 1e-3 of a bin and BOUND_MARGIN of max_range); else the exact
+    test decides. No bins (shape (2, 0)) where the pattern is degenerate (edge_range not in (0, 1),
+    half not in (0, 90 deg)): the exact test always."""
+    edge_beam = max_range * edge_range
+    if not (0.0 < edge_range < 1.0 and 0.0 < half < 0.5 * math.pi and max_range > 0.0
+            and max_range - edge_beam > 1e-6 * max_range and edge_beam > 1e-100 and math.isfinite(max_range)):
+        return np.empty((2, 0))
+    w = (max_range - edge_beam) / BEAM_BINS
+    m = 1e-3 * w + BOUND_MARGIN * max_range
+    bounds = np.empty((2, BEAM_BINS))
+    for b in range(BEAM_BINS):
+        far, near = edge_beam + (b + 1) * w + m, edge_beam + b * w - m
+        bounds[0, b] = _tan2_within(far, max_range, edge_range, half) if far < max_range else -1.0
+        bounds[1, b] = _tan2_within(near, max_range, edge_range, half) if near > edge_beam else np.inf
+    return bounds
+
+
+@numba.njit(cache=True, inline="always")
+def _in_beam(d, vx, vy, ca, sa, half, max_range, edge_range, edge_beam, bounds, per_m):
+    """:func:`_echo_one`'s beam test of a nearest point in the sector at distance d and offset (vx,
+    vy), for axis (ca, sa): d <= r_max(theta), decided by :func:`beam_bounds` where they decide and
+    by the exact atan2 and pow elsewhere (the same answer)."""
+    if d <= edge_beam:
+        return True
+    lat, along = -vx * sa + vy * ca, vx * ca + vy * sa
+    nb = bounds.shape[1]
+    if nb > 0:
+        b = min(max(int((d - edge_beam) * per_m), 0), nb - 1)
+        if lat * lat <= bounds[0, b] * (along * along):
+            return True
+        if lat * lat >= bounds[1, b] * (along * along):
+            return False
+    x = math.atan2(lat, along) / half
+    return d <= max_range * edge_range ** (x * x)
+
+
+@numba.njit(cache=True, inline="always")
+def _nearest_echoes(d, vx, vy, ca, sa, tan_half, half, max_range, edge_range, edge_beam, bounds, per_m, best,
+                    pend):
+    """One shape's nearest-point echoes into ``best`` (:func:`_echo_one`'s rule 1): from pose i, the
+    shape's nearest point at distance d[i], offset (vx[i], vy[i]), echoes when it is 0 away, or in
+    the sector, nearer than best[i], within max_range and within the beam pattern's range. Without
+    branches first (the sector test is a coin toss from particle to particle), then the beam
+    pattern's test (:func:`_in_beam`) of the points beyond its edge range, listed in ``pend``.
+    Returns the least d."""
+    m = 0
+    least = np.inf
+    for i in range(d.shape[0]):
+        least = min(least, d[i])
+        along, lat = vx[i] * ca[i] + vy[i] * sa[i], -vx[i] * sa[i] + vy[i] * ca[i]
+        b = best[i]
+        seen = (along > 0.0) & (abs(lat) <= along * tan_half) & (d[i] < b) & (d[i] <= max_range)
+        best[i] = d[i] if (d[i] == 0.0) | (seen & (d[i] <= edge_beam)) else b
+        pend[m] = i
+        m += seen & (d[i] > edge_beam)
+    for p in range(m):
+        i = pend[p]
+        if d[i] < best[i] and _in_beam(d[i], vx[i], vy[i], ca[i], sa[i], half, max_range, edge_range, edge_beam,
+                                       bounds, per_m):
+            best[i] = d[i]
+    return least
+
+
+@numba.njit(cache=True, error_model="numpy")
+def cone_echo_bounded_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles, critical, max_range,
+                         edge_range, blind, bounds, out):
+    """:func:`cone_echo_culled_cs` (its reference), the same readings bit for bit with fewer costly
+    operations (issue 27, round 11). Per sensor: each kept shape's nearest point from every pose in
+    vector arithmetic, then its echoes without branches (:func:`_nearest_echoes`; a nearest-point
+    echo is the least over the shapes, so their order does not change it), the beam pattern's
+    test by ``bounds`` (:func:`beam_bounds`) before its atan2 and pow (:func:`_in_beam`); the edge
+    rays' first hits only over the shapes some pose has within the farthest edge echo it can take
+    (min(best, r_max(alpha)) + CULL_MARGIN: a hit is never nearer than its shape's nearest point,
+    so the first hit that can echo, and its tie-break, are the same); an edge echo's incidence
+    test by the cosine of the critical angle, its acos only within BOUND_MARGIN of it."""
+    ch, sh, tan_half = math.cos(half), math.sin(half), math.tan(half)
+    cb, sb = cos_sin(bearing)
+    crit = _critical_padded(critical, rects.shape[0] + circles.shape[0])
+    n = px.shape[0]
+    edge_beam = max_range * edge_range
+    per_m = bounds.shape[1] / (max_range - edge_beam) if bounds.shape[1] > 0 else 0.0
+    x0, y0, ca, sa, best = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    dxe, dye, te, nxe, nye = np.empty((2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n))
+    she = np.empty((2, n), np.int64)
+    dk, vx, vy, pend = np.empty(n), np.empty(n), np.empty(n), np.empty(n, np.int64)
+    for j in range(sx.shape[0]):
+        r_j, c_j, crit_j = _echo_frames(j, px, py, c, s, sx, sy, cb, sb, ch, sh, half, rects, circles, crit,
+                                        max_range, x0, y0, ca, sa, dxe, dye, best)
+        n_r = r_j.shape[0]
+        least = np.empty(n_r + c_j.shape[0])                  # each shape's least distance over the cloud
+        for k in range(n_r):
+            qx, qy, hx, hy, rc, rs = r_j[k, 0], r_j[k, 1], r_j[k, 2], r_j[k, 3], r_j[k, 4], r_j[k, 5]
+            for i in range(n):                                  # _rect_offset's arithmetic, in vectors
+                rx, ry = x0[i] - qx, y0[i] - qy
+                lx, ly = rc * rx + rs * ry, -rs * rx + rc * ry
+                ex, ey = min(max(lx, -hx), hx) - lx, min(max(ly, -hy), hy) - ly
+                vx[i], vy[i] = rc * ex - rs * ey, rs * ex + rc * ey
+                dk[i] = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
+            least[k] = _nearest_echoes(dk, vx, vy, ca, sa, tan_half, half, max_range, edge_range, edge_beam,
+                                       bounds, per_m, best, pend)
+        for q in range(c_j.shape[0]):
+            qx, qy, r = c_j[q, 0], c_j[q, 1], c_j[q, 2]
+            for i in range(n):                                  # _circle_offset's (0/0 when d = 0: unused)
+                fx, fy = qx - x0[i], qy - y0[i]
+                dc = math.sqrt(fx * fx + fy * fy)
+                dk[i] = max(dc - r, 0.0)
+                vx[i], vy[i] = fx * dk[i] / dc, fy * dk[i] / dc
+            least[n_r + q] = _nearest_echoes(dk, vx, vy, ca, sa, tan_half, half, max_range, edge_range, edge_beam,
+                                             bounds, per_m, best, pend)
+        reach = 0.0                                             # the farthest edge echo any pose can take
+        for i in range(n):
+            reach = max(reach, min(best[i], edge_beam))
+        near = least <= reach + CULL_MARGIN                     # the shapes an edge echo can come from
+        r_e, c_e, crit_e = r_j[near[:n_r]], c_j[near[n_r:]], crit_j[near]
+        cos_crit = np.full(crit_e.shape[0], np.nan)             # NaN: the acos decides
+        for k in range(crit_e.shape[0]):
+            if 0.0 <= crit_e[k] < 0.5 * math.pi:
+                cos_crit[k] = math.cos(crit_e[k])
+        for e in range(2):
+            _edge_first_hit(x0, y0, dxe[e], dye[e], r_e, c_e, max_range, te[e], she[e], nxe[e], nye[e])
+        for i in range(n):
+            b = best[i]
+            for e in range(2):
+                t, shape = te[e, i], she[e, i]
+                if shape < 0 or t >= b or t > edge_beam:
+                    continue
+                if t > 0.0:
+                    y = min(1.0, max(0.0, -(dxe[e, i] * nxe[e, i] + dye[e, i] * nye[e, i])))
+                    if y >= cos_crit[shape] + BOUND_MARGIN:             # acos decreasing: inc <= crit
+                        b = t
+                    elif not y <= cos_crit[shape] - BOUND_MARGIN and math.acos(y) <= crit_e[shape]:
+                        b = t
+                elif 0.0 <= crit_e[shape]:
                     b = t
             out[i, j] = max_range if b == np.inf else min(max(b, blind), max_range)
 
