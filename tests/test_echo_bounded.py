@@ -83,10 +83,10 @@ def _tan2(d, max_range, edge_range, half):
 def test_beam_bounds_decide_as_the_beam_pattern(seed, max_range, edge_range, half):
     """Points off the axis within 1e-15 to 1e-2 (relative, either side) of the beam pattern's
     boundary angle at their distance, and anywhere in the sector: where ``beam_bounds`` decides, it
-    decides as the exact test of the reference (``d <= max_range * edge_range ** ((atan2(lat, along) / half) ** 2)`` in Python's
-    floats); and the bounded cast, on tiny circles at those points, reads what the reference reads.
-    Caught: the bin of d one too far (b + 1); the bounds without their widening (m = 0), on the
-    far bound of the bins; the near and far ends swapped."""
+    decides as the reference's exact test, ``d <= max_range * edge_range ** ((atan2(lat, along) /
+    half) ** 2)`` in Python's floats; and the bounded cast, on tiny circles at those points, reads
+    what the reference reads. Caught: the bin of d one too far (b + 1); the bounds without their
+    widening (m = 0); the near and far ends swapped."""
     rng = np.random.default_rng(seed)
     bounds = kernels.beam_bounds(max_range, edge_range, half)
     edge_beam = max_range * edge_range
