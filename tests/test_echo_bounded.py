@@ -52,8 +52,10 @@ def test_the_bounded_echo_cast_is_the_reference(seed, n_rects, n_circles, n, spr
     one point to 2 m spread, any headings, 1-5 sensors, any range, beam pattern, half-angle and
     critical angles (some -inf, NaN, beyond 90 deg, fewer than the shapes): every reading ==. Caught:
     the edge rays over the shapes within the least (not the farthest) edge echo of the cloud; the
-    incidence shortcut's test reversed (y <= cos(crit) + margin accepted); a circle's offset without
-    its distance factor (fx / dc for fx d / dc); the nearest echo taken without the max_range test."""
+    incidence shortcut's test reversed (y <= cos(crit) + margin accepted); a circle's distance not
+    clamped at 0 (dc - r from inside); a pose inside a shape not read 0 (the d == 0 select dropped).
+    Not caught: a circle's offset without its distance factor (fx / dc for fx d / dc; the sector
+    and beam tests are the same up to rounding for any positive scale)."""
     rng = np.random.default_rng(seed)
     size = 6.0
     rects, circles = _shapes(rng, n_rects, n_circles, size)
