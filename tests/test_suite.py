@@ -390,67 +390,62 @@ def test_ctrl_c_stops_the_suite_keeps_what_finished_and_leaves_no_process(tmp_pa
 
 
 STOP_WHILE_RUNS_END = textwrap.dedent("""
-    import faulthandler, os, signal, sys, threading, time
+    import concurrent.futures as cf, os, sys, time
     from pathlib import Path
     from wcnav.execution.executors import Processes
 
     def nap(here):
-        faulthandler.register(signal.SIGUSR1, all_threads=True)   # its stack, if the probe asks
-        Path(here, str(os.getpid())).touch()    # running (its SIGINT handler is Python's again)
-        time.sleep(600)
+        Path(here, str(os.getpid())).touch()    # running
+        time.sleep(3600)                        # it ends when it hears its SIGINT, or in an hour
 
-    def watchdog(pool, done, missed):
-        # a run still alive 30 s after the shutdown's SIGINT missed it: its stack, then SIGKILL (what
-        # the shutdown's own deadline does after stop_grace); a wait on anything else outlives this
-        while not done.wait(30.0):
-            with pool._lock:
-                pids = [p.pid for p in pool._live]
-            for pid in pids:
-                missed.append(pid)
-                for sig in (signal.SIGUSR1, signal.SIGKILL):
-                    try:
-                        os.kill(pid, sig)
-                    except ProcessLookupError:
-                        pass
-                    time.sleep(1.0)
+    def outcome(f):
+        e = None if f.cancelled() else f.exception()
+        if f.cancelled() or isinstance(e, cf.CancelledError):      # queued, or started after the stop
+            return "cancelled"
+        return "heard" if e is not None and "exited with status 130" in str(e) else repr(e)
 
     if __name__ == "__main__":
         sys.setswitchinterval(1e-6)             # threads interleave at every few bytecodes
-        missed = []
         for i in range(int(sys.argv[2])):
             here = Path(sys.argv[1], str(i))
             here.mkdir()
             pool = Processes(2, timeout=3600, stop_grace=3600)   # its own kill only after an hour
             futures = [pool.submit(nap, here) for _ in range(6)]    # two running, four queued
-            while len(list(here.iterdir())) < 2:
-                time.sleep(0.01)
-            done = threading.Event()
-            threading.Thread(target=watchdog, args=(pool, done, missed), daemon=True).start()
-            pool.shutdown()                     # SIGINT: both runs end now, their threads reap them
-            done.set()
+            if i % 2:                           # the stop in the instant a process has started
+                while not pool._live:
+                    pass
+            else:                               # the stop once both run (just before their sleep)
+                while len(list(here.iterdir())) < 2:
+                    time.sleep(0.01)
+            pool.shutdown()                     # SIGINT: the runs end now, their threads reap them
             assert not pool._live and all(f.done() for f in futures)
-        print("stopped", i + 1, "missed", len(missed))
+            got = [outcome(f) for f in futures]
+            assert set(got) <= {"heard", "cancelled"} and "heard" in got, (i, got)
+        print("stopped", i + 1)
 """)
 
 
 def test_a_stop_while_the_runs_end_returns_as_they_end(tmp_path):
-    """``Processes.shutdown`` at the moment its runs end (a Ctrl-C) returns once they have ended:
-    it signals them and waits for their threads to reap them, and never joins a process itself.
-    The pool's own kill deadline is an hour; a run that outlives its SIGINT by 30 s is killed by
-    the probe's watchdog (its stack printed first: seen once in CI under load, not yet explained),
-    which ends every wait on a run, so a shutdown still waiting after that waits on something
-    else: a hang the guard catches, not a wall budget. Caught (planted in this code): the shutdown
-    joining the processes as their own threads do (round 9's code) — a forkserver process's exit
-    status is read from a descriptor its thread closes and its next pipe reuses, and the shutdown
-    then waited on that pipe (CI stop 40: an interrupted suite that never exited)."""
+    """``Processes.shutdown`` at the moment its runs start or end (a Ctrl-C) returns once every
+    started run has heard its SIGINT (exit 130 from the run's own handler) and ended: the pool's
+    own kill is an hour away, so a run that misses its SIGINT, or a shutdown that waits on anything
+    but the runs' end, is a hang the guard catches, not a wall budget. Caught (each planted in this
+    code): (1) the shutdown joining the processes as their own threads do (round 9's code: a
+    forkserver process's exit status is read from a descriptor its thread closes and its next pipe
+    reuses; CI stop 40); (2) a SIGINT sent as soon as the process has a pid (round 10's code): in
+    the instant after the fork the run still has its forkserver's SIGINT ignored, and the signal is
+    lost (about one stop in three when it follows a start), or raised before the run's handler
+    (exit 1 and a traceback); (3) one SIGINT only: one that arrives just before the run's blocking
+    call is acted on when the call returns (a run in ``time.sleep``: an hour later; CI, 2026-12-24,
+    one stop in several hundred)."""
     probe = tmp_path / "stop.py"
     probe.write_text(STOP_WHILE_RUNS_END)
     proc = subprocess.Popen([sys.executable, str(probe), str(tmp_path), "40"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=default_sigint)     # the runs must hear SIGINT (see sessions.py)
     out, err = communicate(proc, "the stops")
-    assert proc.returncode == 0 and out.split()[:2] == ["stopped", "40"], err[-2000:]
-    print(out, err[-4000:])                                # runs that missed their SIGINT, and their stacks
+    assert proc.returncode == 0 and out.split() == ["stopped", "40"], err[-2000:]
+    assert "Traceback" not in err, err[-2000:]       # no run interrupted before its handler
 
 
 def test_dask_workers_fork_from_the_warm_server():

@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 from wcnav import config
@@ -69,6 +70,21 @@ def _death(exitcode: int | None) -> str:
     return f"the worker process exited with status {exitcode} before sending its result"
 
 
+HEARING = "hearing"     # what a run's process sends first: its SIGINT handler is installed
+RESIGNAL_S = 1.0        # s between a shutdown's SIGINTs to a run that has not ended yet
+
+
+def _heard(signum, frame):
+    """A run's SIGINT after its first: it only ends a blocking call (the run is already stopping)."""
+
+
+def _interrupted(signum, frame):
+    """A run's first SIGINT: KeyboardInterrupt (the run closes its log); the next ones are
+    :func:`_heard`, so that the shutdown's reminders do not interrupt that."""
+    signal.signal(signal.SIGINT, _heard)
+    raise KeyboardInterrupt
+
+
 def _child(conn, fn, args):
     # numba guards the start of its thread pool with an inter-process lock when the start
     # method has "fork" in its name: a named semaphore that a run killed by a signal would leave
@@ -81,6 +97,11 @@ def _child(conn, fn, args):
     except (ImportError, AttributeError):
         pass
     try:
+        # A SIGINT before this point is lost (the forkserver's own is ignored, and a process
+        # forked from it keeps that until multiprocessing restores the handlers) or raised where
+        # nothing catches it: the pool signals a run only once it has said it hears.
+        signal.signal(signal.SIGINT, _interrupted)
+        conn.send(HEARING)
         conn.send(fn(*args))
     except KeyboardInterrupt:            # the suite is stopping: the run has closed its log
         sys.exit(130)
@@ -146,6 +167,7 @@ class Processes(cf.Executor):
                 multiprocessing.forkserver.ensure_running()
         self._threads = cf.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="wcnav-run")
         self._live: set = set()            # processes started and not yet being reaped by their thread
+        self._hearing: set = set()         # those of them whose SIGINT handler is installed
         self._lock = threading.Lock()
         self._reaped = threading.Condition(self._lock)
         self._closing = False
@@ -172,13 +194,16 @@ class Processes(cf.Executor):
                 raise
             self._live.add(proc)
         send.close()
+        end = None if self._timeout is None else time.monotonic() + self._timeout
         try:
             try:
-                if self._timeout is not None and not recv.poll(self._timeout):
-                    proc.kill()
-                    raise OverTime(f"the run's process was still going {self._timeout:g} s after it started "
-                                   "(its time_budget and a grace): killed")
-                return recv.recv()
+                self._receive(recv, proc, end)                   # HEARING: it can be signalled now
+                with self._lock:
+                    self._hearing.add(proc)
+                    if self._closing:                            # a shutdown it started too late to hear
+                        with contextlib.suppress(OSError):
+                            os.kill(proc.pid, signal.SIGINT)
+                return self._receive(recv, proc, end)
             except EOFError:
                 self._reap(proc)
                 raise WorkerLost(_death(proc.exitcode)) from None
@@ -187,25 +212,45 @@ class Processes(cf.Executor):
             recv.close()
             proc.close()
 
+    def _receive(self, recv, proc, end):
+        if end is not None and not recv.poll(max(0.0, end - time.monotonic())):
+            proc.kill()
+            raise OverTime(f"the run's process was still going {self._timeout:g} s after it started "
+                           "(its time_budget and a grace): killed")
+        return recv.recv()
+
     def _reap(self, proc):
         """Out of the live set (no signal reaches it from now on), then joined: by its own thread only."""
         with self._lock:
             self._live.discard(proc)
+            self._hearing.discard(proc)
             self._reaped.notify_all()
         proc.join()
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
         """Stop: runs still going are interrupted (SIGINT: each closes its log), then killed after
-        ``stop_grace`` s; their threads reap them (this one joins none of them)."""
+        ``stop_grace`` s; their threads reap them (this one joins none of them). A run is signalled
+        once it hears (a run that says so later is signalled by its thread), and again every
+        :data:`RESIGNAL_S` s while it lasts: a SIGINT that arrives just before a blocking call
+        (a ``sleep``, a wait on a pipe) is only acted on when the call returns, and the next one
+        ends the call."""
         self._threads.shutdown(wait=False, cancel_futures=True)
+        now = time.monotonic()
+        deadline, again = now + self._stop_grace, now
         with self._lock:
             self._closing = True
-            for p in self._live:
-                with contextlib.suppress(OSError):
-                    os.kill(p.pid, signal.SIGINT)
-            if not self._reaped.wait_for(lambda: not self._live, timeout=self._stop_grace):
-                for p in self._live:
-                    p.kill()
+            while self._live:
+                if now >= deadline:
+                    for p in self._live:
+                        p.kill()
+                    break
+                if now >= again:
+                    for p in self._hearing:
+                        with contextlib.suppress(OSError):
+                            os.kill(p.pid, signal.SIGINT)
+                    again = now + RESIGNAL_S
+                self._reaped.wait(min(again, deadline) - now)      # a run reaped, or the next SIGINT
+                now = time.monotonic()
         self._threads.shutdown(wait=True)
 
 
