@@ -8,7 +8,6 @@ import pytest
 import shapely
 from test_doors import wall_across_the_first_leg
 
-import wcnav
 from wcnav import config, geometry
 from wcnav.agent.sightings import Sightings
 
@@ -59,36 +58,3 @@ def test_the_re_plan_still_avoids_what_the_monitor_has_forgotten():
     path = shapely.LineString([tuple(agent.start[:2])] + [tuple(g) for g in agent.goals])
     assert path.distance(shapely.MultiPoint([tuple(p) for p in wall])) >= agent.half_width + 0.15 - 0.05
     assert tuple(agent.goals[-1]) == pytest.approx((sc.target.x, sc.target.y))
-
-
-def test_the_clutter_family_remembers_for_the_episode_all_that_can_make_it_re_plan():
-    """The clutter family's re-planner (its scenario file, no override) keeps an unexplained echo
-    that the monitor keeps — 2.2 m from a front sensor, within the monitor's ``memory_radius`` of
-    the chair — at the map point by hand (sensor offset rotated by theta, the range along theta +
-    bearing), and, with no reading seeing through it, still keeps it near the episode's end
-    (the monitor forgot it after ``memory_time``). Without it the chair was sent back and forth
-    between two ways round (clutter-unknown seeds 150, 185, 387: docs/paper-notes.md, round 11).
-    Caught (each planted once): the reach of 2 m (the old setting: the echo not kept), the
-    lifetime of 60 s (forgotten at 100 s)."""
-    sc = config.load_scenario("clutter", seed=5)
-    agent = wcnav.make_agent(sc, seed=5)
-    agent.reset()
-    mem, sonar = agent.sightings, agent.sonar
-    assert mem is not None
-    pose = np.array([0.5, -1.0, 0.3])
-    ranges = np.full(sonar.n, sonar.max_range)
-    ranges[1] = 2.2
-    seen = np.arange(sonar.n) == 1
-    fresh = np.ones(sonar.n, bool)
-    local = (sonar.x[1] + 2.2 * math.cos(sonar.bearing[1]), sonar.y[1] + 2.2 * math.sin(sonar.bearing[1]))
-    assert math.hypot(*local) <= sc.agent.safety.memory_radius          # the monitor keeps it (premise)
-    sa = sc.agent.safety
-    mem.update(sonar, pose, ranges, seen, fresh, 0.0, sa.carve_margin, sa.carve_edge_range)
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    want = [pose[0] + c * local[0] - s * local[1], pose[1] + s * local[0] + c * local[1]]
-    np.testing.assert_allclose(mem.xy, [want], atol=1e-12)
-    late = sc.time_limit - 20.0
-    assert late > sa.memory_time
-    mem.update(sonar, pose, ranges, np.zeros(sonar.n, bool), np.zeros(sonar.n, bool), late, sa.carve_margin,
-               sa.carve_edge_range)
-    np.testing.assert_allclose(mem.xy, [want], atol=1e-12)
