@@ -30,6 +30,15 @@ its start through its route; ``repeat`` closes it into a cycle (``loop``: back t
   of :data:`FLUCTUATION` m/s^2 per axis, drawn every step, that breaks exact symmetry (two people
   meeting exactly head on would otherwise stop face to face for ever).
 
+  The chair is not on a person's route, so H&M's desired direction (the shortest way to the
+  next waypoint, their Sec. II) is taken round it (:func:`detour`): when the straight line to the
+  waypoint crosses the chair's footprint grown by the person's radius and R, e_a points at the
+  tangent corner of that grown rectangle (the shortest path round a convex obstacle runs through
+  its tangent corners), on the shorter side whose corner leaves the disc clear of the map; with
+  neither side clear, the waypoint as before (they wait). Without it a person whose waypoint lies
+  behind a chair standing at a wall stood before it for good, in the equilibrium of the goal's
+  and the chair's forces (issue 31, twelfth round; docs/people.md).
+
   The borders' force (eq. 5) is H&M's as published, from the person's centre: U0 and R are theirs
   for point pedestrians, and taken from the disc's edge they held every person 0.25 m further
   off every border than H&M's — in a 2 m corridor no social person could pass a chair standing
@@ -127,6 +136,51 @@ def people_force(r_ab: np.ndarray, y_b: np.ndarray) -> np.ndarray:
     n1s, n2s, bs = (np.where(ok, v, 1.0) for v in (n1, n2, b))
     mag = np.where(ok, V0_PEOPLE / SIGMA * np.exp(-bs / SIGMA) * (n1 + n2) / (4.0 * bs), 0.0)
     return mag[..., None] * (r_ab / n1s[..., None] + d2 / n2s[..., None])
+
+
+def crosses(a: np.ndarray, b: np.ndarray, hx: float, hy: float) -> bool:
+    """Does the segment a -> b (2,) meet the rectangle |x| <= hx, |y| <= hy (Liang-Barsky)?"""
+    t0, t1 = 0.0, 1.0
+    for k, h in ((0, hx), (1, hy)):
+        u = b[k] - a[k]
+        if u == 0.0:
+            if abs(a[k]) > h:
+                return False
+            continue
+        lo, hi = sorted(((-h - a[k]) / u, (h - a[k]) / u))
+        t0, t1 = max(t0, lo), min(t1, hi)
+        if t0 > t1:
+            return False
+    return True
+
+
+def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world: geometry.Map):
+    """The point (2,) a person at p walking to g aims at to go round the chair (map row ``chair``),
+    or None: the tangent corner of the footprint grown by radius + R, on the shorter of the two
+    sides whose corner leaves the disc clear of ``world`` (module docstring)."""
+    c, s, q = chair[4], chair[5], radius + R_BORDER
+    hx, hy = chair[2] + q, chair[3] + q
+
+    def local(v):
+        return np.array([c * (v[0] - chair[0]) + s * (v[1] - chair[1]), -s * (v[0] - chair[0]) + c * (v[1] - chair[1])])
+    a, b = local(p), local(g)
+    if (abs(a[0]) <= hx and abs(a[1]) <= hy) or not crosses(a, b, hx, hy):
+        return None
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    u, d = b - a, corners - a
+    angle = np.arctan2(u[0] * d[:, 1] - u[1] * d[:, 0], d @ u)
+    best, out = math.inf, None
+    for k in (int(np.argmax(angle)), int(np.argmin(angle))):
+        x, y = corners[k]
+        w = np.array([chair[0] + c * x - s * y, chair[1] + s * x + c * y])
+        near = np.concatenate([nearest_on_rects(w[None], world.rects)[0],
+                               nearest_on_circles(w[None], world.circles)[0]])
+        if len(near) and np.hypot(*(near - w).T).min() < radius:
+            continue
+        length = math.hypot(*d[k]) + math.hypot(*(b - corners[k]))
+        if length < best:
+            best, out = length, w
+    return out
 
 
 def view_weight(e: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -258,6 +312,10 @@ class Crowd:
             if dist >= WAYPOINT_RADIUS and t >= self.delay[i]:
                 e[i] = d / dist
                 desired[i] = self.v0[i]
+                chair = None if chair_pose is None else self._chair_row(chair_pose)
+                aim = None if chair is None else detour(p[i], g, self.radius[i], chair, self.map)
+                if aim is not None:
+                    e[i] = (aim - p[i]) / math.hypot(*(aim - p[i]))
         f = (desired[:, None] * e - v) / TAU                                   # eq. 2
         if self.n > 1:
             r_ab = gap(p[:, None, :] - p[None, :, :], self.radius[:, None] + self.radius[None, :])   # (a, b, 2)
@@ -360,6 +418,64 @@ def _rect_border(px, py, row, f):
 
 
 @numba.njit(cache=True)
+def _detour(p, goal, rad, chair, rects, circles, e):
+    """:func:`detour`, compiled: e (2,) set to the unit vector from p to the tangent corner, if any."""
+    c, s, q = chair[4], chair[5], rad + R_BORDER
+    hx, hy = chair[2] + q, chair[3] + q
+    ax, ay = c * (p[0] - chair[0]) + s * (p[1] - chair[1]), -s * (p[0] - chair[0]) + c * (p[1] - chair[1])
+    bx, by = c * (goal[0] - chair[0]) + s * (goal[1] - chair[1]), -s * (goal[0] - chair[0]) + c * (goal[1] - chair[1])
+    if abs(ax) <= hx and abs(ay) <= hy:
+        return
+    t0, t1 = 0.0, 1.0
+    for k in range(2):
+        a0, u, h = (ax, bx - ax, hx) if k == 0 else (ay, by - ay, hy)
+        if u == 0.0:
+            if abs(a0) > h:
+                return
+            continue
+        lo, hi = (-h - a0) / u, (h - a0) / u
+        if lo > hi:
+            lo, hi = hi, lo
+        t0, t1 = max(t0, lo), min(t1, hi)
+        if t0 > t1:
+            return
+    ux, uy = bx - ax, by - ay
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    kmax, kmin, amax, amin = 0, 0, -math.inf, math.inf
+    for k in range(4):
+        dx, dy = corners[k, 0] - ax, corners[k, 1] - ay
+        ang = math.atan2(ux * dy - uy * dx, dx * ux + dy * uy)
+        if ang > amax:
+            kmax, amax = k, ang
+        if ang < amin:
+            kmin, amin = k, ang
+    best, wx, wy = math.inf, 0.0, 0.0
+    for k in (kmax, kmin):
+        px = chair[0] + c * corners[k, 0] - s * corners[k, 1]
+        py = chair[1] + s * corners[k, 0] + c * corners[k, 1]
+        clear = math.inf
+        for r in range(rects.shape[0]):
+            row = rects[r]
+            dx, dy = px - row[0], py - row[1]
+            lx = min(max(row[4] * dx + row[5] * dy, -row[2]), row[2])
+            ly = min(max(-row[5] * dx + row[4] * dy, -row[3]), row[3])
+            qx, qy = row[0] + row[4] * lx - row[5] * ly, row[1] + row[5] * lx + row[4] * ly
+            clear = min(clear, math.hypot(px - qx, py - qy))
+        for r in range(circles.shape[0]):
+            dx, dy = px - circles[r, 0], py - circles[r, 1]
+            nc = math.hypot(dx, dy)
+            clear = min(clear, max(nc - circles[r, 2], 0.0))
+        if clear < rad:
+            continue
+        length = math.hypot(corners[k, 0] - ax, corners[k, 1] - ay) + math.hypot(bx - corners[k, 0], by - corners[k, 1])
+        if length < best:
+            best, wx, wy = length, px, py
+    if best < math.inf:
+        n = math.hypot(wx - p[0], wy - p[1])
+        e[0], e[1] = (wx - p[0]) / n, (wy - p[1]) / n
+
+
+@numba.njit(cache=True)
 def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circles, chair, has_chair, out):
     """:meth:`Crowd.reference_forces`, compiled (the same terms in the same order per pair)."""
     n = pos.shape[0]
@@ -384,6 +500,8 @@ def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circle
         if dist >= WAYPOINT_RADIUS and t >= delay[i]:
             e[i, 0], e[i, 1] = dx / dist, dy / dist
             desired[i] = v0[i]
+            if has_chair:
+                _detour(pos[i], pts[a + g], radius[i], chair, rects, circles, e[i])
     f = np.zeros(2)
     for i in range(n):
         f[0] = (desired[i] * e[i, 0] - vel[i, 0]) / TAU
