@@ -125,6 +125,67 @@ def test_two_social_people_walking_towards_each_other_in_a_corridor_pass_without
     assert crowd.pos[0, 0] > 9.0 and crowd.pos[1, 0] < 1.0
 
 
+def test_round_the_chair_a_person_aims_at_the_shorter_tangent_of_its_grown_footprint():
+    """H&M's desired direction is the shortest way to the waypoint; round a convex obstacle it
+    runs through a tangent corner. The oracle: shapely's convex hull of the person, the waypoint
+    and the footprint grown (mitred) by radius + R; the person's two neighbours on that hull are
+    the tangents, and the aim is the one with the shorter way p -> corner -> g; within 0.3 m (the
+    waypoint radius) of that corner, the hull's next vertex (the next corner, or g). With the line
+    clear of the grown footprint, or the person inside it, no detour. Seen to fail with the longer
+    side taken, with the footprint grown by the radius alone, and with the next corner taken on
+    the wrong side."""
+    rng = np.random.default_rng(7)
+    world = geometry.Map.from_obstacles([])
+    crowd = people.Crowd([config.Person(start=(9.0, 9.0), route=[(9.0, 8.0)])], world, FOOTPRINT)
+    detoured = 0
+    for _ in range(400):
+        pose = (*rng.uniform(-1.0, 1.0, 2), rng.uniform(-math.pi, math.pi))
+        p, g, radius = rng.uniform(-4.0, 4.0, 2), rng.uniform(-4.0, 4.0, 2), rng.uniform(0.2, 0.3)
+        q = radius + R
+        grown = shapely.affinity.translate(shapely.affinity.rotate(shapely.box(*np.array(FOOTPRINT)[[0, 2, 1, 3]])
+                                                                   .buffer(q, join_style="mitre"),
+                                                                   pose[2], origin=(0, 0), use_radians=True),
+                                           pose[0], pose[1])
+        got = people.detour(p, g, radius, crowd._chair_row(pose), world)
+        if grown.covers(Point(p)) or not shapely.LineString([p, g]).intersects(grown):
+            assert got is None
+            continue
+        hull = shapely.MultiPoint([tuple(p), tuple(g), *grown.exterior.coords[:-1]]).convex_hull
+        hull = list(hull.exterior.coords)[:-1]
+        k = min(range(len(hull)), key=lambda j: math.dist(hull[j], p))
+        j = min((k - 1, k + 1), key=lambda j: math.dist(p, hull[j % len(hull)]) + math.dist(hull[j % len(hull)], g))
+        want = np.array(hull[j % len(hull)])
+        if math.dist(p, want) < 0.3:                     # reached: the hull's next vertex on that side
+            want = np.array(hull[(j + (j - k)) % len(hull)])
+        assert got is not None and np.allclose(got, want, atol=1e-9)
+        detoured += 1
+    assert detoured > 50
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_person_walking_straight_at_a_chair_standing_at_the_wall_goes_round_it(seed):
+    """The stand-off of issue 31's twelfth round: in hallway-people's 2 m corridor (1.85 m between
+    the walls' faces) a chair stands 0.1 m from the right wall and a slow social person (0.81 m/s,
+    as in hallway-people social s8301, paper, where main ended at the time limit) walks from 6 m
+    ahead to 4 m behind it on the chair's own centre line. The straight way is blocked; round the
+    wall side there is no room, round the other there is 1.09 m. The person gets past, never
+    touching the chair (shapely: the disc against the footprint) nor a wall. Seen to fail without
+    the detour (the person stands 0.9 m before the chair's front for good: the goal's force and the
+    chair's corner in equilibrium), with the detour's map check left out (the wall side is taken)
+    and with the footprint grown by radius + R (the person stands at that corner)."""
+    walls = [config.Wall(start=(-6.0, y), end=(9.0, y), thickness=0.15) for y in (-1.0, 1.0)]
+    y_chair = -0.925 + 0.33 + 0.1
+    ps = [config.Person(start=(6.0, y_chair), route=[(-4.0, y_chair)], behaviour="social", speed=0.81)]
+    crowd = people.Crowd(ps, geometry.Map.from_obstacles(walls), FOOTPRINT, seed)
+    pose = (0.0, y_chair, 0.0)
+    chair = Polygon([(-0.30, y_chair - 0.33), (0.75, y_chair - 0.33), (0.75, y_chair + 0.33), (-0.30, y_chair + 0.33)])
+    for _ in range(3000):
+        crowd.step(pose)
+        assert Point(crowd.pos[0]).distance(chair) > 0.25
+        assert abs(crowd.pos[0, 1]) < 0.925 - 0.25
+    assert crowd.pos[0, 0] < -3.0
+
+
 def _past_a_standing_chair(y_chair, seed):
     """Social people of hallway-people (a 2 m corridor, 1.85 m between the walls' faces) and a
     chair standing (zero wheel speeds) at ``y_chair`` across it: how many of them get past it in

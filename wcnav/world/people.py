@@ -34,10 +34,13 @@ its start through its route; ``repeat`` closes it into a cycle (``loop``: back t
   next waypoint, their Sec. II) is taken round it (:func:`detour`): when the straight line to the
   waypoint crosses the chair's footprint grown by the person's radius and R, e_a points at the
   tangent corner of that grown rectangle (the shortest path round a convex obstacle runs through
-  its tangent corners), on the shorter side whose corner leaves the disc clear of the map; with
-  neither side clear, the waypoint as before (they wait). Without it a person whose waypoint lies
-  behind a chair standing at a wall stood before it for good, in the equilibrium of the goal's
-  and the chair's forces (issue 31, twelfth round; docs/people.md).
+  its tangent corners; within :data:`WAYPOINT_RADIUS` of it, at the next corner or the waypoint),
+  on the shorter side whose corner leaves the disc clear of the map and is reached from the
+  chair's own corner without crossing an obstacle; with neither side clear, the waypoint as
+  before (they wait). Without it a
+  person whose waypoint lies behind a chair standing at a wall could stand before it for good, in
+  the equilibrium of the goal's force and the chair's corner (issue 31, twelfth round;
+  docs/people.md).
 
   The borders' force (eq. 5) is H&M's as published, from the person's centre: U0 and R are theirs
   for point pedestrians, and taken from the disc's edge they held every person 0.25 m further
@@ -154,10 +157,27 @@ def crosses(a: np.ndarray, b: np.ndarray, hx: float, hy: float) -> bool:
     return True
 
 
+def blocked(a: np.ndarray, b: np.ndarray, world: geometry.Map) -> bool:
+    """Does the segment a -> b cross an obstacle of ``world`` (its rectangles and circles)?"""
+    for row in world.rects:
+        c, s = row[4], row[5]
+        ends = [np.array([c * (v[0] - row[0]) + s * (v[1] - row[1]), -s * (v[0] - row[0]) + c * (v[1] - row[1])])
+                for v in (a, b)]
+        if crosses(ends[0], ends[1], row[2], row[3]):
+            return True
+    for cx, cy, r in world.circles:
+        u = b - a
+        k = min(max(((cx - a[0]) * u[0] + (cy - a[1]) * u[1]) / max(u @ u, 1e-300), 0.0), 1.0)
+        if math.hypot(a[0] + k * u[0] - cx, a[1] + k * u[1] - cy) <= r:
+            return True
+    return False
+
+
 def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world: geometry.Map):
-    """The point (2,) a person at p walking to g aims at to go round the chair (map row ``chair``),
-    or None: the tangent corner of the footprint grown by radius + R, on the shorter of the two
-    sides whose corner leaves the disc clear of ``world`` (module docstring)."""
+    """The point (2,) a person at p walking to g aims at to go round the chair (map row
+    ``chair``), or None: the tangent corner of the footprint grown by radius + R, on
+    the shorter of the two sides whose corner leaves the disc clear of ``world`` and is reached from
+    the footprint's own corner without crossing an obstacle (module docstring)."""
     c, s, q = chair[4], chair[5], radius + R_BORDER
     hx, hy = chair[2] + q, chair[3] + q
 
@@ -170,16 +190,23 @@ def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world
     u, d = b - a, corners - a
     angle = np.arctan2(u[0] * d[:, 1] - u[1] * d[:, 0], d @ u)
     best, out = math.inf, None
-    for k in (int(np.argmax(angle)), int(np.argmin(angle))):
+    for k, turn in ((int(np.argmax(angle)), -1), (int(np.argmin(angle)), 1)):
         x, y = corners[k]
         w = np.array([chair[0] + c * x - s * y, chair[1] + s * x + c * y])
         near = np.concatenate([nearest_on_rects(w[None], world.rects)[0],
                                nearest_on_circles(w[None], world.circles)[0]])
-        if len(near) and np.hypot(*(near - w).T).min() < radius:
+        own = np.array([chair[0] + c * np.sign(x) * chair[2] - s * np.sign(y) * chair[3],
+                        chair[1] + s * np.sign(x) * chair[2] + c * np.sign(y) * chair[3]])
+        if (len(near) and np.hypot(*(near - w).T).min() < radius) or blocked(own, w, world):
             continue
         length = math.hypot(*d[k]) + math.hypot(*(b - corners[k]))
         if length < best:
-            best, out = length, w
+            best, out, aim = length, w, corners[k]
+            if math.hypot(*d[k]) < WAYPOINT_RADIUS:        # reached: on to the next corner, or g
+                nxt, v = corners[(k + turn) % 4], b - corners[k]
+                side = v[0] * (nxt[1] - corners[k][1]) - v[1] * (nxt[0] - corners[k][0])
+                aim = nxt if side * -turn > 0.0 else b
+            out = np.array([chair[0] + c * aim[0] - s * aim[1], chair[1] + s * aim[0] + c * aim[1]])
     return out
 
 
@@ -286,8 +313,9 @@ class Crowd:
         advances each person's waypoint when reached), by the compiled kernel."""
         t = self.time if t is None else t
         out = np.empty((self.n, 2))
-        _forces(self.pos, self.vel, self.radius, self.v0, self.delay, float(t), self._pts, self._off, self._cycle,
-                self.goal, self.map.rects, self.map.circles, self._chair_row(chair_pose), chair_pose is not None, out)
+        _forces(self.pos, self.vel, self.radius, self.v0, self.delay, float(t), self._pts, self._off,
+                self._cycle, self.goal, self.map.rects, self.map.circles, self._chair_row(chair_pose),
+                chair_pose is not None, out)
         return out
 
     def reference_forces(self, chair_pose=None, t: float | None = None) -> np.ndarray:
@@ -417,31 +445,54 @@ def _rect_border(px, py, row, f):
     _border(px, py, row[0] + c * lx - s * ly, row[1] + s * lx + c * ly, f)
 
 
-@numba.njit(cache=True)
-def _detour(p, goal, rad, chair, rects, circles, e):
-    """:func:`detour`, compiled: e (2,) set to the unit vector from p to the tangent corner, if any."""
-    c, s, q = chair[4], chair[5], rad + R_BORDER
-    hx, hy = chair[2] + q, chair[3] + q
-    ax, ay = c * (p[0] - chair[0]) + s * (p[1] - chair[1]), -s * (p[0] - chair[0]) + c * (p[1] - chair[1])
-    bx, by = c * (goal[0] - chair[0]) + s * (goal[1] - chair[1]), -s * (goal[0] - chair[0]) + c * (goal[1] - chair[1])
-    if abs(ax) <= hx and abs(ay) <= hy:
-        return
+@numba.njit(cache=True, inline="always")
+def _crosses(ax, ay, bx, by, hx, hy):
+    """:func:`crosses`, compiled."""
     t0, t1 = 0.0, 1.0
     for k in range(2):
         a0, u, h = (ax, bx - ax, hx) if k == 0 else (ay, by - ay, hy)
         if u == 0.0:
             if abs(a0) > h:
-                return
+                return False
             continue
         lo, hi = (-h - a0) / u, (h - a0) / u
         if lo > hi:
             lo, hi = hi, lo
         t0, t1 = max(t0, lo), min(t1, hi)
         if t0 > t1:
-            return
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _blocked(ax, ay, bx, by, rects, circles):
+    """:func:`blocked`, compiled."""
+    for r in range(rects.shape[0]):
+        x0, y0, c, s = rects[r, 0], rects[r, 1], rects[r, 4], rects[r, 5]
+        if _crosses(c * (ax - x0) + s * (ay - y0), -s * (ax - x0) + c * (ay - y0),
+                    c * (bx - x0) + s * (by - y0), -s * (bx - x0) + c * (by - y0), rects[r, 2], rects[r, 3]):
+            return True
+    for r in range(circles.shape[0]):
+        ux, uy = bx - ax, by - ay
+        k = min(max(((circles[r, 0] - ax) * ux + (circles[r, 1] - ay) * uy) / max(ux * ux + uy * uy, 1e-300), 0.0), 1.0)
+        if math.hypot(ax + k * ux - circles[r, 0], ay + k * uy - circles[r, 1]) <= circles[r, 2]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _detour(p, goal, rad, chair, rects, circles, e):
+    """:func:`detour`, compiled: e (2,) set to the unit vector from p to its aim, if any."""
+    c, s, q = chair[4], chair[5], rad + R_BORDER
+    hx, hy = chair[2] + q, chair[3] + q
+    ax, ay = c * (p[0] - chair[0]) + s * (p[1] - chair[1]), -s * (p[0] - chair[0]) + c * (p[1] - chair[1])
+    bx, by = c * (goal[0] - chair[0]) + s * (goal[1] - chair[1]), -s * (goal[0] - chair[0]) + c * (goal[1] - chair[1])
+    if (abs(ax) <= hx and abs(ay) <= hy) or not _crosses(ax, ay, bx, by, hx, hy):
+        return
     ux, uy = bx - ax, by - ay
     corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
     kmax, kmin, amax, amin = 0, 0, -math.inf, math.inf
+    best, wx, wy = math.inf, 0.0, 0.0
     for k in range(4):
         dx, dy = corners[k, 0] - ax, corners[k, 1] - ay
         ang = math.atan2(ux * dy - uy * dx, dx * ux + dy * uy)
@@ -449,8 +500,8 @@ def _detour(p, goal, rad, chair, rects, circles, e):
             kmax, amax = k, ang
         if ang < amin:
             kmin, amin = k, ang
-    best, wx, wy = math.inf, 0.0, 0.0
-    for k in (kmax, kmin):
+    for side in range(2):
+        k, turn = (kmax, -1) if side == 0 else (kmin, 1)
         px = chair[0] + c * corners[k, 0] - s * corners[k, 1]
         py = chair[1] + s * corners[k, 0] + c * corners[k, 1]
         clear = math.inf
@@ -465,11 +516,18 @@ def _detour(p, goal, rad, chair, rects, circles, e):
             dx, dy = px - circles[r, 0], py - circles[r, 1]
             nc = math.hypot(dx, dy)
             clear = min(clear, max(nc - circles[r, 2], 0.0))
-        if clear < rad:
+        sx, sy = math.copysign(chair[2], corners[k, 0]), math.copysign(chair[3], corners[k, 1])
+        if clear < rad or _blocked(chair[0] + c * sx - s * sy, chair[1] + s * sx + c * sy, px, py, rects, circles):
             continue
-        length = math.hypot(corners[k, 0] - ax, corners[k, 1] - ay) + math.hypot(bx - corners[k, 0], by - corners[k, 1])
+        near = math.hypot(corners[k, 0] - ax, corners[k, 1] - ay)
+        length = near + math.hypot(bx - corners[k, 0], by - corners[k, 1])
         if length < best:
-            best, wx, wy = length, px, py
+            best, lx, ly = length, corners[k, 0], corners[k, 1]
+            if near < WAYPOINT_RADIUS:
+                nx, ny = corners[(k + turn) % 4, 0], corners[(k + turn) % 4, 1]
+                cross = (bx - corners[k, 0]) * (ny - corners[k, 1]) - (by - corners[k, 1]) * (nx - corners[k, 0])
+                lx, ly = (nx, ny) if cross * -turn > 0.0 else (bx, by)
+            wx, wy = chair[0] + c * lx - s * ly, chair[1] + s * lx + c * ly
     if best < math.inf:
         n = math.hypot(wx - p[0], wy - p[1])
         e[0], e[1] = (wx - p[0]) / n, (wy - p[1]) / n
