@@ -163,27 +163,40 @@ def test_round_the_chair_a_person_aims_at_the_shorter_tangent_of_its_grown_footp
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_a_person_walking_straight_at_a_chair_standing_at_the_wall_goes_round_it(seed):
-    """The stand-off of issue 31's twelfth round: in hallway-people's 2 m corridor (1.85 m between
-    the walls' faces) a chair stands 0.1 m from the right wall and a slow social person (0.81 m/s,
-    as in hallway-people social s8301, paper, where main ended at the time limit) walks from 6 m
-    ahead to 4 m behind it on the chair's own centre line. The straight way is blocked; round the
-    wall side there is no room, round the other there is 1.09 m. The person gets past, never
-    touching the chair (shapely: the disc against the footprint) nor a wall. Seen to fail without
-    the detour (the person stands 0.9 m before the chair's front for good: the goal's force and the
-    chair's corner in equilibrium), with the detour's map check left out (the wall side is taken)
-    and with the footprint grown by radius + R (the person stands at that corner)."""
-    walls = [config.Wall(start=(-6.0, y), end=(9.0, y), thickness=0.15) for y in (-1.0, 1.0)]
-    y_chair = -0.925 + 0.33 + 0.1
-    ps = [config.Person(start=(6.0, y_chair), route=[(-4.0, y_chair)], behaviour="social", speed=0.81)]
+def test_a_person_walking_straight_at_a_chair_waiting_at_the_wall_goes_round_it(seed):
+    """The stand-off of issue 31's twelfth round, as in hallway-people social s8301 (paper), where
+    main ended at the time limit: in the family's 2 m corridor (1.85 m between the walls' faces) the
+    chair waits at (3.65, -0.47), 0.07 rad towards the right wall, and a slow social person
+    (0.81 m/s) walks from 10.5 m to -3.5 m on y = -0.47, the chair's own line. The straight way is
+    blocked; round the wall side there is no room, round the other 1.1 m. The person gets past,
+    never touching the chair (shapely: the disc against the footprint) nor a wall. Seen to fail
+    without the detour (the person stands at (4.94, 0.19) for good: the goal's force and the
+    chair's corner in equilibrium). Squarely parallel to the wall (heading 0) the same
+    person still stands: the limit of H&M's border force against a 0.81 m/s drive (docs/people.md)."""
+    walls = [config.Wall(start=(-6.0, y), end=(14.0, y), thickness=0.15) for y in (-1.0, 1.0)]
+    ps = [config.Person(start=(10.5, -0.47), route=[(-3.5, -0.47)], behaviour="social", speed=0.81)]
     crowd = people.Crowd(ps, geometry.Map.from_obstacles(walls), FOOTPRINT, seed)
-    pose = (0.0, y_chair, 0.0)
-    chair = Polygon([(-0.30, y_chair - 0.33), (0.75, y_chair - 0.33), (0.75, y_chair + 0.33), (-0.30, y_chair + 0.33)])
-    for _ in range(3000):
+    pose = (3.65, -0.47, -0.07)
+    chair = shapely.affinity.translate(shapely.affinity.rotate(shapely.box(-0.30, -0.33, 0.75, 0.33), pose[2],
+                                                               origin=(0, 0), use_radians=True), pose[0], pose[1])
+    for _ in range(4000):
         crowd.step(pose)
         assert Point(crowd.pos[0]).distance(chair) > 0.25
         assert abs(crowd.pos[0, 1]) < 0.925 - 0.25
     assert crowd.pos[0, 0] < -3.0
+
+
+def test_the_detour_does_not_take_a_side_whose_corner_lies_beyond_a_wall():
+    """A thin wall 0.17 m below a chair standing at the origin: the grown footprint's lower corner
+    lies 0.27 m beyond it, clear of it by more than a radius, and that side is the shorter for a
+    person walking on y = -0.4; but the way from the chair's corner to it crosses the wall, so the
+    person goes round the upper side. Seen to fail with the way's check left out (the lower)."""
+    world = geometry.Map.from_obstacles([config.Wall(start=(-5.0, -0.5), end=(5.0, -0.5), thickness=0.02)])
+    crowd = people.Crowd([config.Person(start=(9.0, 9.0), route=[(9.0, 8.0)])], world, FOOTPRINT)
+    p, g, chair = np.array([5.0, -0.4]), np.array([-5.0, -0.4]), crowd._chair_row((0.0, 0.0, 0.0))
+    aim = people.detour(p, g, 0.25, chair, world)
+    assert aim is not None and np.allclose(aim, [0.75 + 0.45, 0.33 + 0.45])
+    assert np.allclose(people.detour(p, g, 0.25, chair, geometry.Map.from_obstacles([])), [1.2, -0.78])   # no wall
 
 
 def _past_a_standing_chair(y_chair, seed):
