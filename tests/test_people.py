@@ -94,7 +94,7 @@ def test_the_compiled_forces_are_the_numpy_definition():
     for trial in range(100):
         ps = [config.Person(start=tuple(rng.uniform([0, -1], [10, 1])), behaviour="social", repeat="loop",
                             route=[tuple(rng.uniform([0, -1], [10, 1])) for _ in range(2)],
-                            radius=float(rng.uniform(0.2, 0.3))) for _ in range(4)]
+                            radius=float(rng.uniform(0.2, 0.3)), detour=bool(rng.random() < 0.5)) for _ in range(4)]
         crowd = people.Crowd(ps, world, FOOTPRINT, trial)
         crowd.pos += rng.normal(0.0, 0.3, crowd.pos.shape)
         crowd.vel = rng.normal(0.0, 1.0, crowd.vel.shape)
@@ -174,7 +174,7 @@ def test_a_person_walking_straight_at_a_chair_waiting_at_the_wall_goes_round_it(
     chair's corner in equilibrium). Squarely parallel to the wall (heading 0) the same
     person still stands: the limit of H&M's border force against a 0.81 m/s drive (docs/people.md)."""
     walls = [config.Wall(start=(-6.0, y), end=(14.0, y), thickness=0.15) for y in (-1.0, 1.0)]
-    ps = [config.Person(start=(10.5, -0.47), route=[(-3.5, -0.47)], behaviour="social", speed=0.81)]
+    ps = [config.Person(start=(10.5, -0.47), route=[(-3.5, -0.47)], behaviour="social", speed=0.81, detour=True)]
     crowd = people.Crowd(ps, geometry.Map.from_obstacles(walls), FOOTPRINT, seed)
     pose = (3.65, -0.47, -0.07)
     chair = shapely.affinity.translate(shapely.affinity.rotate(shapely.box(-0.30, -0.33, 0.75, 0.33), pose[2],

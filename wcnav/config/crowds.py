@@ -54,9 +54,10 @@ def _bounds(at, s0, s1, half):
     return float(pts[:, 0].min()), float(pts[:, 0].max()), float(pts[:, 1].min()), float(pts[:, 1].max())
 
 
-def _person(start, route, behaviour, delay=0.0, repeat="once"):
-    return {"start": start, "route": route, "behaviour": behaviour, "delay": round(float(delay), 2),
-            "repeat": repeat, "radius": RADIUS}
+def _person(start, route, behaviour, delay=0.0, repeat="once", detour=None):
+    out = {"start": start, "route": route, "behaviour": behaviour, "delay": round(float(delay), 2),
+           "repeat": repeat, "radius": RADIUS}
+    return out if detour is None else {**out, "detour": bool(detour)}
 
 
 def _hallway_people(g: dict, start, target, rng, half_width):
@@ -72,11 +73,12 @@ def _hallway_people(g: dict, start, target, rng, half_width):
         side = 1.0 if rng.random() < 0.5 else -1.0
         if k % 2 == 0:          # towards the chair, from beyond the target to behind the start
             lateral = side * float(rng.uniform(0.35, lat_max))
-            people.append(_person(at(length + 0.5, lateral), [at(-BEHIND, lateral)], behaviour, rng.uniform(0.0, 12.0)))
+            people.append(_person(at(length + 0.5, lateral), [at(-BEHIND, lateral)], behaviour, rng.uniform(0.0, 12.0),
+                                  detour=g.get("detour")))
         else:                   # overtaking: from behind the chair to beyond the target
             lateral = side * float(rng.uniform(0.58, lat_max))
             people.append(_person(at(-BEHIND, lateral), [at(length + BEHIND, lateral)], behaviour,
-                                  rng.uniform(0.0, 6.0)))
+                                  rng.uniform(0.0, 6.0), detour=g.get("detour")))
     return obs, _bounds(at, back, ahead, half), [], people
 
 
@@ -97,7 +99,7 @@ def _crossing(g: dict, start, target, rng, half_width):
         s = s_door + float(rng.uniform(1.0, min(2.5, length - s_door - 0.5)))
         side = 1.0 if k % 2 == 0 else -1.0
         people.append(_person(at(s, side * far), [at(s, -side * far)], behaviour, rng.uniform(0.0, 6.0),
-                              repeat="back-and-forth"))
+                              repeat="back-and-forth", detour=g.get("detour")))
     return obs, _bounds(at, -1.0, length + 1.0, half), [], people
 
 
@@ -116,7 +118,7 @@ def _crowd(g: dict, start, target, rng, half_width):
             continue              # not standing on the chair at its start, nor on the target
         if any(math.dist(pts[0], p["start"]) < 2 * RADIUS + 0.2 for p in people):
             continue
-        people.append(_person(pts[0], pts[1:], behaviour, 0.0, repeat="loop"))
+        people.append(_person(pts[0], pts[1:], behaviour, 0.0, repeat="loop", detour=g.get("detour")))
     return obs, _bounds(at, s0, s1, half), [], people
 
 

@@ -116,6 +116,8 @@ class Generator(Strict):
         None, description="pedestrians (hallway-people, crossing, crowd; unset: the family's default)")
     behaviour: Literal["scripted", "social"] | None = Field(
         None, description="the generated pedestrians' behaviour (unset: scripted)")
+    detour: bool | None = Field(
+        None, description="the generated social pedestrians go round the chair (people's detour; unset: off)")
 
 
 ROUTE_CELL = 0.1       # m, the cell of the agent's route grid (agent/route.py's default)

@@ -92,6 +92,8 @@ class Person(Strict):
     behaviour: Literal["scripted", "social"] = Field(
         "scripted", description="scripted: walks the route, ignores the chair; social: Helbing & Molnar's social force")
     delay: NonNeg = Field(0.0, description="s standing at the start before walking")
+    detour: bool | None = Field(None, description="social: aim round the chair by the tangent corner of its grown "
+                                "footprint (docs/people.md, issue 31's twelfth round; measured, unset: off)")
     surface: Surface = Field("rough", description=SURFACE_DOC + "; clothing: rough")
 
 

@@ -30,7 +30,8 @@ its start through its route; ``repeat`` closes it into a cycle (``loop``: back t
   of :data:`FLUCTUATION` m/s^2 per axis, drawn every step, that breaks exact symmetry (two people
   meeting exactly head on would otherwise stop face to face for ever).
 
-  The chair is not on a person's route, so H&M's desired direction (the shortest way to the
+  With ``detour`` set (off by default: measured, docs/people.md), the chair not being on a
+  person's route, H&M's desired direction (the shortest way to the
   next waypoint, their Sec. II) is taken round it (:func:`detour`): when the straight line to the
   waypoint crosses the chair's footprint grown by the person's radius and R, e_a points at the
   tangent corner of that grown rectangle (the shortest path round a convex obstacle runs through
@@ -237,6 +238,7 @@ class Crowd:
         self.v0 = preferred_speeds(self.people, seed)
         self.seed = int(seed)
         self.social = np.array([p.behaviour == "social" for p in self.people])
+        self.detours = np.array([bool(p.detour) for p in self.people])
         self.delay = np.array([p.delay for p in self.people], float)
         self.paths = [polyline(p) for p in self.people]
         self._cum = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]) for pts, _ in self.paths]
@@ -313,7 +315,7 @@ class Crowd:
         advances each person's waypoint when reached), by the compiled kernel."""
         t = self.time if t is None else t
         out = np.empty((self.n, 2))
-        _forces(self.pos, self.vel, self.radius, self.v0, self.delay, float(t), self._pts, self._off,
+        _forces(self.pos, self.vel, self.radius, self.v0, self.detours, self.delay, float(t), self._pts, self._off,
                 self._cycle, self.goal, self.map.rects, self.map.circles, self._chair_row(chair_pose),
                 chair_pose is not None, out)
         return out
@@ -340,7 +342,7 @@ class Crowd:
             if dist >= WAYPOINT_RADIUS and t >= self.delay[i]:
                 e[i] = d / dist
                 desired[i] = self.v0[i]
-                chair = None if chair_pose is None else self._chair_row(chair_pose)
+                chair = None if chair_pose is None or not self.detours[i] else self._chair_row(chair_pose)
                 aim = None if chair is None else detour(p[i], g, self.radius[i], chair, self.map)
                 if aim is not None:
                     e[i] = (aim - p[i]) / math.hypot(*(aim - p[i]))
@@ -534,7 +536,7 @@ def _detour(p, goal, rad, chair, rects, circles, e):
 
 
 @numba.njit(cache=True)
-def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circles, chair, has_chair, out):
+def _forces(pos, vel, radius, v0, detours, delay, t, pts, off, cycle, goal, rects, circles, chair, has_chair, out):
     """:meth:`Crowd.reference_forces`, compiled (the same terms in the same order per pair)."""
     n = pos.shape[0]
     e = np.zeros((n, 2))
@@ -558,7 +560,7 @@ def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circle
         if dist >= WAYPOINT_RADIUS and t >= delay[i]:
             e[i, 0], e[i, 1] = dx / dist, dy / dist
             desired[i] = v0[i]
-            if has_chair:
+            if has_chair and detours[i]:
                 _detour(pos[i], pts[a + g], radius[i], chair, rects, circles, e[i])
     f = np.zeros(2)
     for i in range(n):
