@@ -140,8 +140,9 @@ def config_hash(scenario: Scenario) -> str:
     ``agent.kind`` and ``agent.params`` at their defaults ("paper", empty) are left out, so that a
     scenario hashes as it did before agents could be chosen; so are the ``[metrics]`` table at its
     defaults, the navigation ``[pass]`` criteria while unset, an empty ``floor.regions``, and
-    ``people`` (with the generator's ``people``, ``behaviour`` and ``max_collisions_people``)
-    while empty or unset, ``agent.lane`` at its defaults, ``agent.localization.free_space``,
+    ``people`` (with the generator's ``people``, ``behaviour``, ``detour`` and
+    ``max_collisions_people``, and each person's ``detour``) while empty or unset, ``agent.lane``
+    at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*``, ``safety.echo_depth`` /
     ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks``, ``dvz.goal_behind``, ``dvz.pivot_limit``
@@ -192,9 +193,12 @@ def config_hash(scenario: Scenario) -> str:
     for k in (*AGREEMENT, *ECHO_DEPTH, *ESCAPE, *WALL):   # agreement, echo depth, escape, wall band: later too
         if safety[k] == Safety.model_fields[k].default:
             del safety[k]
-    for k in ("people", "behaviour"):
+    for k in ("people", "behaviour", "detour"):
         if data.get("generator") and data["generator"].get(k) is None:
             data["generator"].pop(k, None)
+    for person in data.get("people", []):              # the people's detour came later too
+        if person.get("detour") is None:
+            person.pop("detour", None)
     for k in (*NAVIGATION_CRITERIA, "max_collisions_people"):
         if data["pass"].get(k) is None:
             data["pass"].pop(k, None)
