@@ -94,7 +94,7 @@ def test_the_compiled_forces_are_the_numpy_definition():
     for trial in range(100):
         ps = [config.Person(start=tuple(rng.uniform([0, -1], [10, 1])), behaviour="social", repeat="loop",
                             route=[tuple(rng.uniform([0, -1], [10, 1])) for _ in range(2)],
-                            radius=float(rng.uniform(0.2, 0.3))) for _ in range(4)]
+                            radius=float(rng.uniform(0.2, 0.3)), detour=bool(rng.random() < 0.5)) for _ in range(4)]
         crowd = people.Crowd(ps, world, FOOTPRINT, trial)
         crowd.pos += rng.normal(0.0, 0.3, crowd.pos.shape)
         crowd.vel = rng.normal(0.0, 1.0, crowd.vel.shape)
@@ -123,6 +123,80 @@ def test_two_social_people_walking_towards_each_other_in_a_corridor_pass_without
         closest = min(closest, float(np.hypot(*(crowd.pos[0] - crowd.pos[1]))))
     assert closest > 0.5
     assert crowd.pos[0, 0] > 9.0 and crowd.pos[1, 0] < 1.0
+
+
+def test_round_the_chair_a_person_aims_at_the_shorter_tangent_of_its_grown_footprint():
+    """H&M's desired direction is the shortest way to the waypoint; round a convex obstacle it
+    runs through a tangent corner. The oracle: shapely's convex hull of the person, the waypoint
+    and the footprint grown (mitred) by radius + R; the person's two neighbours on that hull are
+    the tangents, and the aim is the one with the shorter way p -> corner -> g; within 0.3 m (the
+    waypoint radius) of that corner, the hull's next vertex (the next corner, or g). With the line
+    clear of the grown footprint, or the person inside it, no detour. Seen to fail with the longer
+    side taken, with the footprint grown by the radius alone, and with the next corner taken on
+    the wrong side."""
+    rng = np.random.default_rng(7)
+    world = geometry.Map.from_obstacles([])
+    crowd = people.Crowd([config.Person(start=(9.0, 9.0), route=[(9.0, 8.0)])], world, FOOTPRINT)
+    detoured = 0
+    for _ in range(400):
+        pose = (*rng.uniform(-1.0, 1.0, 2), rng.uniform(-math.pi, math.pi))
+        p, g, radius = rng.uniform(-4.0, 4.0, 2), rng.uniform(-4.0, 4.0, 2), rng.uniform(0.2, 0.3)
+        q = radius + R
+        grown = shapely.affinity.translate(shapely.affinity.rotate(shapely.box(*np.array(FOOTPRINT)[[0, 2, 1, 3]])
+                                                                   .buffer(q, join_style="mitre"),
+                                                                   pose[2], origin=(0, 0), use_radians=True),
+                                           pose[0], pose[1])
+        got = people.detour(p, g, radius, crowd._chair_row(pose), world)
+        if grown.covers(Point(p)) or not shapely.LineString([p, g]).intersects(grown):
+            assert got is None
+            continue
+        hull = shapely.MultiPoint([tuple(p), tuple(g), *grown.exterior.coords[:-1]]).convex_hull
+        hull = list(hull.exterior.coords)[:-1]
+        k = min(range(len(hull)), key=lambda j: math.dist(hull[j], p))
+        j = min((k - 1, k + 1), key=lambda j: math.dist(p, hull[j % len(hull)]) + math.dist(hull[j % len(hull)], g))
+        want = np.array(hull[j % len(hull)])
+        if math.dist(p, want) < 0.3:                     # reached: the hull's next vertex on that side
+            want = np.array(hull[(j + (j - k)) % len(hull)])
+        assert got is not None and np.allclose(got, want, atol=1e-9)
+        detoured += 1
+    assert detoured > 50
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_person_walking_straight_at_a_chair_waiting_at_the_wall_goes_round_it(seed):
+    """The stand-off of issue 31's twelfth round, as in hallway-people social s8301 (paper), where
+    main ended at the time limit: in the family's 2 m corridor (1.85 m between the walls' faces) the
+    chair waits at (3.65, -0.47), 0.07 rad towards the right wall, and a slow social person
+    (0.81 m/s) walks from 10.5 m to -3.5 m on y = -0.47, the chair's own line. The straight way is
+    blocked; round the wall side there is no room, round the other 1.1 m. The person gets past,
+    never touching the chair (shapely: the disc against the footprint) nor a wall. Seen to fail
+    without the detour (the person stands at (4.94, 0.19) for good: the goal's force and the
+    chair's corner in equilibrium). Squarely parallel to the wall (heading 0) the same
+    person still stands: the limit of H&M's border force against a 0.81 m/s drive (docs/people.md)."""
+    walls = [config.Wall(start=(-6.0, y), end=(14.0, y), thickness=0.15) for y in (-1.0, 1.0)]
+    ps = [config.Person(start=(10.5, -0.47), route=[(-3.5, -0.47)], behaviour="social", speed=0.81, detour=True)]
+    crowd = people.Crowd(ps, geometry.Map.from_obstacles(walls), FOOTPRINT, seed)
+    pose = (3.65, -0.47, -0.07)
+    chair = shapely.affinity.translate(shapely.affinity.rotate(shapely.box(-0.30, -0.33, 0.75, 0.33), pose[2],
+                                                               origin=(0, 0), use_radians=True), pose[0], pose[1])
+    for _ in range(4000):
+        crowd.step(pose)
+        assert Point(crowd.pos[0]).distance(chair) > 0.25
+        assert abs(crowd.pos[0, 1]) < 0.925 - 0.25
+    assert crowd.pos[0, 0] < -3.0
+
+
+def test_the_detour_does_not_take_a_side_whose_corner_lies_beyond_a_wall():
+    """A thin wall 0.17 m below a chair standing at the origin: the grown footprint's lower corner
+    lies 0.27 m beyond it, clear of it by more than a radius, and that side is the shorter for a
+    person walking on y = -0.4; but the way from the chair's corner to it crosses the wall, so the
+    person goes round the upper side. Seen to fail with the way's check left out (the lower)."""
+    world = geometry.Map.from_obstacles([config.Wall(start=(-5.0, -0.5), end=(5.0, -0.5), thickness=0.02)])
+    crowd = people.Crowd([config.Person(start=(9.0, 9.0), route=[(9.0, 8.0)])], world, FOOTPRINT)
+    p, g, chair = np.array([5.0, -0.4]), np.array([-5.0, -0.4]), crowd._chair_row((0.0, 0.0, 0.0))
+    aim = people.detour(p, g, 0.25, chair, world)
+    assert aim is not None and np.allclose(aim, [0.75 + 0.45, 0.33 + 0.45])
+    assert np.allclose(people.detour(p, g, 0.25, chair, geometry.Map.from_obstacles([])), [1.2, -0.78])   # no wall
 
 
 def _past_a_standing_chair(y_chair, seed):

@@ -30,6 +30,19 @@ its start through its route; ``repeat`` closes it into a cycle (``loop``: back t
   of :data:`FLUCTUATION` m/s^2 per axis, drawn every step, that breaks exact symmetry (two people
   meeting exactly head on would otherwise stop face to face for ever).
 
+  With ``detour`` set (off by default: measured, docs/people.md), the chair not being on a
+  person's route, H&M's desired direction (the shortest way to the
+  next waypoint, their Sec. II) is taken round it (:func:`detour`): when the straight line to the
+  waypoint crosses the chair's footprint grown by the person's radius and R, e_a points at the
+  tangent corner of that grown rectangle (the shortest path round a convex obstacle runs through
+  its tangent corners; within :data:`WAYPOINT_RADIUS` of it, at the next corner or the waypoint),
+  on the shorter side whose corner leaves the disc clear of the map and is reached from the
+  chair's own corner without crossing an obstacle; with neither side clear, the waypoint as
+  before (they wait). Without it a
+  person whose waypoint lies behind a chair standing at a wall could stand before it for good, in
+  the equilibrium of the goal's force and the chair's corner (issue 31, twelfth round;
+  docs/people.md).
+
   The borders' force (eq. 5) is H&M's as published, from the person's centre: U0 and R are theirs
   for point pedestrians, and taken from the disc's edge they held every person 0.25 m further
   off every border than H&M's — in a 2 m corridor no social person could pass a chair standing
@@ -129,6 +142,75 @@ def people_force(r_ab: np.ndarray, y_b: np.ndarray) -> np.ndarray:
     return mag[..., None] * (r_ab / n1s[..., None] + d2 / n2s[..., None])
 
 
+def crosses(a: np.ndarray, b: np.ndarray, hx: float, hy: float) -> bool:
+    """Does the segment a -> b (2,) meet the rectangle |x| <= hx, |y| <= hy (Liang-Barsky)?"""
+    t0, t1 = 0.0, 1.0
+    for k, h in ((0, hx), (1, hy)):
+        u = b[k] - a[k]
+        if u == 0.0:
+            if abs(a[k]) > h:
+                return False
+            continue
+        lo, hi = sorted(((-h - a[k]) / u, (h - a[k]) / u))
+        t0, t1 = max(t0, lo), min(t1, hi)
+        if t0 > t1:
+            return False
+    return True
+
+
+def blocked(a: np.ndarray, b: np.ndarray, world: geometry.Map) -> bool:
+    """Does the segment a -> b cross an obstacle of ``world`` (its rectangles and circles)?"""
+    for row in world.rects:
+        c, s = row[4], row[5]
+        ends = [np.array([c * (v[0] - row[0]) + s * (v[1] - row[1]), -s * (v[0] - row[0]) + c * (v[1] - row[1])])
+                for v in (a, b)]
+        if crosses(ends[0], ends[1], row[2], row[3]):
+            return True
+    for cx, cy, r in world.circles:
+        u = b - a
+        k = min(max(((cx - a[0]) * u[0] + (cy - a[1]) * u[1]) / max(u @ u, 1e-300), 0.0), 1.0)
+        if math.hypot(a[0] + k * u[0] - cx, a[1] + k * u[1] - cy) <= r:
+            return True
+    return False
+
+
+def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world: geometry.Map):
+    """The point (2,) a person at p walking to g aims at to go round the chair (map row
+    ``chair``), or None: the tangent corner of the footprint grown by radius + R, on
+    the shorter of the two sides whose corner leaves the disc clear of ``world`` and is reached from
+    the footprint's own corner without crossing an obstacle (module docstring)."""
+    c, s, q = chair[4], chair[5], radius + R_BORDER
+    hx, hy = chair[2] + q, chair[3] + q
+
+    def local(v):
+        return np.array([c * (v[0] - chair[0]) + s * (v[1] - chair[1]), -s * (v[0] - chair[0]) + c * (v[1] - chair[1])])
+    a, b = local(p), local(g)
+    if (abs(a[0]) <= hx and abs(a[1]) <= hy) or not crosses(a, b, hx, hy):
+        return None
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    u, d = b - a, corners - a
+    angle = np.arctan2(u[0] * d[:, 1] - u[1] * d[:, 0], d @ u)
+    best, out = math.inf, None
+    for k, turn in ((int(np.argmax(angle)), -1), (int(np.argmin(angle)), 1)):
+        x, y = corners[k]
+        w = np.array([chair[0] + c * x - s * y, chair[1] + s * x + c * y])
+        near = np.concatenate([nearest_on_rects(w[None], world.rects)[0],
+                               nearest_on_circles(w[None], world.circles)[0]])
+        own = np.array([chair[0] + c * np.sign(x) * chair[2] - s * np.sign(y) * chair[3],
+                        chair[1] + s * np.sign(x) * chair[2] + c * np.sign(y) * chair[3]])
+        if (len(near) and np.hypot(*(near - w).T).min() < radius) or blocked(own, w, world):
+            continue
+        length = math.hypot(*d[k]) + math.hypot(*(b - corners[k]))
+        if length < best:
+            best, out, aim = length, w, corners[k]
+            if math.hypot(*d[k]) < WAYPOINT_RADIUS:        # reached: on to the next corner, or g
+                nxt, v = corners[(k + turn) % 4], b - corners[k]
+                side = v[0] * (nxt[1] - corners[k][1]) - v[1] * (nxt[0] - corners[k][0])
+                aim = nxt if side * -turn > 0.0 else b
+            out = np.array([chair[0] + c * aim[0] - s * aim[1], chair[1] + s * aim[0] + c * aim[1]])
+    return out
+
+
 def view_weight(e: np.ndarray, f: np.ndarray) -> np.ndarray:
     """w(e, f) of eq. (6): 1 if e . f >= |f| cos phi (the source of the force -f... is in view), else c.
     Called with f = -f_ab: the direction from a towards b."""
@@ -156,6 +238,7 @@ class Crowd:
         self.v0 = preferred_speeds(self.people, seed)
         self.seed = int(seed)
         self.social = np.array([p.behaviour == "social" for p in self.people])
+        self.detours = np.array([bool(p.detour) for p in self.people])
         self.delay = np.array([p.delay for p in self.people], float)
         self.paths = [polyline(p) for p in self.people]
         self._cum = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]) for pts, _ in self.paths]
@@ -232,8 +315,9 @@ class Crowd:
         advances each person's waypoint when reached), by the compiled kernel."""
         t = self.time if t is None else t
         out = np.empty((self.n, 2))
-        _forces(self.pos, self.vel, self.radius, self.v0, self.delay, float(t), self._pts, self._off, self._cycle,
-                self.goal, self.map.rects, self.map.circles, self._chair_row(chair_pose), chair_pose is not None, out)
+        _forces(self.pos, self.vel, self.radius, self.v0, self.detours, self.delay, float(t), self._pts, self._off,
+                self._cycle, self.goal, self.map.rects, self.map.circles, self._chair_row(chair_pose),
+                chair_pose is not None, out)
         return out
 
     def reference_forces(self, chair_pose=None, t: float | None = None) -> np.ndarray:
@@ -258,6 +342,10 @@ class Crowd:
             if dist >= WAYPOINT_RADIUS and t >= self.delay[i]:
                 e[i] = d / dist
                 desired[i] = self.v0[i]
+                chair = None if chair_pose is None or not self.detours[i] else self._chair_row(chair_pose)
+                aim = None if chair is None else detour(p[i], g, self.radius[i], chair, self.map)
+                if aim is not None:
+                    e[i] = (aim - p[i]) / math.hypot(*(aim - p[i]))
         f = (desired[:, None] * e - v) / TAU                                   # eq. 2
         if self.n > 1:
             r_ab = gap(p[:, None, :] - p[None, :, :], self.radius[:, None] + self.radius[None, :])   # (a, b, 2)
@@ -359,8 +447,96 @@ def _rect_border(px, py, row, f):
     _border(px, py, row[0] + c * lx - s * ly, row[1] + s * lx + c * ly, f)
 
 
+@numba.njit(cache=True, inline="always")
+def _crosses(ax, ay, bx, by, hx, hy):
+    """:func:`crosses`, compiled."""
+    t0, t1 = 0.0, 1.0
+    for k in range(2):
+        a0, u, h = (ax, bx - ax, hx) if k == 0 else (ay, by - ay, hy)
+        if u == 0.0:
+            if abs(a0) > h:
+                return False
+            continue
+        lo, hi = (-h - a0) / u, (h - a0) / u
+        if lo > hi:
+            lo, hi = hi, lo
+        t0, t1 = max(t0, lo), min(t1, hi)
+        if t0 > t1:
+            return False
+    return True
+
+
 @numba.njit(cache=True)
-def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circles, chair, has_chair, out):
+def _blocked(ax, ay, bx, by, rects, circles):
+    """:func:`blocked`, compiled."""
+    for r in range(rects.shape[0]):
+        x0, y0, c, s = rects[r, 0], rects[r, 1], rects[r, 4], rects[r, 5]
+        if _crosses(c * (ax - x0) + s * (ay - y0), -s * (ax - x0) + c * (ay - y0),
+                    c * (bx - x0) + s * (by - y0), -s * (bx - x0) + c * (by - y0), rects[r, 2], rects[r, 3]):
+            return True
+    for r in range(circles.shape[0]):
+        ux, uy = bx - ax, by - ay
+        k = min(max(((circles[r, 0] - ax) * ux + (circles[r, 1] - ay) * uy) / max(ux * ux + uy * uy, 1e-300), 0.0), 1.0)
+        if math.hypot(ax + k * ux - circles[r, 0], ay + k * uy - circles[r, 1]) <= circles[r, 2]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _detour(p, goal, rad, chair, rects, circles, e):
+    """:func:`detour`, compiled: e (2,) set to the unit vector from p to its aim, if any."""
+    c, s, q = chair[4], chair[5], rad + R_BORDER
+    hx, hy = chair[2] + q, chair[3] + q
+    ax, ay = c * (p[0] - chair[0]) + s * (p[1] - chair[1]), -s * (p[0] - chair[0]) + c * (p[1] - chair[1])
+    bx, by = c * (goal[0] - chair[0]) + s * (goal[1] - chair[1]), -s * (goal[0] - chair[0]) + c * (goal[1] - chair[1])
+    if (abs(ax) <= hx and abs(ay) <= hy) or not _crosses(ax, ay, bx, by, hx, hy):
+        return
+    ux, uy = bx - ax, by - ay
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    kmax, kmin, amax, amin = 0, 0, -math.inf, math.inf
+    best, wx, wy = math.inf, 0.0, 0.0
+    for k in range(4):
+        dx, dy = corners[k, 0] - ax, corners[k, 1] - ay
+        ang = math.atan2(ux * dy - uy * dx, dx * ux + dy * uy)
+        if ang > amax:
+            kmax, amax = k, ang
+        if ang < amin:
+            kmin, amin = k, ang
+    for side in range(2):
+        k, turn = (kmax, -1) if side == 0 else (kmin, 1)
+        px = chair[0] + c * corners[k, 0] - s * corners[k, 1]
+        py = chair[1] + s * corners[k, 0] + c * corners[k, 1]
+        clear = math.inf
+        for r in range(rects.shape[0]):
+            row = rects[r]
+            dx, dy = px - row[0], py - row[1]
+            lx = min(max(row[4] * dx + row[5] * dy, -row[2]), row[2])
+            ly = min(max(-row[5] * dx + row[4] * dy, -row[3]), row[3])
+            qx, qy = row[0] + row[4] * lx - row[5] * ly, row[1] + row[5] * lx + row[4] * ly
+            clear = min(clear, math.hypot(px - qx, py - qy))
+        for r in range(circles.shape[0]):
+            dx, dy = px - circles[r, 0], py - circles[r, 1]
+            nc = math.hypot(dx, dy)
+            clear = min(clear, max(nc - circles[r, 2], 0.0))
+        sx, sy = math.copysign(chair[2], corners[k, 0]), math.copysign(chair[3], corners[k, 1])
+        if clear < rad or _blocked(chair[0] + c * sx - s * sy, chair[1] + s * sx + c * sy, px, py, rects, circles):
+            continue
+        near = math.hypot(corners[k, 0] - ax, corners[k, 1] - ay)
+        length = near + math.hypot(bx - corners[k, 0], by - corners[k, 1])
+        if length < best:
+            best, lx, ly = length, corners[k, 0], corners[k, 1]
+            if near < WAYPOINT_RADIUS:
+                nx, ny = corners[(k + turn) % 4, 0], corners[(k + turn) % 4, 1]
+                cross = (bx - corners[k, 0]) * (ny - corners[k, 1]) - (by - corners[k, 1]) * (nx - corners[k, 0])
+                lx, ly = (nx, ny) if cross * -turn > 0.0 else (bx, by)
+            wx, wy = chair[0] + c * lx - s * ly, chair[1] + s * lx + c * ly
+    if best < math.inf:
+        n = math.hypot(wx - p[0], wy - p[1])
+        e[0], e[1] = (wx - p[0]) / n, (wy - p[1]) / n
+
+
+@numba.njit(cache=True)
+def _forces(pos, vel, radius, v0, detours, delay, t, pts, off, cycle, goal, rects, circles, chair, has_chair, out):
     """:meth:`Crowd.reference_forces`, compiled (the same terms in the same order per pair)."""
     n = pos.shape[0]
     e = np.zeros((n, 2))
@@ -384,6 +560,8 @@ def _forces(pos, vel, radius, v0, delay, t, pts, off, cycle, goal, rects, circle
         if dist >= WAYPOINT_RADIUS and t >= delay[i]:
             e[i, 0], e[i, 1] = dx / dist, dy / dist
             desired[i] = v0[i]
+            if has_chair and detours[i]:
+                _detour(pos[i], pts[a + g], radius[i], chair, rects, circles, e[i])
     f = np.zeros(2)
     for i in range(n):
         f[0] = (desired[i] * e[i, 0] - vel[i, 0]) / TAU
