@@ -739,6 +739,20 @@ def _echo_frames(j, px, py, c, s, sx, sy, cb, sb, ch, sh, half, rects, circles, 
 
 
 @numba.njit(cache=True, inline="always")
+def _edge_rays(x0, y0, dxe, dye, rects, circles, max_range, te, she, nxe, nye):
+    """Both edge rays' first hits (:func:`_edge_first_hit`; row 0 the +alpha edge, row 1 the -alpha)."""
+    for e in range(2):
+        _edge_first_hit(x0, y0, dxe[e], dye[e], rects, circles, max_range, te[e], she[e], nxe[e], nye[e])
+
+
+@numba.njit(cache=True, inline="always")
+def _may_echo(t, shape, best, edge_beam):
+    """Can an edge ray's first hit at t (shape -1: none) be the echo, nearer than ``best`` and within
+    r_max(alpha) (rule 2's range)?"""
+    return not (shape < 0 or t >= best or t > edge_beam)
+
+
+@numba.njit(cache=True, inline="always")
 def _critical_padded(critical, n_shapes):
     """Each shape's critical angle; -inf (no edge echo) for a shape without one."""
     crit = np.full(n_shapes, -np.inf)
@@ -787,13 +801,12 @@ def cone_echo_culled_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circles
                         x = math.atan2(-vx * sa[i] + vy * ca[i], vx * ca[i] + vy * sa[i]) / half
                         if d <= max_range * edge_range ** (x * x):
                             best[i] = d
-        for e in range(2):
-            _edge_first_hit(x0, y0, dxe[e], dye[e], r_j, c_j, max_range, te[e], she[e], nxe[e], nye[e])
+        _edge_rays(x0, y0, dxe, dye, r_j, c_j, max_range, te, she, nxe, nye)
         for i in range(n):
             b = best[i]
             for e in range(2):
                 t, shape = te[e, i], she[e, i]
-                if shape < 0 or t >= b or t > edge_beam:
+                if not _may_echo(t, shape, b, edge_beam):
                     continue
                 cos_inc = -(dxe[e, i] * nxe[e, i] + dye[e, i] * nye[e, i])
                 inc = math.acos(min(1.0, max(0.0, cos_inc))) if t > 0.0 else 0.0
@@ -937,23 +950,22 @@ def cone_echo_bounded_cs(px, py, pth, c, s, sx, sy, bearing, half, rects, circle
         for k in range(crit_e.shape[0]):
             if 0.0 <= crit_e[k] < 0.5 * math.pi:
                 cos_crit[k] = math.cos(crit_e[k])
-        for e in range(2):
-            _edge_first_hit(x0, y0, dxe[e], dye[e], r_e, c_e, max_range, te[e], she[e], nxe[e], nye[e])
-        for i in range(n):
-            b = best[i]
-            for e in range(2):
+        _edge_rays(x0, y0, dxe, dye, r_e, c_e, max_range, te, she, nxe, nye)
+        for e in range(2):                                      # the +alpha edge, then the -alpha edge
+            for i in range(n):
                 t, shape = te[e, i], she[e, i]
-                if shape < 0 or t >= b or t > edge_beam:
-                    continue
-                if t > 0.0:
+                if _may_echo(t, shape, best[i], edge_beam):
                     y = min(1.0, max(0.0, -(dxe[e, i] * nxe[e, i] + dye[e, i] * nye[e, i])))
-                    if y >= cos_crit[shape] + BOUND_MARGIN:             # acos decreasing: inc <= crit
-                        b = t
-                    elif not y <= cos_crit[shape] - BOUND_MARGIN and math.acos(y) <= crit_e[shape]:
-                        b = t
-                elif 0.0 <= crit_e[shape]:
-                    b = t
-            out[i, j] = max_range if b == np.inf else min(max(b, blind), max_range)
+                    if not t > 0.0:
+                        echoes = 0.0 <= crit_e[shape]                   # incidence 0
+                    elif y >= cos_crit[shape] + BOUND_MARGIN:         # acos decreasing: inc <= crit
+                        echoes = True
+                    else:
+                        echoes = not y <= cos_crit[shape] - BOUND_MARGIN and math.acos(y) <= crit_e[shape]
+                    if echoes:
+                        best[i] = t
+        for i in range(n):
+            out[i, j] = max_range if best[i] == np.inf else min(max(best[i], blind), max_range)
 
 
 @numba.njit(cache=True, parallel=True)
