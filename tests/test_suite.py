@@ -305,41 +305,6 @@ def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_pa
                for r in big)
 
 
-COMPILE_UNDER_LIMIT = textwrap.dedent("""
-    import numba, numpy as np
-    from wcnav.execution.executors import memory_limit
-
-    @numba.njit(cache=False)
-    def kernel(n):
-        a = np.empty(n)
-        a[:] = 1.0
-        return a.sum()
-
-    with memory_limit(8):
-        print("compiled", kernel(10), flush=True)       # its first call compiles it, under the limit
-        try:
-            kernel(4 * 2**20)                            # 32 MiB: the run's own allocation
-            print("not limited")
-        except MemoryError:
-            print("over")
-    print("after", kernel(4 * 2**20))
-""")
-
-
-def test_a_kernel_compiled_under_the_memory_limit_compiles_and_the_run_stays_limited():
-    """A numba kernel that a run compiles itself (one its cache and the warm server lack, as in
-    CI's emulated-CPU phase with a fresh numba cache) compiles outside the run's memory limit,
-    and the run's own allocations are limited before and after it. Caught (main's memory_limit):
-    the compile under an 8 MiB limit raised MemoryError (the compiler's imports and IR copies; the
-    memory test's big run, cold, raised it in numba's inline pass ``copy.deepcopy``, its root a
-    ``SystemError: error return without exception set``), so a run's verdict depended on the cache."""
-    proc = subprocess.Popen([sys.executable, "-c", COMPILE_UNDER_LIMIT], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    out, err = communicate(proc, "the compile")
-    assert proc.returncode == 0, err[-2000:]
-    assert out.split() == ["compiled", "10.0", "over", "after", str(float(4 * 2**20))], out
-
-
 # ----------------------------------------------------------------------------- Dask over TLS
 
 def _certificates(folder):

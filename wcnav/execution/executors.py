@@ -36,56 +36,26 @@ def grace(budget: float) -> float:
     return max(10.0, 0.1 * budget)
 
 
-def _address_space() -> int:
-    """Bytes of address space this process has now (0 where ``/proc`` is not there)."""
-    try:
-        with open("/proc/self/statm") as f:
-            return int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-    except OSError:
-        return 0
-
-
 @contextlib.contextmanager
 def memory_limit(mb: float | None):
     """At most ``mb`` MiB more address space for this process while the run lasts
-    (``RLIMIT_AS``: an allocation past it raises ``MemoryError`` instead of waking the OOM killer).
-    A numba kernel compiled meanwhile (one the warm server and the cache did not have) compiles
-    without the limit, and what it keeps is not counted: under it, the compiler's own allocations
-    failed (a MemoryError in its IR's ``deepcopy``, or a ``SystemError`` from C code that could not
-    allocate), so a run's verdict depended on the state of the kernel cache."""
+    (``RLIMIT_AS``: an allocation past it raises ``MemoryError`` instead of waking the OOM killer)."""
     if not mb:
         yield
         return
     import resource
-
-    from numba.core import event
     old = resource.getrlimit(resource.RLIMIT_AS)
-    cap = old[1] if old[1] != resource.RLIM_INFINITY else None
-    soft = _address_space() + int(mb * 2**20)
-
-    def limit():
-        resource.setrlimit(resource.RLIMIT_AS, (soft if cap is None else min(soft, cap), old[1]))
-
-    class Compiling(event.Listener):
-        depth, start = 0, 0
-
-        def on_start(self, ev):
-            self.depth += 1
-            if self.depth == 1:
-                self.start = _address_space()
-                resource.setrlimit(resource.RLIMIT_AS, old)
-
-        def on_end(self, ev):
-            nonlocal soft
-            self.depth -= 1
-            if self.depth == 0:
-                soft += max(0, _address_space() - self.start)
-                limit()
-
-    limit()
+    try:                                             # the address space the process has now
+        with open("/proc/self/statm") as f:
+            now = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        now = 0
+    soft = now + int(mb * 2**20)
+    if old[1] != resource.RLIM_INFINITY:
+        soft = min(soft, old[1])
+    resource.setrlimit(resource.RLIMIT_AS, (soft, old[1]))
     try:
-        with event.install_listener("numba:compile", Compiling()):
-            yield
+        yield
     finally:
         resource.setrlimit(resource.RLIMIT_AS, old)
 
