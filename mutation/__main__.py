@@ -6,6 +6,8 @@ failing selection kills the mutant. Numba's on-disk cache does not notice a chan
 another file that a kernel inlines or calls, so each run gets the cache entries of the mutated
 module and of the modules whose kernels depend on it deleted first (``mutation/runtest.py``).
 Sessions are Cosmic Ray work databases under ``.mutation/`` and resume where they stopped.
+``--fork`` runs each mutant in a forked child of a process that imported the third-party stack once
+(``mutation/forkserver.py``) instead of a fresh pytest process: the same verdicts, a fraction of the time.
 """
 from __future__ import annotations
 
@@ -19,26 +21,27 @@ import sys
 import time
 import tomllib
 from pathlib import Path
+from unittest import mock
 
 from mutation.callmap import selection_for
+from mutation.forkserver import ForkServer
 from mutation.modules import MODULES, audited
 from mutation.runtest import NO_TEST
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / ".mutation"
-TREE = WORK / "tree"
 
 
-def _copy_tree() -> None:
+def _copy_tree(tree: Path) -> None:
     """A private copy of the tracked (and new, unignored) files: the mutants never touch the checkout."""
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, check=True,
                            capture_output=True, text=True).stdout.split()
-    if TREE.exists():
-        shutil.rmtree(TREE)
+    if tree.exists():
+        shutil.rmtree(tree)
     for name in files:
         src = ROOT / name
         if src.is_file():
-            dst = TREE / name
+            dst = tree / name
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
 
@@ -77,6 +80,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="judge each mutant by the tests that call its function only (mutation/callmap.py; "
                          "modules without Numba kernels)")
     ap.add_argument("--count", action="store_true", help="only count the audited mutants of each module")
+    ap.add_argument("--fork", action="store_true",
+                    help="each mutant in a forked child of one process holding the imports (mutation/forkserver.py)")
+    ap.add_argument("--work", default=str(WORK),
+                    help="the sessions' directory and its private tree (default .mutation)")
     args = ap.parse_args(argv)
     unknown = [k for k in args.modules + args.full if k not in MODULES]
     if unknown:
@@ -84,20 +91,22 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.count:
         return _count(args.modules)
-    WORK.mkdir(exist_ok=True)
+    work = Path(args.work).resolve()
+    tree = work / "tree"
+    work.mkdir(exist_ok=True)
     if args.fresh:
-        for db in WORK.glob("*.sqlite"):
+        for db in work.glob("*.sqlite"):
             db.unlink()
     if not args.report:
-        _copy_tree()
-    os.chdir(TREE if TREE.exists() else ROOT)
+        _copy_tree(tree)
+    os.chdir(tree if tree.exists() else ROOT)
     start = time.monotonic()
     rng = random.Random(args.seed)
     judged = _equivalents()
     summary = {}
     for key in args.modules:
         spec = MODULES[key]
-        db_path = WORK / (f"{key}-{args.tag}.sqlite" if args.tag else f"{key}.sqlite")
+        db_path = work / (f"{key}-{args.tag}.sqlite" if args.tag else f"{key}.sqlite")
         new = not db_path.exists()
         with use_db(str(db_path), WorkDB.Mode.create) as db:
             if new:
@@ -118,9 +127,14 @@ def main(argv: list[str] | None = None) -> int:
             if args.callmap and not mapped:
                 print(f"[{key}] Numba kernels: no call map, every mutant runs the whole selection", flush=True)
             map_path = db_path.with_suffix(".callmap.json")
+            server = ForkServer(tree, key, spec) if args.fork else None
             if not args.report and (args.rerun_survivors or any(True for _ in db.pending_work_items)):
                 t0 = time.monotonic()
-                if subprocess.call(command.split() + (["--map", str(map_path)] if mapped else [])) != 0:
+                if server is not None:
+                    failed = server.baseline(map_path if mapped else None) != 0
+                else:
+                    failed = subprocess.call(command.split() + (["--map", str(map_path)] if mapped else [])) != 0
+                if failed:
                     print(f"[{key}] the unmutated tree fails its selection: module skipped", flush=True)
                     summary[key] = _summarize(key, db, judged)
                     continue
@@ -135,23 +149,40 @@ def main(argv: list[str] | None = None) -> int:
                     break
                 m = item.mutations[0]
                 t0 = time.monotonic()
-                run, note = command, ""
+                run, note, tests = command, "", spec["tests"]
                 if mapped:
                     chosen = selection_for(json.loads(map_path.read_text()), str(m.module_path), m.start_pos[0])
                     if chosen is not None:
-                        select = WORK / f"select-{key}.txt"
+                        select = work / f"select-{key}.txt"
                         select.write_text("".join(t + "\n" for t in chosen))
-                        run, note = f"{command} --select {select}", f", {len(chosen)} tests"
-                result = mutate_and_test(item.mutations, run, spec["timeout"])
+                        run, note, tests = f"{command} --select {select}", f", {len(chosen)} tests", chosen
+                if server is not None:
+                    result = _forked(server, item.mutations, tests, spec["timeout"])
+                else:
+                    result = mutate_and_test(item.mutations, run, spec["timeout"])
                 db.set_result(item.job_id, result)
                 outcome = (result.test_outcome or result.worker_outcome).value
                 print(f"[{key}] {m.module_path}:{m.start_pos[0]} {m.operator_name}#{m.occurrence}: "
                       f"{outcome} ({time.monotonic() - t0:.0f} s{note})", flush=True)
             summary[key] = _summarize(key, db, judged)
-    out = WORK / (f"summary-{args.tag}.json" if args.tag else "summary.json")
+    out = work / (f"summary-{args.tag}.json" if args.tag else "summary.json")
     out.write_text(json.dumps(summary, indent=1))
     _print(summary)
     return 0
+
+
+def _forked(server: ForkServer, mutations, tests: list[str], timeout: float):
+    """Cosmic Ray's own mutate-and-test (the mutant on disk, its diff, its errors), its test command a
+    forked child of the server instead of a process."""
+    import cosmic_ray.mutating
+    from cosmic_ray.work_item import TestOutcome
+
+    def run_tests(command, timeout):
+        killed, output = server.run(tests, timeout)
+        return (TestOutcome.KILLED if killed else TestOutcome.SURVIVED), output
+
+    with mock.patch.object(cosmic_ray.mutating, "run_tests", run_tests):
+        return cosmic_ray.mutating.mutate_and_test(mutations, "fork", timeout)
 
 
 def _mappable(spec: dict) -> bool:

@@ -39,6 +39,18 @@ def keep_niceness() -> None:
             pass
 
 
+def clear_numba_cache(cache: Path, spec: dict) -> None:
+    """Delete the cached kernels of the module's files and of the modules whose kernels depend on them."""
+    for stem in spec["numba"] + [Path(p).stem for p in spec["paths"]]:
+        for f in cache.rglob(f"{stem}.*"):
+            f.unlink()
+
+
+def pytest_args(tests: list[str], plugin: list[str]) -> list[str]:
+    """pytest's arguments for a selection: stop at the first failure, never the golden test."""
+    return ["-x", "-q", "-p", "no:cacheprovider", *plugin, "--ignore=tests/test_golden.py", *tests]
+
+
 def main(argv: list[str] | None = None) -> int:
     keep_niceness()
     ap = argparse.ArgumentParser(prog="python -m mutation.runtest")
@@ -49,9 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = MODULES[args.key]
     cache = ROOT / ".mutation" / "numba"          # ROOT is the private tree here
     cache.mkdir(parents=True, exist_ok=True)
-    for stem in spec["numba"] + [Path(p).stem for p in spec["paths"]]:
-        for f in cache.rglob(f"{stem}.*"):
-            f.unlink()
+    clear_numba_cache(cache, spec)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
     tests = spec["tests"]
     if args.select is not None:
@@ -64,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.map:
         plugin = ["-p", "mutation.callmap"]
         env.update({OUT: str(Path(args.map).resolve()), FILES: os.pathsep.join(spec["paths"])})
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *plugin,
-           "--ignore=tests/test_golden.py", *tests]
+    cmd = [sys.executable, "-m", "pytest", *pytest_args(tests, plugin)]
     return subprocess.call(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 

@@ -128,3 +128,53 @@ def test_a_test_run_in_its_own_session_keeps_the_audits_niceness():
                          capture_output=True, text=True, check=True, start_new_session=True,
                          preexec_fn=lambda: os.nice(7)).stdout.split()
     assert out == ["7"]
+
+
+FORK = r'''
+import json, os, sys, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from mutation.forkserver import ForkServer
+tree = Path(sys.argv[2])
+spec = dict(paths=["mod.py"], tests=["test_mod.py"], numba=[], timeout=60)
+server = ForkServer(tree, "mod", spec)
+out = {"baseline": server.baseline()}
+out["server_imported_mod"] = "mod" in sys.modules
+out["server_preloaded_pytest"] = "_pytest.python" in sys.modules
+src = tree / "mod.py"
+text, stat = src.read_text(), src.stat()
+src.write_text(text.replace("x * LIMIT", "x / LIMIT"))      # the same size, put back to the same time stamp
+os.utime(src, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+out["mutant"] = server.run(spec["tests"], 60)[0]
+src.write_text(text)
+os.utime(src, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+out["restored"] = server.run(spec["tests"], 60)[0]
+out["no_test"] = server.run([], 60)
+t0 = time.monotonic()
+out["timeout"] = server.run(["test_slow.py"], 2)
+out["timeout_s"] = time.monotonic() - t0
+print(json.dumps(out))
+'''
+
+
+def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_killed(tmp_path):
+    """``--fork``'s runner (mutation/forkserver.py) in a fresh interpreter on a small tree: the baseline
+    passes and the server imports pytest but never the audited module; a mutant of the same size and
+    time stamp as the file the baseline compiled (so its cached bytecode looks current) is killed, the
+    file put back survives; an empty selection survives unrun; a selection still running at the
+    timeout is killed with its process group, as Cosmic Ray counts it. Seen failing with the mutated
+    file's bytecode left in place (the mutant survived: the child ran the baseline's module) and with
+    a timed-out child given exit status 0 (the timed-out mutant survived)."""
+    (tmp_path / "mod.py").write_text(MOD)
+    (tmp_path / "test_mod.py").write_text(TESTS)
+    (tmp_path / "test_slow.py").write_text("import time\n\n\ndef test_slow():\n    time.sleep(60)\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}   # the baseline writes .pyc
+    done = subprocess.run([sys.executable, "-c", FORK, str(ROOT), str(tmp_path)], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["baseline"] == 0
+    assert not out["server_imported_mod"] and out["server_preloaded_pytest"]
+    assert out["mutant"] is True and out["restored"] is False
+    assert out["no_test"] == [False, NO_TEST]
+    assert out["timeout"] == [True, "timeout"] and out["timeout_s"] < 30
