@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import random
+import resource
 import shutil
 import subprocess
 import sys
@@ -148,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                 if args.report or (time.monotonic() - start) / 60 > args.budget_min:
                     break
                 m = item.mutations[0]
-                t0 = time.monotonic()
+                t0, cpu0 = time.monotonic(), _children_cpu()
                 run, note, tests = command, "", spec["tests"]
                 if mapped:
                     chosen = selection_for(json.loads(map_path.read_text()), str(m.module_path), m.start_pos[0])
@@ -163,12 +164,19 @@ def main(argv: list[str] | None = None) -> int:
                 db.set_result(item.job_id, result)
                 outcome = (result.test_outcome or result.worker_outcome).value
                 print(f"[{key}] {m.module_path}:{m.start_pos[0]} {m.operator_name}#{m.occurrence}: "
-                      f"{outcome} ({time.monotonic() - t0:.0f} s{note})", flush=True)
+                      f"{outcome} ({time.monotonic() - t0:.0f} s, cpu {_children_cpu() - cpu0:.1f} s{note})",
+                      flush=True)
             summary[key] = _summarize(key, db, judged)
     out = work / (f"summary-{args.tag}.json" if args.tag else "summary.json")
     out.write_text(json.dumps(summary, indent=1))
     _print(summary)
     return 0
+
+
+def _children_cpu() -> float:
+    """CPU seconds of every finished child and its finished descendants: a mutant's cost apart from the load."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _forked(server: ForkServer, mutations, tests: list[str], timeout: float):

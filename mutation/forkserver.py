@@ -15,6 +15,7 @@ timeout.
 """
 from __future__ import annotations
 
+import ctypes
 import importlib
 import os
 import select
@@ -26,6 +27,7 @@ from pathlib import Path
 from mutation.callmap import FILES, OUT
 from mutation.runtest import NO_TEST, clear_numba_cache, pytest_args
 
+_PR_SET_PDEATHSIG = 1
 _LOCAL = ("wcnav", "tests", "mutation", "conftest", "bench", "__main__", "__mp_main__")
 
 
@@ -87,6 +89,7 @@ class ForkServer:
             status = 3
             try:
                 os.setpgid(0, 0)
+                ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)   # dies with the server
                 fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
                 os.dup2(fd, 1)
                 os.dup2(fd, 2)
