@@ -34,9 +34,19 @@ WORK = ROOT / ".mutation"
 
 
 def _copy_tree(tree: Path) -> None:
-    """A private copy of the tracked (and new, unignored) files: the mutants never touch the checkout."""
+    """A private copy of the tracked (and new, unignored) files: the mutants never touch the checkout.
+    The copy's Numba cache (``tree/.mutation``) is kept from the last copy only if every file of wcnav/
+    has the same size and time stamp as then (copy2 keeps the checkout's): a cold cache costs a minute
+    or more of compilation, and an edited file would leave kernels that inline it stale."""
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, check=True,
                            capture_output=True, text=True).stdout.split()
+    stamps = json.dumps({n: [(ROOT / n).stat().st_mtime_ns, (ROOT / n).stat().st_size] for n in files
+                         if n.startswith("wcnav/") and (ROOT / n).is_file()}, sort_keys=True)
+    cache, kept = tree / ".mutation", tree.parent / "tree-cache"
+    if kept.exists():
+        shutil.rmtree(kept)
+    if (cache / "stamps.json").exists() and (cache / "stamps.json").read_text() == stamps:
+        cache.rename(kept)
     if tree.exists():
         shutil.rmtree(tree)
     for name in files:
@@ -45,6 +55,10 @@ def _copy_tree(tree: Path) -> None:
             dst = tree / name
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
+    if kept.exists():
+        kept.rename(cache)
+    cache.mkdir(parents=True, exist_ok=True)
+    (cache / "stamps.json").write_text(stamps)
 
 
 def _equivalents() -> list[dict]:

@@ -178,3 +178,30 @@ def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_kille
     assert out["mutant"] is True and out["restored"] is False
     assert out["no_test"] == [False, NO_TEST]
     assert out["timeout"] == [True, "timeout"] and out["timeout_s"] < 30
+
+
+def test_the_private_trees_numba_cache_is_kept_only_while_no_wcnav_file_changed(tmp_path, monkeypatch):
+    """A new session's copy of the tree keeps the last copy's compiled kernels (a cold cache is a minute
+    or more of compilation a session) while every wcnav/ file has the size and time stamp it had then;
+    an edited file drops the whole cache (a kernel that inlines another file's is not recompiled by
+    Numba when only that file changes). Seen failing with the stamps' comparison left out (the
+    cache outlived an edit)."""
+    import mutation.__main__ as tool
+    root = tmp_path / "repo"
+    (root / "wcnav").mkdir(parents=True)
+    (root / "wcnav" / "k.py").write_text("X = 1\n")
+    (root / "README.md").write_text("r\n")
+    subprocess.run(["git", "init", "-q"], cwd=root, check=True)
+    monkeypatch.setattr(tool, "ROOT", root)
+    tree = tmp_path / "work" / "tree"
+    tool._copy_tree(tree)
+    (tree / ".mutation" / "numba").mkdir()
+    (tree / ".mutation" / "numba" / "k.nbi").write_text("compiled")
+    (root / "README.md").write_text("edited docs\n")                 # not a wcnav file: the cache stays
+    tool._copy_tree(tree)
+    assert (tree / ".mutation" / "numba" / "k.nbi").read_text() == "compiled"
+    assert (tree / "wcnav" / "k.py").read_text() == "X = 1\n" and (tree / "README.md").read_text() == "edited docs\n"
+    st = (root / "wcnav" / "k.py").stat()
+    os.utime(root / "wcnav" / "k.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    tool._copy_tree(tree)
+    assert not (tree / ".mutation" / "numba").exists()
