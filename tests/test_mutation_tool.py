@@ -153,6 +153,9 @@ out["no_test"] = server.run([], 60)
 t0 = time.monotonic()
 out["timeout"] = server.run(["test_slow.py"], 2)
 out["timeout_s"] = time.monotonic() - t0
+spec["tests"] = ["test_mod.py"]
+out["mapped"] = server.baseline(tree / "map.json")
+out["map"] = json.loads((tree / "map.json").read_text())
 print(json.dumps(out))
 '''
 
@@ -162,9 +165,11 @@ def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_kille
     passes and the server imports pytest but never the audited module; a mutant of the same size and
     time stamp as the file the baseline compiled (so its cached bytecode looks current) is killed, the
     file put back survives; an empty selection survives unrun; a selection still running at the
-    timeout is killed with its process group, as Cosmic Ray counts it. Seen failing with the mutated
+    timeout is killed with its process group, as Cosmic Ray counts it; with ``--callmap`` the baseline
+    child records which test called which function. Seen failing with the mutated
     file's bytecode left in place (the mutant survived: the child ran the baseline's module) and with
-    a timed-out child given exit status 0 (the timed-out mutant survived)."""
+    a timed-out child given exit status 0 (the timed-out mutant survived), and with the call map's
+    environment not passed to the baseline child (no map written)."""
     (tmp_path / "mod.py").write_text(MOD)
     (tmp_path / "test_mod.py").write_text(TESTS)
     (tmp_path / "test_slow.py").write_text("import time\n\n\ndef test_slow():\n    time.sleep(60)\n")
@@ -178,6 +183,9 @@ def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_kille
     assert out["mutant"] is True and out["restored"] is False
     assert out["no_test"] == [False, NO_TEST]
     assert out["timeout"] == [True, "timeout"] and out["timeout_s"] < 30
+    assert out["mapped"] == 0                                   # --callmap: the baseline child records the map
+    assert out["map"]["order"] == ["test_mod.py::test_box", "test_mod.py::test_called", "test_mod.py::test_nothing"]
+    assert ["mod.py", _line("def called"), "called"] in out["map"]["calls"]["test_mod.py::test_called"]
 
 
 def test_the_private_trees_numba_cache_is_kept_only_while_no_wcnav_file_changed(tmp_path, monkeypatch):
