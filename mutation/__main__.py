@@ -27,7 +27,7 @@ from unittest import mock
 from mutation.callmap import selection_for
 from mutation.forkserver import ForkServer
 from mutation.modules import MODULES, audited
-from mutation.runtest import NO_TEST
+from mutation.runtest import GROUP_NICE, NO_TEST, group_nice
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / ".mutation"
@@ -106,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.count:
         return _count(args.modules)
+    os.environ[GROUP_NICE] = str(group_nice())        # each old-style test run's new session keeps it
     work = Path(args.work).resolve()
     tree = work / "tree"
     work.mkdir(exist_ok=True)

@@ -22,6 +22,15 @@ from mutation.modules import MODULES
 
 ROOT = Path(__file__).resolve().parent.parent
 NO_TEST = "no test calls the mutated code"
+GROUP_NICE = "MUTATION_GROUP_NICE"
+
+
+def group_nice() -> int:
+    """This process's scheduler group's niceness (0 without autogroup scheduling)."""
+    try:
+        return int(Path("/proc/self/autogroup").read_text().split()[-1])
+    except (OSError, ValueError, IndexError):
+        return 0
 
 
 def keep_niceness() -> None:
@@ -29,8 +38,10 @@ def keep_niceness() -> None:
     session, and on Linux with autogroup scheduling a new session is a new group at nice 0 whose
     members' own nice values weigh only against each other: ``nice -n 19 python -m mutation`` then
     took a full share of the CPU beside other jobs (measured: 3.97 s of CPU in 6 s beside CI and a
-    suite, 0.28 s with the group's nice set). Only a session leader sets it (the group is its own)."""
-    n = os.nice(0)
+    suite, 0.28 s with the group's nice set). Only a session leader sets it (the group is its own).
+    The audit's own group niceness counts too (``echo 19 > /proc/self/autogroup`` without ``nice``:
+    ``python -m mutation`` passes it on in ``MUTATION_GROUP_NICE``)."""
+    n = max(os.nice(0), int(os.environ.get(GROUP_NICE, "0")))
     group = Path("/proc/self/autogroup")
     if n > 0 and group.exists() and os.getsid(0) == os.getpid():
         try:

@@ -213,3 +213,18 @@ def test_the_private_trees_numba_cache_is_kept_only_while_no_wcnav_file_changed(
     os.utime(root / "wcnav" / "k.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
     tool._copy_tree(tree)
     assert not (tree / ".mutation" / "numba").exists()
+
+
+def test_a_test_run_in_its_own_session_keeps_the_audits_group_niceness():
+    """The audit niced by its scheduler group only (``echo 19 > /proc/self/autogroup``, process nice 0)
+    passes the group's niceness on (``MUTATION_GROUP_NICE``) and each test run's new session takes it.
+    Bug caught (seen in round 11): ``keep_niceness`` reading only the process's ``nice`` — the runs of a
+    group-niced audit ran at nice 0 in their own groups, a full share of the CPU."""
+    import pytest
+    if not Path("/proc/self/autogroup").exists():
+        pytest.skip("no autogroup scheduling on this kernel")
+    code = ("import sys; sys.path.append(sys.argv[1]); from mutation.runtest import keep_niceness; "
+            "keep_niceness(); print(open('/proc/self/autogroup').read().split()[-1])")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True, text=True, check=True,
+                         start_new_session=True, env=dict(os.environ, MUTATION_GROUP_NICE="6")).stdout.split()
+    assert out == ["6"]
