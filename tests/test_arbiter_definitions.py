@@ -150,3 +150,24 @@ def test_a_command_without_a_yaw_rate_is_not_against_the_held_side():
     assert a.command(0.03, 0.0, 0.1, free=lambda s: False) == (0.03, 0.0)
     assert a.command(0.0, 0.0, 0.1, free=lambda s: True) == (0.0, 0.0)
     assert a.held == 1.0 and a.take_events() == []
+
+
+def test_release_lets_go_of_either_held_side_at_once():
+    """``release`` (safety.free_way's hook) lets go at once: nothing is held, the event names the side
+    and why, a command against the old side passes unchanged, and the next turn on the spot is the
+    wanted side again. Mutant caught (round 11's full audit, ``--fork``): the release's
+    ``self.held, self.reason = 0.0, None`` -> ``1.0, None`` (left still held after letting go of right,
+    or of left)."""
+    for held, wanted in ((+1.0, -0.3), (-1.0, +0.3)):
+        a = TurnArbiter(hold=1.0)
+        assert a.side("blocked", 0.0, wanted=held) == held
+        a.take_events()
+        a.release("straight is not free")
+        assert a.held == 0.0 and a.reason is None
+        assert a.take_events() == [f"turn: released {'left' if held > 0 else 'right'} "
+                                   "(blocked; straight is not free)"]
+        assert a.command(0.3, -held * 0.5, 0.1) == (0.3, -held * 0.5)     # against the old side: untouched
+        assert a.side("escape", 0.2, wanted=wanted) == math.copysign(1.0, wanted)
+    a = TurnArbiter()
+    a.release("nothing held")
+    assert a.held == 0.0 and a.take_events() == []
