@@ -22,6 +22,15 @@ from mutation.modules import MODULES
 
 ROOT = Path(__file__).resolve().parent.parent
 NO_TEST = "no test calls the mutated code"
+GROUP_NICE = "MUTATION_GROUP_NICE"
+
+
+def group_nice() -> int:
+    """This process's scheduler group's niceness (0 without autogroup scheduling)."""
+    try:
+        return int(Path("/proc/self/autogroup").read_text().split()[-1])
+    except (OSError, ValueError, IndexError):
+        return 0
 
 
 def keep_niceness() -> None:
@@ -29,14 +38,28 @@ def keep_niceness() -> None:
     session, and on Linux with autogroup scheduling a new session is a new group at nice 0 whose
     members' own nice values weigh only against each other: ``nice -n 19 python -m mutation`` then
     took a full share of the CPU beside other jobs (measured: 3.97 s of CPU in 6 s beside CI and a
-    suite, 0.28 s with the group's nice set). Only a session leader sets it (the group is its own)."""
-    n = os.nice(0)
+    suite, 0.28 s with the group's nice set). Only a session leader sets it (the group is its own).
+    The audit's own group niceness counts too (``echo 19 > /proc/self/autogroup`` without ``nice``:
+    ``python -m mutation`` passes it on in ``MUTATION_GROUP_NICE``)."""
+    n = max(os.nice(0), int(os.environ.get(GROUP_NICE, "0")))
     group = Path("/proc/self/autogroup")
     if n > 0 and group.exists() and os.getsid(0) == os.getpid():
         try:
             group.write_text(str(n))
         except OSError:
             pass
+
+
+def clear_numba_cache(cache: Path, spec: dict) -> None:
+    """Delete the cached kernels of the module's files and of the modules whose kernels depend on them."""
+    for stem in spec["numba"] + [Path(p).stem for p in spec["paths"]]:
+        for f in cache.rglob(f"{stem}.*"):
+            f.unlink()
+
+
+def pytest_args(tests: list[str], plugin: list[str]) -> list[str]:
+    """pytest's arguments for a selection: stop at the first failure, never the golden test."""
+    return ["-x", "-q", "-p", "no:cacheprovider", *plugin, "--ignore=tests/test_golden.py", *tests]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,9 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = MODULES[args.key]
     cache = ROOT / ".mutation" / "numba"          # ROOT is the private tree here
     cache.mkdir(parents=True, exist_ok=True)
-    for stem in spec["numba"] + [Path(p).stem for p in spec["paths"]]:
-        for f in cache.rglob(f"{stem}.*"):
-            f.unlink()
+    clear_numba_cache(cache, spec)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
     tests = spec["tests"]
     if args.select is not None:
@@ -64,8 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.map:
         plugin = ["-p", "mutation.callmap"]
         env.update({OUT: str(Path(args.map).resolve()), FILES: os.pathsep.join(spec["paths"])})
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *plugin,
-           "--ignore=tests/test_golden.py", *tests]
+    cmd = [sys.executable, "-m", "pytest", *pytest_args(tests, plugin)]
     return subprocess.call(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 

@@ -128,3 +128,103 @@ def test_a_test_run_in_its_own_session_keeps_the_audits_niceness():
                          capture_output=True, text=True, check=True, start_new_session=True,
                          preexec_fn=lambda: os.nice(7)).stdout.split()
     assert out == ["7"]
+
+
+FORK = r'''
+import json, os, sys, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from mutation.forkserver import ForkServer
+tree = Path(sys.argv[2])
+spec = dict(paths=["mod.py"], tests=["test_mod.py"], numba=[], timeout=60)
+server = ForkServer(tree, "mod", spec)
+out = {"baseline": server.baseline()}
+out["server_imported_mod"] = "mod" in sys.modules
+out["server_preloaded_pytest"] = "_pytest.python" in sys.modules
+src = tree / "mod.py"
+text, stat = src.read_text(), src.stat()
+src.write_text(text.replace("x * LIMIT", "x / LIMIT"))      # the same size, put back to the same time stamp
+os.utime(src, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+out["mutant"] = server.run(spec["tests"], 60)[0]
+src.write_text(text)
+os.utime(src, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+out["restored"] = server.run(spec["tests"], 60)[0]
+out["no_test"] = server.run([], 60)
+t0 = time.monotonic()
+out["timeout"] = server.run(["test_slow.py"], 2)
+out["timeout_s"] = time.monotonic() - t0
+spec["tests"] = ["test_mod.py"]
+out["mapped"] = server.baseline(tree / "map.json")
+out["map"] = json.loads((tree / "map.json").read_text())
+print(json.dumps(out))
+'''
+
+
+def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_killed(tmp_path):
+    """``--fork``'s runner (mutation/forkserver.py) in a fresh interpreter on a small tree: the baseline
+    passes and the server imports pytest but never the audited module; a mutant of the same size and
+    time stamp as the file the baseline compiled (so its cached bytecode looks current) is killed, the
+    file put back survives; an empty selection survives unrun; a selection still running at the
+    timeout is killed with its process group, as Cosmic Ray counts it; with ``--callmap`` the baseline
+    child records which test called which function. Seen failing with the mutated
+    file's bytecode left in place (the mutant survived: the child ran the baseline's module) and with
+    a timed-out child given exit status 0 (the timed-out mutant survived), and with the call map's
+    environment not passed to the baseline child (no map written)."""
+    (tmp_path / "mod.py").write_text(MOD)
+    (tmp_path / "test_mod.py").write_text(TESTS)
+    (tmp_path / "test_slow.py").write_text("import time\n\n\ndef test_slow():\n    time.sleep(60)\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}   # the baseline writes .pyc
+    done = subprocess.run([sys.executable, "-c", FORK, str(ROOT), str(tmp_path)], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["baseline"] == 0
+    assert not out["server_imported_mod"] and out["server_preloaded_pytest"]
+    assert out["mutant"] is True and out["restored"] is False
+    assert out["no_test"] == [False, NO_TEST]
+    assert out["timeout"] == [True, "timeout"] and out["timeout_s"] < 30
+    assert out["mapped"] == 0                                   # --callmap: the baseline child records the map
+    assert out["map"]["order"] == ["test_mod.py::test_box", "test_mod.py::test_called", "test_mod.py::test_nothing"]
+    assert ["mod.py", _line("def called"), "called"] in out["map"]["calls"]["test_mod.py::test_called"]
+
+
+def test_the_private_trees_numba_cache_is_kept_only_while_no_wcnav_file_changed(tmp_path, monkeypatch):
+    """A new session's copy of the tree keeps the last copy's compiled kernels (a cold cache is a minute
+    or more of compilation a session) while every wcnav/ file has the size and time stamp it had then;
+    an edited file drops the whole cache (a kernel that inlines another file's is not recompiled by
+    Numba when only that file changes). Seen failing with the stamps' comparison left out (the
+    cache outlived an edit)."""
+    import mutation.__main__ as tool
+    root = tmp_path / "repo"
+    (root / "wcnav").mkdir(parents=True)
+    (root / "wcnav" / "k.py").write_text("X = 1\n")
+    (root / "README.md").write_text("r\n")
+    subprocess.run(["git", "init", "-q"], cwd=root, check=True)
+    monkeypatch.setattr(tool, "ROOT", root)
+    tree = tmp_path / "work" / "tree"
+    tool._copy_tree(tree)
+    (tree / ".mutation" / "numba").mkdir()
+    (tree / ".mutation" / "numba" / "k.nbi").write_text("compiled")
+    (root / "README.md").write_text("edited docs\n")                 # not a wcnav file: the cache stays
+    tool._copy_tree(tree)
+    assert (tree / ".mutation" / "numba" / "k.nbi").read_text() == "compiled"
+    assert (tree / "wcnav" / "k.py").read_text() == "X = 1\n" and (tree / "README.md").read_text() == "edited docs\n"
+    st = (root / "wcnav" / "k.py").stat()
+    os.utime(root / "wcnav" / "k.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    tool._copy_tree(tree)
+    assert not (tree / ".mutation" / "numba").exists()
+
+
+def test_a_test_run_in_its_own_session_keeps_the_audits_group_niceness():
+    """The audit niced by its scheduler group only (``echo 19 > /proc/self/autogroup``, process nice 0)
+    passes the group's niceness on (``MUTATION_GROUP_NICE``) and each test run's new session takes it.
+    Bug caught (seen in round 11): ``keep_niceness`` reading only the process's ``nice`` — the runs of a
+    group-niced audit ran at nice 0 in their own groups, a full share of the CPU."""
+    import pytest
+    if not Path("/proc/self/autogroup").exists():
+        pytest.skip("no autogroup scheduling on this kernel")
+    code = ("import sys; sys.path.append(sys.argv[1]); from mutation.runtest import keep_niceness; "
+            "keep_niceness(); print(open('/proc/self/autogroup').read().split()[-1])")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True, text=True, check=True,
+                         start_new_session=True, env=dict(os.environ, MUTATION_GROUP_NICE="6")).stdout.split()
+    assert out == ["6"]
