@@ -60,6 +60,7 @@ import numpy as np
 
 from wcnav import geometry
 from wcnav.config.people import polyline
+from wcnav.geometry.kernels import segment_distance
 
 TAU = 0.5                   # s, relaxation time (H&M 1995)
 V0_PEOPLE = 2.1             # m^2/s^2, V0_ab
@@ -158,22 +159,6 @@ def crosses(a: np.ndarray, b: np.ndarray, hx: float, hy: float) -> bool:
     return True
 
 
-def blocked(a: np.ndarray, b: np.ndarray, world: geometry.Map) -> bool:
-    """Does the segment a -> b cross an obstacle of ``world`` (its rectangles and circles)?"""
-    for row in world.rects:
-        c, s = row[4], row[5]
-        ends = [np.array([c * (v[0] - row[0]) + s * (v[1] - row[1]), -s * (v[0] - row[0]) + c * (v[1] - row[1])])
-                for v in (a, b)]
-        if crosses(ends[0], ends[1], row[2], row[3]):
-            return True
-    for cx, cy, r in world.circles:
-        u = b - a
-        k = min(max(((cx - a[0]) * u[0] + (cy - a[1]) * u[1]) / max(u @ u, 1e-300), 0.0), 1.0)
-        if math.hypot(a[0] + k * u[0] - cx, a[1] + k * u[1] - cy) <= r:
-            return True
-    return False
-
-
 def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world: geometry.Map):
     """The point (2,) a person at p walking to g aims at to go round the chair (map row
     ``chair``), or None: the tangent corner of the footprint grown by radius + R, on
@@ -198,7 +183,8 @@ def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world
                                nearest_on_circles(w[None], world.circles)[0]])
         own = np.array([chair[0] + c * np.sign(x) * chair[2] - s * np.sign(y) * chair[3],
                         chair[1] + s * np.sign(x) * chair[2] + c * np.sign(y) * chair[3]])
-        if (len(near) and np.hypot(*(near - w).T).min() < radius) or blocked(own, w, world):
+        crossed = segment_distance(own[0], own[1], w[0], w[1], world.rect_polygons, world.circles) <= 0.0
+        if (len(near) and np.hypot(*(near - w).T).min() < radius) or crossed:
             continue
         length = math.hypot(*d[k]) + math.hypot(*(b - corners[k]))
         if length < best:
@@ -316,8 +302,8 @@ class Crowd:
         t = self.time if t is None else t
         out = np.empty((self.n, 2))
         _forces(self.pos, self.vel, self.radius, self.v0, self.detours, self.delay, float(t), self._pts, self._off,
-                self._cycle, self.goal, self.map.rects, self.map.circles, self._chair_row(chair_pose),
-                chair_pose is not None, out)
+                self._cycle, self.goal, self.map.rects, self.map.rect_polygons, self.map.circles,
+                self._chair_row(chair_pose), chair_pose is not None, out)
         return out
 
     def reference_forces(self, chair_pose=None, t: float | None = None) -> np.ndarray:
@@ -467,23 +453,7 @@ def _crosses(ax, ay, bx, by, hx, hy):
 
 
 @numba.njit(cache=True)
-def _blocked(ax, ay, bx, by, rects, circles):
-    """:func:`blocked`, compiled."""
-    for r in range(rects.shape[0]):
-        x0, y0, c, s = rects[r, 0], rects[r, 1], rects[r, 4], rects[r, 5]
-        if _crosses(c * (ax - x0) + s * (ay - y0), -s * (ax - x0) + c * (ay - y0),
-                    c * (bx - x0) + s * (by - y0), -s * (bx - x0) + c * (by - y0), rects[r, 2], rects[r, 3]):
-            return True
-    for r in range(circles.shape[0]):
-        ux, uy = bx - ax, by - ay
-        k = min(max(((circles[r, 0] - ax) * ux + (circles[r, 1] - ay) * uy) / max(ux * ux + uy * uy, 1e-300), 0.0), 1.0)
-        if math.hypot(ax + k * ux - circles[r, 0], ay + k * uy - circles[r, 1]) <= circles[r, 2]:
-            return True
-    return False
-
-
-@numba.njit(cache=True)
-def _detour(p, goal, rad, chair, rects, circles, e):
+def _detour(p, goal, rad, chair, rects, rect_polys, circles, e):
     """:func:`detour`, compiled: e (2,) set to the unit vector from p to its aim, if any."""
     c, s, q = chair[4], chair[5], rad + R_BORDER
     hx, hy = chair[2] + q, chair[3] + q
@@ -519,7 +489,8 @@ def _detour(p, goal, rad, chair, rects, circles, e):
             nc = math.hypot(dx, dy)
             clear = min(clear, max(nc - circles[r, 2], 0.0))
         sx, sy = math.copysign(chair[2], corners[k, 0]), math.copysign(chair[3], corners[k, 1])
-        if clear < rad or _blocked(chair[0] + c * sx - s * sy, chair[1] + s * sx + c * sy, px, py, rects, circles):
+        if clear < rad or segment_distance(chair[0] + c * sx - s * sy, chair[1] + s * sx + c * sy, px, py,
+                                            rect_polys, circles) <= 0.0:
             continue
         near = math.hypot(corners[k, 0] - ax, corners[k, 1] - ay)
         length = near + math.hypot(bx - corners[k, 0], by - corners[k, 1])
@@ -536,7 +507,8 @@ def _detour(p, goal, rad, chair, rects, circles, e):
 
 
 @numba.njit(cache=True)
-def _forces(pos, vel, radius, v0, detours, delay, t, pts, off, cycle, goal, rects, circles, chair, has_chair, out):
+def _forces(pos, vel, radius, v0, detours, delay, t, pts, off, cycle, goal, rects, rect_polys, circles, chair,
+            has_chair, out):
     """:meth:`Crowd.reference_forces`, compiled (the same terms in the same order per pair)."""
     n = pos.shape[0]
     e = np.zeros((n, 2))
@@ -561,7 +533,7 @@ def _forces(pos, vel, radius, v0, detours, delay, t, pts, off, cycle, goal, rect
             e[i, 0], e[i, 1] = dx / dist, dy / dist
             desired[i] = v0[i]
             if has_chair and detours[i]:
-                _detour(pos[i], pts[a + g], radius[i], chair, rects, circles, e[i])
+                _detour(pos[i], pts[a + g], radius[i], chair, rects, rect_polys, circles, e[i])
     f = np.zeros(2)
     for i in range(n):
         f[0] = (desired[i] * e[i, 0] - vel[i, 0]) / TAU
