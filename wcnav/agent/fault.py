@@ -132,9 +132,60 @@ def _shape_text(shape: tuple) -> str:
     return "(" + ", ".join("M" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
 
 
+@numba.njit(cache=True)
+def _all_finite(estimate, cov, odometry, particles, weights, zone) -> bool:
+    """:func:`_finite` of the six arrays of the shipped agents' telemetry in one compiled call."""
+    return (_finite(estimate) and _finite(cov) and _finite(odometry) and _finite(particles) and _finite(weights)
+            and _finite(zone))
+
+
+# The usual telemetry (every array field given, float64) checked at once (issue 27, round 12:
+# ~16 -> ~4 us a step): its shapes and types in a few comparisons, its finiteness in one compiled call,
+# its scalars by one sum. Anything else, and any telemetry that fails, goes through the field-by-field
+# checks below, which decide (False: those checks alone, the reference; tests/test_fault_fast.py).
+FAST_TELEMETRY = True
+_F64 = np.dtype(np.float64)
+_SHAPE3, _SHAPE33 = (3,), (3, 3)
+
+
+def _usual(tel: Telemetry, first: set[str] | None) -> bool:
+    """Whether ``tel`` passes every check of :func:`check_telemetry`, decided from its usual form
+    only: True means it passes; False means "not decided here" (the full checks then decide)."""
+    est, cov, odo, par, wts, zone = tel.estimate, tel.estimate_cov, tel.odometry, tel.particles, tel.weights, tel.zone
+    nd = np.ndarray
+    if not (type(est) is nd and type(cov) is nd and type(odo) is nd and type(par) is nd and type(wts) is nd
+            and type(zone) is nd):
+        return False
+    f = _F64
+    if not (est.dtype == f and cov.dtype == f and odo.dtype == f and par.dtype == f and wts.dtype == f
+            and zone.dtype == f):
+        return False
+    ps, zs = par.shape, zone.shape
+    if not (est.shape == _SHAPE3 and cov.shape == _SHAPE33 and odo.shape == _SHAPE3 and len(ps) == 2 and ps[1] == 3
+            and wts.shape == ps[:1] and len(zs) == 2 and zs[1] == 2):
+        return False
+    mode, arrived, events, scalars = tel.mode, tel.arrived, tel.events, tel.scalars
+    if not ((mode is None or type(mode) is str) and (arrived is None or type(arrived) is bool)
+            and type(events) is tuple and type(scalars) is dict):
+        return False
+    for e in events:
+        if type(e) is not str:
+            return False
+    for k, v in scalars.items():
+        if type(k) is not str or type(v) is not float:
+            return False
+    # a NaN or inf makes the sum non-finite, and so may an overflow of finite ones (then the full checks decide)
+    if not math.isfinite(sum(scalars.values())):
+        return False
+    # first & TRACKS: estimate, estimate_cov and odometry, all given here
+    return _all_finite(est, cov, odo, par, wts, zone)
+
+
 def check_telemetry(tel: object, step: int, first: set[str] | None) -> Telemetry:
     """``tel`` if it is a well-formed :class:`~wcnav.Telemetry` giving every field of ``first``
     (the fields of the first step's telemetry; None on the first step); :class:`AgentFault` else."""
+    if FAST_TELEMETRY and type(tel) is Telemetry and _usual(tel, first):
+        return tel
     if not isinstance(tel, Telemetry):
         raise AgentFault(AGENT_ERROR, "telemetry()", f"returned {short(tel)}, not a wcnav.Telemetry", step)
     n: dict[str, int] = {}

@@ -202,6 +202,7 @@ def _truth_substep(qvel, sensordata, xmat, xpos, base, index, radius, footprint,
 NO_EVENT, WARNED, CONTACTS, DUE = range(4)
 COMPILED_SUBSTEPS = mjc.AVAILABLE     # the substep loop compiled (False: the Python loop, the same arithmetic)
 COMPILED_CONE = mjc.AVAILABLE         # the cone view's loop compiled (False: in Python, the same calls)
+ONE_READ = True                       # the ground truth's state in one read (Physics.chair_state; False: its accessors)
 
 
 @numba.njit(cache=True)
@@ -469,6 +470,19 @@ class Physics(mujoco.Physics):
         R = d.xmat[self._base]
         v = d.sensordata[self._axle_vel]
         return float(v[0] * R[0] + v[1] * R[3] + v[2] * R[6]), float(d.sensordata[self._axle_angvel])
+
+    def chair_state(self) -> tuple[float, ...]:
+        """(x, y, theta, v, omega, roll, pitch, left, right, time) as Python floats: :meth:`chair_pose`,
+        :meth:`chair_velocity`, :meth:`roll_pitch`, :meth:`wheel_angles` and the time read at once,
+        by the same operations in the same order (the ground truth's reads; issue 27, round 12)."""
+        d = self.data.ptr
+        p, R = d.xpos[self._base].tolist(), d.xmat[self._base].tolist()
+        sd = d.sensordata
+        v = sd[self._axle_vel].tolist()
+        left, right = sd[self._encoder].tolist()
+        return (p[0], p[1], math.atan2(R[3], R[0]), v[0] * R[0] + v[1] * R[3] + v[2] * R[6],
+                float(sd[self._axle_angvel]), math.atan2(R[7], R[8]), -math.asin(max(-1.0, min(1.0, R[6]))),
+                left, right, float(d.time))
 
     def wheel_angles(self) -> np.ndarray:
         """[left, right] drive-wheel angles from the encoder (jointpos) sensors, rad; positive
@@ -766,17 +780,21 @@ class Navigate(base.Task):
     def ground_truth(self, physics: Physics) -> GroundTruth:
         """True state for the evaluator (never shown to the agent). ``in_contact``: the chair
         touched an obstacle during the last control step; ``max_wheel_slip``: over that step."""
-        x, y, th = physics.chair_pose()
-        v, omega = physics.chair_velocity()
-        roll, pitch = physics.roll_pitch()
-        left, right = physics.wheel_angles().tolist()
+        if ONE_READ:
+            x, y, th, v, omega, roll, pitch, left, right, time = physics.chair_state()
+        else:                                    # the reference: one accessor a quantity
+            x, y, th = physics.chair_pose()
+            v, omega = physics.chair_velocity()
+            roll, pitch = physics.roll_pitch()
+            left, right = physics.wheel_angles().tolist()
+            time = float(physics.data.time)
         loads = physics.wheel_loads()
         tip = {} if loads is None else dict(zip(("caster_load", "anti_tip_load", "side_load"), loads))
         return GroundTruth(x=float(x), y=float(y), theta=float(th), v=v, omega=omega,
                            in_contact=bool(self._touched), collisions=int(self._collisions),
                            clearance=float(self._truth[CLEARANCE]), min_clearance=float(self._truth[MIN_CLEARANCE]),
                            max_wheel_slip=float(self._truth[MAX_SLIP]), termination=self.termination,
-                           time=float(physics.data.time), wheel_angles=(left, right), roll=roll, pitch=pitch,
+                           time=time, wheel_angles=(left, right), roll=roll, pitch=pitch,
                            divergence=physics.divergence, **tip,
                            **({} if self.crowd is None else
                               {"collisions_people": self._collisions_people, "people": self.crowd.state()}))
