@@ -6,7 +6,9 @@ shipped agents' usual form with one thing or more made wrong.
 Seen failing, each put in by hand and taken out again: the weights' length not compared with the
 particles' (``wts.shape == ps[:1]`` -> ``len(wts.shape) == 1``: a (9,) weights beside 10 particles
 passed); the zone left out of the compiled finiteness (``and _finite(zone)`` removed: a NaN in the
-zone passed); the scalars' sum test removed (an inf scalar passed)."""
+zone passed); the scalars' sum test removed (an inf scalar passed); the stand-ins for absent
+particles taken when the weights are given (``par is None and wts is None`` -> ``par is None``: a
+weights array of any shape passed beside no particles)."""
 from __future__ import annotations
 
 import math
@@ -107,3 +109,40 @@ def test_a_non_finite_value_of_the_usual_telemetry_is_the_agents_error(field):
     with pytest.raises(AgentFault, match="is not finite") as e:
         check_telemetry(Telemetry(**arrays, mode="goal", scalars={"u": 0.1}), 2, None)
     assert e.value.field == f"telemetry.{field}"
+
+
+@pytest.mark.parametrize("absent", [("particles", "weights"), ("zone",), ("particles", "weights", "zone")])
+def test_a_telemetry_without_particles_or_zone_takes_the_fast_path_and_decides_the_same(absent):
+    """A Kalman filter's telemetry (no particles, no weights) and a first step's (no zone) are the
+    fast path's too; with a NaN in the estimate, the same fault as the reference's."""
+    arrays = {"estimate": np.zeros(3), "estimate_cov": np.eye(3), "odometry": np.ones(3),
+              "particles": np.zeros((10, 3)), "weights": np.full(10, 0.1), "zone": np.zeros((4, 2))}
+    for name in absent:
+        arrays[name] = None
+    tel = Telemetry(**arrays, mode="goal", scalars={"u": 0.1})
+    assert fault._usual(tel, {"estimate", "odometry", "estimate_cov"})
+    assert check_telemetry(tel, 1, {"estimate"}) is tel
+    arrays["estimate"] = np.array([0.0, np.nan, 0.0])
+    bad = Telemetry(**arrays, mode="goal", scalars={"u": 0.1})
+    was = fault.FAST_TELEMETRY
+    try:
+        fault.FAST_TELEMETRY = False
+        want = decision(bad, 1, None)
+    finally:
+        fault.FAST_TELEMETRY = was
+    assert decision(bad, 1, None) == want and want[0] == "fault"
+
+
+@pytest.mark.parametrize("weights", [np.array([0.5, np.nan]), np.zeros((2, 2)), np.zeros(3, np.float32), [0.5, 0.5]])
+def test_weights_without_particles_are_checked_as_the_reference_checks_them(weights):
+    """Weights given without particles are not the Kalman filter's form: the stand-ins are not
+    taken, and the decision is the reference's."""
+    tel = Telemetry(estimate=np.zeros(3), estimate_cov=np.eye(3), odometry=np.ones(3), weights=weights,
+                    zone=np.zeros((4, 2)), mode="goal", scalars={"u": 0.1})
+    was = fault.FAST_TELEMETRY
+    try:
+        fault.FAST_TELEMETRY = False
+        want = decision(tel, 1, None)
+    finally:
+        fault.FAST_TELEMETRY = was
+    assert decision(tel, 1, None) == want

@@ -139,19 +139,26 @@ def _all_finite(estimate, cov, odometry, particles, weights, zone) -> bool:
             and _finite(zone))
 
 
-# The usual telemetry (every array field given, float64) checked at once (issue 27, round 12:
-# ~16 -> ~4 us a step): its shapes and types in a few comparisons, its finiteness in one compiled call,
-# its scalars by one sum. Anything else, and any telemetry that fails, goes through the field-by-field
-# checks below, which decide (False: those checks alone, the reference; tests/test_fault_fast.py).
+# The usual telemetry (every array field given in float64; or no particles and weights; or no zone)
+# checked at once (issue 27, round 12: ~16 -> ~4 us a step): its shapes and types in a few comparisons,
+# its finiteness in one compiled call, its scalars by one sum. Anything else, and any telemetry that
+# fails, goes through the field-by-field checks below, which decide (False: those checks alone, the
+# reference; tests/test_fault_fast.py).
 FAST_TELEMETRY = True
 _F64 = np.dtype(np.float64)
 _SHAPE3, _SHAPE33 = (3,), (3, 3)
+# the stand-ins of absent particles, weights and zone: nothing to check
+_NO_PARTICLES, _NO_WEIGHTS, _NO_ZONE = np.empty((0, 3)), np.empty(0), np.empty((0, 2))
 
 
 def _usual(tel: Telemetry, first: set[str] | None) -> bool:
     """Whether ``tel`` passes every check of :func:`check_telemetry`, decided from its usual form
     only: True means it passes; False means "not decided here" (the full checks then decide)."""
     est, cov, odo, par, wts, zone = tel.estimate, tel.estimate_cov, tel.odometry, tel.particles, tel.weights, tel.zone
+    if par is None and wts is None:              # a localizer without particles (a Kalman filter)
+        par, wts = _NO_PARTICLES, _NO_WEIGHTS
+    if zone is None:                             # no zone (the first step, or no DVZ)
+        zone = _NO_ZONE
     nd = np.ndarray
     if not (type(est) is nd and type(cov) is nd and type(odo) is nd and type(par) is nd and type(wts) is nd
             and type(zone) is nd):
