@@ -2,7 +2,8 @@
 the collision monitor's sweep, the echo memories (what a reading sees through, one point per
 cell, the DVZ's recent echoes), the odometry's scalar eq. (3) and the capped clearance; and a
 closed-loop run with every compiled part on is the run with every reference on, step by step.
-Each test compares with ``==`` on states taken from a real clutter room (docs/performance.md).
+Each test compares with ``==`` on states taken from a real clutter room (docs/history/performance-rounds.md,
+"Round 3 (2026-12-23): the agent's step").
 """
 import math
 

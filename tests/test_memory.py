@@ -1,4 +1,4 @@
-"""A run's memory (docs/performance.md, "Round 4 (2026-12-24): the log and memory"): what a run
+"""A run's memory (docs/history/performance-rounds.md, "Round 4 (2026-12-24): the log and memory"): what a run
 that does not need them does not import, and the chi-square quantile the run's metrics take
 without scipy.stats."""
 from __future__ import annotations

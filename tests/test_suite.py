@@ -477,7 +477,7 @@ def _worker_timers(dask_worker):
 def test_dask_workers_run_without_the_profiler_and_the_20_ms_tick():
     """A LocalCluster's worker carries out runs without Dask's statistical profiler (a stack
     sample every 10 ms) and with the event loop's health tick at 1 s, not 20 ms: on the runs'
-    cores each took CPU from the runs (docs/performance.md, round 6: a worker's process used 20-36 %
+    cores each took CPU from the runs (docs/history/performance-rounds.md, round 6: a worker's process used 20-36 %
     more CPU than its run's thread, 5-17 % without them). Caught (each planted once): the profiler
     left on; the tick left at Dask's 20 ms."""
     pytest.importorskip("dask.distributed")

@@ -301,9 +301,9 @@ def make_executor(backend: str, jobs: int, scheduler: str | None, tls: dict | No
         # holds only the run it carries out (so that a death takes no other run with it); workers
         # fork from the warm server, as the local backend's runs do, instead of each spawning an
         # interpreter that imports Dask, then the world and the agent, and loads every compiled
-        # kernel again at its first run (docs/performance.md, round 4). A worker's statistical
+        # kernel again at its first run (docs/history/performance-rounds.md, round 4). A worker's statistical
         # profiler (a stack sample every 10 ms) and the event loop's 20 ms tick are off/slowed: on
-        # the run's cores they took CPU from the runs (docs/performance.md, round 6)
+        # the run's cores they took CPU from the runs (docs/history/performance-rounds.md, round 6)
         with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                               "distributed.scheduler.worker-saturation": 1.0,
                               "distributed.worker.multiprocessing-method": "forkserver",

@@ -9,8 +9,8 @@ a room of each scenario family and engine it runs often), 10 s of each, and the 
 blocked test: a family's route, collision monitor and echoes on all four sensors use kernels and
 signatures paper-fig3 does not (the culled echo kernel and the beam likelihood first a few
 seconds in, the blocked test only when it avoids; the first two for both layouts of a cast's
-array), which each of its runs loaded from the numba cache itself otherwise (docs/performance.md,
-rounds 7 and 8). A suite without them pays nothing."""
+array), which each of its runs loaded from the numba cache itself otherwise
+(docs/history/performance-rounds.md, rounds 7 and 8). A suite without them pays nothing."""
 import json
 import os
 import tempfile

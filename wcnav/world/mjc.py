@@ -12,9 +12,9 @@ loaded, in each process). Pointers are passed as integers (``MjModel._address``,
 A MuJoCo *fatal error* (``mju_error``: in ``mj_step``, its stack out of memory) cannot be raised
 through compiled code: called from here, MuJoCo prints ``ERROR: ...`` on stderr, appends it to
 ``MUJOCO_LOG.TXT`` and ends the process with exit status 1 (Python's bindings raise
-``mujoco.FatalError`` instead). How a run contains that: docs/performance.md ("The compiled
-substep loop"). ``AVAILABLE`` is False where the library is not found (the callers then use the
-Python loop).
+``mujoco.FatalError`` instead). How a run contains that: docs/performance.md ("Design decisions
+that still hold", the fatal error after "What is compiled"). ``AVAILABLE`` is False where the
+library is not found (the callers then use the Python loop).
 """
 from __future__ import annotations
 
