@@ -301,6 +301,8 @@ class Navigator:
             self.events.append(f"waypoint {self.goal_index} passed")
             self.goal_index += 1
         goal_xy = self.goals[self.goal_index]
+        if self.monitor is not None:
+            self.monitor.pinch_active = self.final_goal   # safety.pinch acts on the way to the final goal
         d_goal = float(np.hypot(goal_xy[0] - est[0], goal_xy[1] - est[1])) if self.final_goal else np.inf
         at_target = d_goal <= self.cfg.stop_radius
         if self.agreement is not None:

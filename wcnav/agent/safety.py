@@ -40,7 +40,11 @@ centimetres makes it go forward and back until the time limit (clutter-unknown 3
 narrower than the footprint plus the margin is therefore never entered. With ``free_time`` (an
 option) a turn on the spot or a backing up, and with ``arc_radius`` (an option) a forward arc tighter
 than that radius, is also a hit where its footprint comes into ground the sonar has not looked at
-(wcnav.agent.free_space).
+(wcnav.agent.free_space). With ``pinch`` (an option, off), while the navigator says the chair is on its way
+to the final goal (``pinch_active``), a sample is also a hit where a side of the footprint — its left or right edge,
+which no cone covers — comes nearer the known map than ``pinch``, nearer than at the start, from a start clearance of
+at least ``pinch_floor``: a person walking along the wall beside the chair, unseen, is otherwise pressed between the
+side and the wall (people-physics hallway-people social s1, docs/people.md).
 """
 from __future__ import annotations
 
@@ -177,6 +181,10 @@ class CollisionMonitor:
         self.corner_radius = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
         self.tracker = tracks.Tracker(cfg.tracks) if cfg.tracks.enabled else None
         self.free: free_space.FreeSpace | None = None   # free_time, arc_radius: where the sonar has looked (wcnav.agent.free_space)
+        # pinch: the footprint's left and right edges as thin polygons (chair frame)
+        self._sides = (np.array([[x0, y1], [x1, y1], [x1, y1 + 1e-3], [x0, y1 + 1e-3]]),
+                       np.array([[x0, y0 - 1e-3], [x1, y0 - 1e-3], [x1, y0], [x0, y0]]))
+        self.pinch_active = False               # pinch: set by the navigator on the way to the final goal
         self.reset()
 
     def reset(self) -> None:
@@ -263,10 +271,35 @@ class CollisionMonitor:
     def _first_hit(self, u: float, r: float, horizon: float, n: int, estimate, odom_pose,
                    inflation: float) -> float:
         """:meth:`time_to_collision` against what was seen: the map, the echoes, the moving tracks."""
+        if self.pinch_active and self.cfg.pinch > 0.0 and (len(self.map.rects) or len(self.map.circles)):
+            return min(self._pinch_first_hit(u, r, horizon, n, estimate),
+                       self._first_hit_seen(u, r, horizon, n, estimate, odom_pose, inflation))
+        return self._first_hit_seen(u, r, horizon, n, estimate, odom_pose, inflation)
+
+    def _first_hit_seen(self, u: float, r: float, horizon: float, n: int, estimate, odom_pose,
+                        inflation: float) -> float:
+        """:meth:`_first_hit` without ``pinch``."""
         if len(self.movers[0]):
             return min(self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation),
                        self._moving_first_hit(u, r, horizon, n))
         return self._static_first_hit(u, r, horizon, n, estimate, odom_pose, inflation)
+
+    def _pinch_first_hit(self, u: float, r: float, horizon: float, n: int, estimate) -> float:
+        """``pinch``: the first sample at which a side of the footprint (placed with ``estimate``) is nearer the
+        known map than ``pinch`` and nearer than at the start by more than ``epsilon``, its start clearance at
+        least ``pinch_floor``; inf when none (module docstring)."""
+        cfg = self.cfg
+        tau = np.linspace(0.0, horizon, n + 1)
+        poses = compose(np.asarray(estimate, float), arc(u, r, tau))
+        first = math.inf
+        for side in self._sides:
+            d = self.map.clearances(side, poses)
+            if d[0] < cfg.pinch_floor:
+                continue
+            hit = np.flatnonzero((d < cfg.pinch) & (d < d[0] - cfg.epsilon))
+            if len(hit):
+                first = min(first, float(tau[hit[0]]))
+        return first
 
     def _unseen_first_hit(self, u: float, r: float, horizon: float, n: int, odom_pose, strip: bool = False) -> float:
         """``free_time``: the first sample of a turn on the spot or a backing up at which the footprint's

@@ -280,6 +280,14 @@ class Safety(Strict):
     resolution: PosFloat = Field(0.02, description="m the fastest footprint point moves between sweep samples")
     max_samples: Annotated[int, Field(ge=2, le=100_000)] = Field(200, description="most samples of one sweep")
     epsilon: NonNeg = Field(1e-3, description="m; closer than the margin, only a sweep that gets closer still is a hit")
+    pinch: NonNeg = Field(
+        0.0, description="m; on the way to the final goal, a sweep sample is a hit where a side of the footprint (its "
+                         "left or right edge, which no sonar cone covers) comes nearer the known map than this, closer "
+                         "than at the start, from a start clearance of at least pinch_floor: the chair does not narrow, "
+                         "on a side it cannot see, a gap a person walking along the wall could stand in "
+                         "(wcnav.agent.safety, docs/people.md); 0: off")
+    pinch_floor: NonNeg = Field(
+        0.45, description="m; pinch: a side already nearer the known map than this (no person fits there) is not held")
     wall_band: NonNeg = Field(
         0.0, description="m; within the margin of the known map, a sweep is a hit only once it comes this much closer "
                          "than the clearance the chair had when it came within the margin (a hysteresis against the "
