@@ -64,7 +64,7 @@ def test_the_s1_creep_towards_the_wall_is_held_with_pinch_and_passes_without():
     assert on.action != "pass" and on.u < cmd[0]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(y=st.floats(-0.3, 0.3), th=st.floats(-0.6, 0.6), u=st.floats(0.05, 0.4), r=st.floats(-0.5, 0.5),
        pinch=st.floats(0.3, 0.7))
 def test_the_pinch_hit_is_the_first_sample_where_shapely_puts_a_side_closing_below_pinch(y, th, u, r, pinch):

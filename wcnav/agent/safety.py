@@ -181,9 +181,9 @@ class CollisionMonitor:
         self.corner_radius = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
         self.tracker = tracks.Tracker(cfg.tracks) if cfg.tracks.enabled else None
         self.free: free_space.FreeSpace | None = None   # free_time, arc_radius: where the sonar has looked (wcnav.agent.free_space)
-        # pinch: the footprint's left and right edges as thin polygons (chair frame)
-        self._sides = (np.array([[x0, y1], [x1, y1], [x1, y1 + 1e-3], [x0, y1 + 1e-3]]),
-                       np.array([[x0, y0 - 1e-3], [x1, y0 - 1e-3], [x1, y0], [x0, y0]]))
+        # pinch: the footprint's left and right edges as polygons 1 mm thick inwards (chair frame; CCW)
+        self._sides = (np.array([[x0, y1 - 1e-3], [x1, y1 - 1e-3], [x1, y1], [x0, y1]]),
+                       np.array([[x0, y0], [x1, y0], [x1, y0 + 1e-3], [x0, y0 + 1e-3]]))
         self.pinch_active = False               # pinch: set by the navigator on the way to the final goal
         self.reset()
 
