@@ -23,6 +23,7 @@ AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_
 ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
 ESCAPE = ("reverse_limit", "free_way")              # the escape's end after backing up, the straightened way
 WALL = ("wall_band", "blocked_speed", "free_time", "side_memory", "arc_radius")   # wall band ... tight arcs
+PINCH = ("pinch", "pinch_floor")                    # the blind sides' gap to a wall (wcnav.agent.safety)
 
 
 def parse_value(text: str) -> Any:
@@ -145,8 +146,8 @@ def config_hash(scenario: Scenario) -> str:
     at its defaults, ``agent.localization.free_space``,
     ``.recovery``, ``.update_min`` and ``.beam.skip_error_threshold`` while unset, and
     ``beam.skip_window``, ``beam.edge_blur``, ``safety.agreement*``, ``safety.echo_depth`` /
-    ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks``, ``dvz.goal_behind``, ``dvz.pivot_limit``
-    and ``episode.wait_near`` at their defaults (they came later too);
+    ``echo_layer``, ``safety.reverse_limit``, ``safety.tracks``, ``safety.pinch`` / ``pinch_floor``,
+    ``dvz.goal_behind``, ``dvz.pivot_limit`` and ``episode.wait_near`` at their defaults (they came later too);
     ``agent.localization.motion_noise_from`` is never hashed (the values it sets are)."""
     data = scenario.model_dump(by_alias=True, mode="json")
     if data["agent"]["kind"] == "paper" and not data["agent"]["params"]:
@@ -190,7 +191,7 @@ def config_hash(scenario: Scenario) -> str:
         del safety["tracks"]
     if not data["agent"]["replan_unseen"]:               # the stuck re-plan without memory came later too
         del data["agent"]["replan_unseen"]
-    for k in (*AGREEMENT, *ECHO_DEPTH, *ESCAPE, *WALL):   # agreement, echo depth, escape, wall band: later too
+    for k in (*AGREEMENT, *ECHO_DEPTH, *ESCAPE, *WALL, *PINCH):   # agreement ... pinch: later too
         if safety[k] == Safety.model_fields[k].default:
             del safety[k]
     for k in ("people", "behaviour", "detour"):
