@@ -109,3 +109,48 @@ def test_a_chair_parallel_to_the_walls_is_not_held(y, th):
     """Driving straight along the corridor closes no side on a wall: nothing is held."""
     m = monitor(pinch=0.6)
     assert m._pinch_first_hit(0.3, 0.0, 1.0, 30, np.array([3.0, y, th])) == math.inf
+
+
+def strip_gap(pose, left: bool, floor: float, pinch: float) -> float:
+    """The widest of the 6 strips beside a side (shapely) clear of the walls; 0 when none is."""
+    x0, x1, y0, y1 = FOOTPRINT
+    shape = walls_shape()
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    gap = 0.0
+    for w in np.linspace(floor, pinch, 6):
+        ya, yb = (y1, y1 + w) if left else (y0 - w, y0)
+        poly = shapely.Polygon([(pose[0] + c * px - s * py, pose[1] + s * px + c * py)
+                                for px, py in ((x0, ya), (x1, ya), (x1, yb), (x0, yb))])
+        if not poly.intersects(shape):
+            gap = float(w)
+    return gap
+
+
+@settings(max_examples=100, deadline=None)
+@given(y=st.floats(-0.35, 0.35), th=st.floats(-0.6, 0.6))
+def test_the_lateral_gap_is_the_widest_strip_beside_the_side_that_shapely_finds_clear(y, th):
+    """``pinch_lateral``: each side's gap at a pose is the widest of the 6 strips beside it clear of
+    the walls, as shapely's intersection test says (poses within 1e-6 m of a strip's edge aside)."""
+    m = monitor(pinch=0.6, pinch_lateral=True)
+    pose = np.array([3.0, y, th])
+    for i, left in enumerate((True, False)):
+        got = float(m._lateral_gaps(i, pose[None, :])[0])
+        want = strip_gap(pose, left, m.cfg.pinch_floor, m.cfg.pinch)
+        if got != want:                     # only where shapely and the kernel round a touching edge apart
+            near = [abs(strip_gap(pose + d, left, m.cfg.pinch_floor, m.cfg.pinch) - want) > 0
+                    for d in (np.array([0, 1e-6, 0]), np.array([0, -1e-6, 0]))]
+            assert any(near), (left, got, want)
+
+
+def test_a_wall_ahead_holds_the_side_distance_but_not_the_lateral_gap():
+    """A chair driving straight at a wall ~0.55 m ahead, the corridor's walls far beside it: the
+    side's distance to the map is the front corner's (held by pinch 0.6), which is what
+    held the crossing's chairs 0.4 m short of a target by a wall; the strips beside the sides are
+    clear, so the lateral gap holds nothing (the front is the cones')."""
+    end = Wall(start=(4.35, -1.0), end=(4.35, 1.0))
+    for lateral, held in ((False, True), (True, False)):
+        m = CollisionMonitor(FOOTPRINT, geometry.Map.from_obstacles([*WALLS, end]),
+                             Safety(pinch=0.6, pinch_lateral=lateral))
+        m.pinch_active = True
+        hit = m._pinch_first_hit(0.2, 0.0, 1.0, 20, np.array([3.0, 0.0, 0.0]))
+        assert (hit < math.inf) == held

@@ -292,14 +292,26 @@ class CollisionMonitor:
         tau = np.linspace(0.0, horizon, n + 1)
         poses = compose(np.asarray(estimate, float), arc(u, r, tau))
         first = math.inf
-        for side in self._sides:
-            d = self.map.clearances(side, poses)
+        for i, side in enumerate(self._sides):
+            d = self._lateral_gaps(i, poses) if cfg.pinch_lateral else self.map.clearances(side, poses)
             if d[0] < cfg.pinch_floor:
                 continue
             hit = np.flatnonzero((d < cfg.pinch) & (d < d[0] - cfg.epsilon))
             if len(hit):
                 first = min(first, float(tau[hit[0]]))
         return first
+
+    def _lateral_gaps(self, side: int, poses: np.ndarray) -> np.ndarray:
+        """``pinch_lateral``: at each pose, the widest of 6 strips beside the side (0: left, 1: right), its
+        length and ``pinch_floor`` to ``pinch`` wide, clear of the known map (0 when even the narrowest is not)."""
+        cfg = self.cfg
+        x0, x1, y0, y1 = self.rect
+        gap = np.zeros(len(poses))
+        for w in np.linspace(cfg.pinch_floor, cfg.pinch, 6):
+            y_in, y_out = (y1, y1 + w) if side == 0 else (y0 - w, y0)
+            strip = np.array([[x0, y_in], [x1, y_in], [x1, y_out], [x0, y_out]])
+            gap = np.where(self.map.clearances(strip, poses) > 0.0, w, gap)
+        return gap
 
     def _unseen_first_hit(self, u: float, r: float, horizon: float, n: int, odom_pose, strip: bool = False) -> float:
         """``free_time``: the first sample of a turn on the spot or a backing up at which the footprint's

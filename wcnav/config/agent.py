@@ -288,6 +288,10 @@ class Safety(Strict):
                          "(wcnav.agent.safety, docs/people.md); 0: off")
     pinch_floor: NonNeg = Field(
         0.45, description="m; pinch: a side already nearer the known map than this (no person fits there) is not held")
+    pinch_lateral: bool = Field(
+        False, description="pinch: a side's gap is the widest strip beside it (the side's length, pinch_floor to pinch "
+                           "wide, in 6 steps) clear of the known map, so that a wall ahead of the chair is not its "
+                           "side's; false: the side's distance to the map")
     wall_band: NonNeg = Field(
         0.0, description="m; within the margin of the known map, a sweep is a hit only once it comes this much closer "
                          "than the clearance the chair had when it came within the margin (a hysteresis against the "

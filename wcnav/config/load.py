@@ -23,7 +23,7 @@ AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_
 ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
 ESCAPE = ("reverse_limit", "free_way")              # the escape's end after backing up, the straightened way
 WALL = ("wall_band", "blocked_speed", "free_time", "side_memory", "arc_radius")   # wall band ... tight arcs
-PINCH = ("pinch", "pinch_floor")                    # the blind sides' gap to a wall (wcnav.agent.safety)
+PINCH = ("pinch", "pinch_floor", "pinch_lateral")   # the blind sides' gap to a wall (wcnav.agent.safety)
 
 
 def parse_value(text: str) -> Any:
