@@ -257,8 +257,17 @@ def test_dask_a_lost_worker_is_retried_and_then_an_error(tmp_path, undisturbed, 
 
 
 def memory_suite(victims) -> str:
-    return killable(victims).replace('name = "tiny"', 'name = "memory"\nmemory_limit_mb = 100').replace(
-        "[200, 500]", "[200, 200000]")   # 200 000 particles: 43 MiB arrays of ranges, each a few times
+    return killable(victims).replace('name = "tiny"', f'name = "memory"\nmemory_limit_mb = {MEMORY_MB}').replace(
+        "[200, 500]", "[200, 200000]")
+
+
+MEMORY_MB = 72
+# 200 000 particles. The limit lets the filter be made (its arrays of predicted ranges and rays, 43 MiB and
+# 24 MiB: below about 62 MiB the fixture's factory itself fails, an agent_crashed) but not its reset and
+# first update (from about 84 MiB on the run passes): with a warm Numba cache the MemoryError is numpy's, an
+# array of the run's own (Unable to allocate ... (200000, 3)); a cold cache only adds the kernels' compilation
+# (a MemoryError with no message). At 100 MiB the run went past its limit only while compiling cone_parallel:
+# with a warm cache it passed and the suite exited 4 (the lost worker alone).
 
 
 def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_path):
@@ -296,12 +305,12 @@ def test_memory_limit_and_a_lost_worker_leave_no_process_and_no_semaphore(tmp_pa
         time.sleep(0.1)
     assert left() == []
     rs = {r["run_id"]: r for r in read(tmp_path / "o" / "results.jsonl")}
-    assert rs[small[0]]["error"]["kind"] == "worker-lost" and "memory limit was 100 MiB" in rs[small[0]]["error"]["reason"]
+    assert rs[small[0]]["error"]["kind"] == "worker-lost" and f"memory limit was {MEMORY_MB} MiB" in rs[small[0]]["error"]["reason"]
     assert rs[small[1]]["status"] == "passed"
     big = [rs[i] for i in ids if i not in small]
     assert [(r["status"], r["stop"], [f["criterion"] for f in r["failures"]]) for r in big] == \
         [("failed", "exception", ["memory"])] * 2
-    assert all("memory limit of 100 MiB" in r["failures"][0]["reason"] and "MemoryError" in r["failures"][0]["reason"]
+    assert all(f"memory limit of {MEMORY_MB} MiB" in r["failures"][0]["reason"] and "MemoryError" in r["failures"][0]["reason"]
                for r in big)
 
 
