@@ -58,8 +58,12 @@ def clear_numba_cache(cache: Path, spec: dict) -> None:
 
 
 def pytest_args(tests: list[str], plugin: list[str]) -> list[str]:
-    """pytest's arguments for a selection: stop at the first failure, never the golden test."""
-    return ["-x", "-q", "-p", "no:cacheprovider", *plugin, "--ignore=tests/test_golden.py", *tests]
+    """pytest's arguments for a selection: stop at the first failure, never the golden test, and no
+    pytest-timeout (the hang guard's 1200 s of wall time per test, pyproject.toml): the tool times a
+    mutant's run itself (the module's timeout) and not its baseline, and at group niceness 19 on a
+    loaded machine one test's wall time can pass 1200 s, which failed whole baselines (docs/testing.md,
+    round 12)."""
+    return ["-x", "-q", "-p", "no:cacheprovider", "--timeout=0", *plugin, "--ignore=tests/test_golden.py", *tests]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -228,3 +228,20 @@ def test_a_test_run_in_its_own_session_keeps_the_audits_group_niceness():
     out = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True, text=True, check=True,
                          start_new_session=True, env=dict(os.environ, MUTATION_GROUP_NICE="6")).stdout.split()
     assert out == ["6"]
+
+
+def test_a_test_run_has_no_pytest_timeout_of_its_own(tmp_path):
+    """A selection run by the tool (the baseline, a mutant; both runners take ``pytest_args``) is not
+    stopped by pytest-timeout's wall-time hang guard (``timeout`` in the project's ini: 1200 s):
+    the tool times a mutant's run itself. Bug caught (round 12): at group niceness 19 at load 15–20
+    one fixture of localization's selection took over 1200 s of wall time and its baseline failed
+    ("the unmutated tree fails its selection: module skipped"; truth's the same way in round 9).
+    Here an ini timeout of 1 s and a test that sleeps 1.5 s; seen failing without ``--timeout=0``."""
+    pytest = __import__("pytest")
+    pytest.importorskip("pytest_timeout")
+    from mutation.runtest import pytest_args
+    (tmp_path / "pytest.ini").write_text("[pytest]\ntimeout = 1\n")
+    (tmp_path / "test_sleep.py").write_text("import time\n\n\ndef test_sleep():\n    time.sleep(1.5)\n")
+    done = subprocess.run([sys.executable, "-m", "pytest", *pytest_args(["test_sleep.py"], [])], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
