@@ -9,9 +9,10 @@ on disk, exactly as the old runner's fresh process does. What the old runner's `
 before a run is done here too, before each fork: the Numba cache entries of the mutated module
 and of its dependants are deleted (the same function), and so is the mutated file's bytecode, so
 a mutant's kernels and module are compiled from its source. A child's exit status is its
-verdict (0 survived, anything else killed); a child still running after the module's timeout is
-killed with its process group and the mutant counted as **killed**, as Cosmic Ray counts a
-timeout.
+verdict (0 survived, anything else killed); a child that has spent the module's timeout in CPU
+seconds (or ten times it in wall time: one that blocks) is killed with its process group and the
+mutant counted as **killed**, as Cosmic Ray counts a timeout — CPU, not wall time, so that a run
+starved by a loaded machine is not a kill.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import select
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 from mutation.callmap import FILES, OUT
@@ -112,7 +114,7 @@ class ForkServer:
             pass
         pidfd = os.pidfd_open(pid)
         try:
-            ready, _, _ = select.select([pidfd], [], [], timeout)
+            ready = _wait(pidfd, pid, timeout)
             if not ready:
                 os.killpg(pid, signal.SIGKILL)
             _, status = os.waitpid(pid, 0)
@@ -122,3 +124,34 @@ class ForkServer:
         if not ready:
             return -signal.SIGKILL, "timeout"
         return os.waitstatus_to_exitcode(status), output
+
+
+WALL_FACTOR = 10.0   # a child's wall time past this many times its timeout: killed even if it spends no CPU
+POLL_S = 1.0
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU seconds of process ``pid`` and of its children it has waited for (/proc/PID/stat: utime,
+    stime, cutime, cstime); 0 if it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return sum(int(v) for v in fields[11:15]) / os.sysconf("SC_CLK_TCK")
+
+
+def _wait(pidfd: int, pid: int, timeout: float | None) -> bool:
+    """Wait for the child; False once it has spent ``timeout`` s of CPU, or ``WALL_FACTOR`` times that of
+    wall time (a child that blocks). The timeout is CPU time so that a loaded machine, where a child at
+    group niceness 19 gets 1-2 % of a core, does not turn a slow survivor into a timed-out kill."""
+    if timeout is None:
+        select.select([pidfd], [], [])
+        return True
+    wall_end = time.monotonic() + WALL_FACTOR * timeout
+    while True:
+        ready, _, _ = select.select([pidfd], [], [], POLL_S)
+        if ready:
+            return True
+        if _cpu_s(pid) >= timeout or time.monotonic() >= wall_end:
+            return False

@@ -153,6 +153,8 @@ out["no_test"] = server.run([], 60)
 t0 = time.monotonic()
 out["timeout"] = server.run(["test_slow.py"], 2)
 out["timeout_s"] = time.monotonic() - t0
+out["busy"] = server.run(["test_busy.py"], 2)
+out["nap"] = server.run(["test_nap.py"], 2)[0]
 spec["tests"] = ["test_mod.py"]
 out["mapped"] = server.baseline(tree / "map.json")
 out["map"] = json.loads((tree / "map.json").read_text())
@@ -165,7 +167,10 @@ def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_kille
     passes and the server imports pytest but never the audited module; a mutant of the same size and
     time stamp as the file the baseline compiled (so its cached bytecode looks current) is killed, the
     file put back survives; an empty selection survives unrun; a selection still running at the
-    timeout is killed with its process group, as Cosmic Ray counts it; with ``--callmap`` the baseline
+    timeout is killed with its process group, as Cosmic Ray counts it — the timeout is CPU seconds (a busy
+    loop), with ten times that of wall time for one that blocks (a sleep; round 12), so a run slow only in
+    wall time (a loaded machine) survives; seen failing with the wall-time timeout (the 4-s nap killed at
+    2 s); with ``--callmap`` the baseline
     child records which test called which function. Seen failing with the mutated
     file's bytecode left in place (the mutant survived: the child ran the baseline's module) and with
     a timed-out child given exit status 0 (the timed-out mutant survived), and with the call map's
@@ -173,6 +178,8 @@ def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_kille
     (tmp_path / "mod.py").write_text(MOD)
     (tmp_path / "test_mod.py").write_text(TESTS)
     (tmp_path / "test_slow.py").write_text("import time\n\n\ndef test_slow():\n    time.sleep(60)\n")
+    (tmp_path / "test_busy.py").write_text("def test_busy():\n    while True:\n        pass\n")
+    (tmp_path / "test_nap.py").write_text("import time\n\n\ndef test_nap():\n    time.sleep(4)\n")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}   # the baseline writes .pyc
     done = subprocess.run([sys.executable, "-c", FORK, str(ROOT), str(tmp_path)], capture_output=True, text=True,
                           timeout=300, env=env)
@@ -182,7 +189,9 @@ def test_the_fork_server_judges_the_mutant_on_disk_and_counts_a_timeout_as_kille
     assert not out["server_imported_mod"] and out["server_preloaded_pytest"]
     assert out["mutant"] is True and out["restored"] is False
     assert out["no_test"] == [False, NO_TEST]
-    assert out["timeout"] == [True, "timeout"] and out["timeout_s"] < 30
+    assert out["timeout"] == [True, "timeout"] and out["timeout_s"] < 55   # a sleep: the wall backstop, 10 x 2 s
+    assert out["busy"] == [True, "timeout"]                                 # 2 s of CPU (round 12)
+    assert out["nap"] is False          # 4 s of wall time but no CPU: a slow machine, not a hang (round 12)
     assert out["mapped"] == 0                                   # --callmap: the baseline child records the map
     assert out["map"]["order"] == ["test_mod.py::test_box", "test_mod.py::test_called", "test_mod.py::test_nothing"]
     assert ["mod.py", _line("def called"), "called"] in out["map"]["calls"]["test_mod.py::test_called"]
