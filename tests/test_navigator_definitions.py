@@ -556,3 +556,38 @@ def test_with_a_pivot_limit_the_blocked_turn_never_turns_the_goal_further_off_th
                 assert (u, r) == (0.0, want), (setting, room, phi, side)
                 stood += want == 0.0
         assert (stood > 40) == (setting > 0.0 and not room)
+
+
+@pytest.mark.parametrize("controller_r", [-1.0, 0.0])
+def test_the_monitor_refusing_the_arbiters_straightening_does_not_renew_the_held_side(controller_r):
+    """``safety.own_reason`` (wcnav.agent.arbiter: the side is held while a reason persists and for
+    ``turn_hold`` after the last one ended; "escape" is the monitor not passing *the controller's*
+    command). The arbiter holds left from t = 0; a box ahead-left makes the monitor slow a straight
+    (0.3, 0) every step (the chair does not move here). Controller (0.3, -1.0): the arbiter
+    straightens it to (0.3, 0), the monitor slows that — the arbiter's own doing, no reason — so the
+    side is released ``turn_hold`` after t = 0 and the controller's turn right then passes. Controller
+    (0.3, 0): its own command is slowed, the reason persists, the side stays held. Off (main), the
+    straightened command's slowing renewed the hold every step: the side never let go (the forward
+    and back of clutter-unknown 12022, docs/paper-notes.md); seen failing with the check removed
+    from ``_monitored`` (held to the end for -1.0), and with ``persist`` dropped altogether (released
+    for 0.0)."""
+    from wcnav.agent.kinematics import inverse
+    over = {"start.theta": 0.0, "obstacles": [{"kind": "box", "center": [1.0, 0.5], "size": [0.2, 0.3]}]}
+    for own in (True, False):
+        nav = navigator(**over, **{"agent.safety.own_reason": own})
+        hold = nav.cfg.safety.turn_hold
+        nav.arbiter.side("escape", 0.0, 1.0)                                     # held: left, at t = 0
+        released_at, actions = None, []
+        for k in range(1, 41):                                                   # 4 s at 0.1 s
+            nav._t = t = 0.1 * k
+            nav.arbiter.release_if_over(t)
+            if not nav.arbiter.held and released_at is None:
+                released_at = t
+            nav._command(*inverse(0.3, controller_r, nav.track), prefer_turn=controller_r or 1.0)
+            actions.append((nav.safety_action, nav.r))
+        assert actions[0] == ("slow", 0.0)                                       # the premise: straight is slowed
+        if own and controller_r < 0.0:
+            assert released_at == pytest.approx(hold + 0.1)                      # the first step past the hold
+            assert actions[-1] == ("pass", pytest.approx(-1.0, abs=1e-12))       # the controller's way, untouched
+        else:
+            assert released_at is None and nav.arbiter.held == 1.0

@@ -134,6 +134,7 @@ class Navigator:
         self._leaving: doors.Door | None = None
         self._replanned_at = -math.inf
         self._kept_at = -math.inf                 # when the route was last blocked with no other way (kept)
+        self._straightened = False                # this step the arbiter changed the controller's command
         self._anchor: tuple[float, np.ndarray] | None = None
         self._updated_at: Array | None = None     # odometry pose of the last sonar update (update_min)
         self._yield_since: float | None = None    # the chair stands in its lane since (lane.yield_time)
@@ -898,11 +899,13 @@ class Navigator:
                 self.u, self.r = forward(vl, vr, self.track)
         self.wheels = np.array([vl, vr])
         w = np.array([wl, wr])
+        self._straightened = False                # the arbiter changed the controller's command (own_reason)
         if self.arbiter is not None and prefer_turn is not None:
             u, r = self.arbiter.command(self.u, self.r, self._t, self._pivot_free)   # a turn against the held side
             if (u, r) == (self.u, 0.0) and self.r != 0.0 and self._free_way():
                 self.arbiter.release("straight is not free, the controller's way is")
             elif (u, r) != (self.u, self.r):
+                self._straightened = True
                 self.u, self.r = u, r
                 self.wheels = np.array(inverse(u, r, self.track))
                 w = self.wheels / self.radius
@@ -930,7 +933,10 @@ class Navigator:
 
     def _monitored(self, prefer_turn: float) -> Array:
         """The command through the collision monitor (wcnav.agent.safety); a change of what it
-        does is an event, its scale a telemetry scalar (counted in result.json)."""
+        does is an event, its scale a telemetry scalar (counted in result.json). Its not passing the
+        command renews the arbiter's held side ("escape"); with ``safety.own_reason`` only when the
+        command is the controller's own: the monitor's refusal of the arbiter's straightening says
+        that the held side no longer helps, not that its reason persists (docs/paper-notes.md)."""
         pos_std, heading_std = self._uncertainty()
         held = self.arbiter.held if self.arbiter is not None else 0.0
         if self.arbiter is not None and not held:
@@ -938,7 +944,8 @@ class Navigator:
         d = self.monitor.check(self.u, self.r, self.estimate, self.odometry.pose,  # type: ignore[union-attr]
                                pos_std, heading_std, held or prefer_turn, hold_side=bool(held))
         if self.arbiter is not None and d.action != "pass":
-            self.arbiter.persist("escape", self._t)
+            if not (self._straightened and self.cfg.safety.own_reason):
+                self.arbiter.persist("escape", self._t)
             if d.action.startswith("turn"):
                 side = 1.0 if d.action == "turn left" else -1.0
                 if self.arbiter.held:

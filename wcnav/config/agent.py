@@ -309,6 +309,10 @@ class Safety(Strict):
         False, description="the arbiter lets go of its held side when the command it straightened would not pass the "
                            "monitor and the controller's own command would (wcnav.agent.arbiter); false: the "
                            "straightened command goes to the monitor whatever it says")
+    own_reason: bool = Field(
+        False, description="the monitor's not passing a command renews the arbiter's held side (reason \"escape\") only "
+                           "when the command is the controller's own, not the arbiter's straightening of it "
+                           "(wcnav.agent.arbiter); false: any command the monitor does not pass renews it")
     arrival_check: bool = Field(True, description="declare arrival only while the estimate's position std is within "
                                                   "the target tolerance (wcnav.agent.arrival)")
     echoes: Literal["axis", "arc"] = Field(
