@@ -23,6 +23,11 @@ With ``safety.free_way`` (an option, off) the navigator lets go of the held side
 when the straightened command would not pass the monitor untouched and the controller's own would:
 straight on is then where the obstacle is, and the chair went forward, was backed up, and went
 forward again until the time limit (clutter-unknown 6056, 6280, docs/paper-notes.md).
+
+With ``safety.own_reason`` (an option, off) the monitor's not passing a command renews "escape"
+only when the command it judged is the controller's own: its refusal of this arbiter's
+straightening is the arbiter's own doing, and renewing on it made the hold last for ever
+(clutter-unknown 12022: straightened, slowed, backed up, straightened again every 2.1 s).
 """
 from __future__ import annotations
 
