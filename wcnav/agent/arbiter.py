@@ -28,6 +28,10 @@ With ``safety.own_reason`` (an option, off) the monitor's not passing a command 
 only when the command it judged is the controller's own: its refusal of this arbiter's
 straightening is the arbiter's own doing, and renewing on it made the hold last for ever
 (clutter-unknown 12022: straightened, slowed, backed up, straightened again every 2.1 s).
+With ``safety.side_recheck`` (an option, off) a layer asking :meth:`side` with a freedom test while
+a side is held gets the other side when the held one's turn is not free and the other's is: the
+DVZ's blocked pivot held to a side the monitor refuses backs up, drives on, and is blocked again
+(clutter-unknown 12002).
 """
 from __future__ import annotations
 
@@ -38,8 +42,9 @@ from collections.abc import Callable
 class TurnArbiter:
     """The held turn side (+1 left, -1 right, 0 none), its reason and its release (module docstring)."""
 
-    def __init__(self, hold: float = 1.5):
+    def __init__(self, hold: float = 1.5, recheck: bool = False):
         self.hold = float(hold)
+        self.recheck = bool(recheck)
         self.reset()
 
     def reset(self) -> None:
@@ -51,9 +56,13 @@ class TurnArbiter:
     def side(self, reason: str, t: float, wanted: float, free: Callable[[float], bool] | None = None) -> float:
         """The side (+-1) of a turn on the spot asked for ``reason`` at time ``t``: the held side if
         there is one, else ``wanted``'s sign if that turn is ``free`` (no test: free), else the other
-        side if it is free, else ``wanted``'s."""
+        side if it is free, else ``wanted``'s. With ``recheck`` (``safety.side_recheck``) the held side
+        is kept only while its turn is free or the other's is not: else the other is taken (an event)."""
         self._last_reason_time = t
         if self.held:
+            if self.recheck and free is not None and not free(self.held) and free(-self.held):
+                self.events.append(f"turn: switched to {_name(-self.held)} ({reason}: {_name(self.held)} not free)")
+                self.held, self.reason = -self.held, reason
             return self.held
         want = math.copysign(1.0, wanted) if wanted != 0.0 else 1.0
         pick = want

@@ -313,6 +313,10 @@ class Safety(Strict):
         False, description="the monitor's not passing a command renews the arbiter's held side (reason \"escape\") only "
                            "when the command is the controller's own, not the arbiter's straightening of it "
                            "(wcnav.agent.arbiter); false: any command the monitor does not pass renews it")
+    side_recheck: bool = Field(
+        False, description="the DVZ's blocked pivot keeps the arbiter's held side only while that turn on the spot is "
+                           "free or the other's is not; else the other side is held (wcnav.agent.arbiter); false: the "
+                           "held side whatever the monitor says of it")
     arrival_check: bool = Field(True, description="declare arrival only while the estimate's position std is within "
                                                   "the target tolerance (wcnav.agent.arrival)")
     echoes: Literal["axis", "arc"] = Field(
