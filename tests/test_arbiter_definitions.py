@@ -171,3 +171,25 @@ def test_release_lets_go_of_either_held_side_at_once():
     a = TurnArbiter()
     a.release("nothing held")
     assert a.held == 0.0 and a.take_events() == []
+
+
+def test_with_recheck_a_held_side_whose_turn_is_not_free_gives_way_to_the_other_only_if_that_is_free():
+    """``safety.side_recheck`` (the module docstring): asked for a turn with a freedom test while a
+    side is held, the arbiter keeps it while its turn is free or the other's is not, and else holds
+    the other (an event naming both); without a test, or off, the held side whatever. Case by case:
+    right held; right not free, left free -> left; both not free -> right kept; right free -> kept
+    even if left is free and wanted. Seen failing with the switch removed (right returned: the
+    blocked pivot of clutter-unknown 12002 held to a side the monitor refuses) and with the other
+    side's test dropped (switched when neither is free)."""
+    for recheck in (True, False):
+        a = TurnArbiter(hold=1.5, recheck=recheck)
+        a.side("escape", 0.0, wanted=-1.0)
+        a.take_events()
+        got = a.side("blocked", 0.1, wanted=-1.0, free=lambda s: s > 0)               # right not free, left free
+        assert got == (1.0 if recheck else -1.0) and a.held == got
+        assert a.take_events() == (["turn: switched to left (blocked: right not free)"] if recheck else [])
+        b = TurnArbiter(hold=1.5, recheck=recheck)
+        b.side("escape", 0.0, wanted=-1.0)
+        assert b.side("blocked", 0.1, wanted=-1.0, free=lambda s: False) == -1.0      # neither free: kept
+        assert b.side("blocked", 0.2, wanted=+1.0, free=lambda s: True) == -1.0       # held free: kept
+        assert b.side("escape", 0.3, wanted=+1.0) == -1.0                             # no test: kept
