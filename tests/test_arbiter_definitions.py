@@ -193,3 +193,21 @@ def test_with_recheck_a_held_side_whose_turn_is_not_free_gives_way_to_the_other_
         assert b.side("blocked", 0.1, wanted=-1.0, free=lambda s: False) == -1.0      # neither free: kept
         assert b.side("blocked", 0.2, wanted=+1.0, free=lambda s: True) == -1.0       # held free: kept
         assert b.side("escape", 0.3, wanted=+1.0) == -1.0                             # no test: kept
+
+
+def test_with_recheck_once_the_held_side_gives_way_at_most_once_until_released():
+    """``safety.side_recheck_once``: right held; its turn refused, left free -> left; then left
+    refused, right free -> left kept (once per hold; paper-fig3 physics seed 3 switched 36 times
+    without it); released and a new side taken, a switch is allowed again. Seen failing with the
+    per-hold check removed (switched back to right)."""
+    a = TurnArbiter(hold=1.5, recheck=True, once=True)
+    a.side("blocked", 0.0, wanted=-1.0)
+    assert a.side("blocked", 0.1, wanted=-1.0, free=lambda s: s > 0) == 1.0       # switched once
+    assert a.side("blocked", 0.2, wanted=1.0, free=lambda s: s < 0) == 1.0        # not back
+    a.release("test")
+    a.side("blocked", 0.3, wanted=-1.0)                                           # a new hold: right
+    assert a.side("blocked", 0.4, wanted=-1.0, free=lambda s: s > 0) == 1.0       # may switch again
+    b = TurnArbiter(hold=1.5, recheck=True)
+    b.side("blocked", 0.0, wanted=-1.0)
+    assert b.side("blocked", 0.1, wanted=-1.0, free=lambda s: s > 0) == 1.0
+    assert b.side("blocked", 0.2, wanted=1.0, free=lambda s: s < 0) == -1.0       # without once: back

@@ -31,7 +31,8 @@ straightening is the arbiter's own doing, and renewing on it made the hold last 
 With ``safety.side_recheck`` (an option, off) a layer asking :meth:`side` with a freedom test while
 a side is held gets the other side when the held one's turn is not free and the other's is: the
 DVZ's blocked pivot held to a side the monitor refuses backs up, drives on, and is blocked again
-(clutter-unknown 12002).
+(clutter-unknown 12002); with ``safety.side_recheck_once`` at most once per hold (the switches of
+paper-fig3 physics seed 3, every 0.6-2 s, brought back the head-on dither).
 """
 from __future__ import annotations
 
@@ -42,9 +43,9 @@ from collections.abc import Callable
 class TurnArbiter:
     """The held turn side (+1 left, -1 right, 0 none), its reason and its release (module docstring)."""
 
-    def __init__(self, hold: float = 1.5, recheck: bool = False):
+    def __init__(self, hold: float = 1.5, recheck: bool = False, once: bool = False):
         self.hold = float(hold)
-        self.recheck = bool(recheck)
+        self.recheck, self.once = bool(recheck), bool(once)
         self.reset()
 
     def reset(self) -> None:
@@ -52,6 +53,8 @@ class TurnArbiter:
         self.reason: str | None = None
         self._last_reason_time = -math.inf
         self.events: list[str] = []
+        self._holds = 0                 # sides taken so far (``_hold``), and the hold a switch was made in
+        self._switched_in = -1
 
     def side(self, reason: str, t: float, wanted: float, free: Callable[[float], bool] | None = None) -> float:
         """The side (+-1) of a turn on the spot asked for ``reason`` at time ``t``: the held side if
@@ -60,7 +63,9 @@ class TurnArbiter:
         is kept only while its turn is free or the other's is not: else the other is taken (an event)."""
         self._last_reason_time = t
         if self.held:
-            if self.recheck and free is not None and not free(self.held) and free(-self.held):
+            if (self.recheck and free is not None and not (self.once and self._switched_in == self._holds)
+                    and not free(self.held) and free(-self.held)):
+                self._switched_in = self._holds
                 self.events.append(f"turn: switched to {_name(-self.held)} ({reason}: {_name(self.held)} not free)")
                 self.held, self.reason = -self.held, reason
             return self.held
@@ -116,6 +121,7 @@ class TurnArbiter:
         return u, r
 
     def _hold(self, side: float, reason: str) -> None:
+        self._holds += 1
         self.held, self.reason = side, reason
         self.events.append(f"turn: {_name(side)} ({reason})")
 

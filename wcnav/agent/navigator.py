@@ -88,7 +88,8 @@ class Navigator:
         self.seed = seed
         self.monitor = (CollisionMonitor(chair.footprint, self.known_map, self.cfg.safety)
                         if self.cfg.safety.enabled else None)
-        self.arbiter = (TurnArbiter(self.cfg.safety.turn_hold, self.cfg.safety.side_recheck)
+        self.arbiter = (TurnArbiter(self.cfg.safety.turn_hold, self.cfg.safety.side_recheck,
+                                    self.cfg.safety.side_recheck_once)
                         if self.monitor is not None and self.cfg.safety.arbiter else None)
         self.arrival = (ArrivalCheck(spec.target.tolerance, self.cfg.safety.lost_time)
                         if self.cfg.safety.enabled and self.cfg.safety.arrival_check else None)

@@ -317,6 +317,9 @@ class Safety(Strict):
         False, description="the DVZ's blocked pivot keeps the arbiter's held side only while that turn on the spot is "
                            "free or the other's is not; else the other side is held (wcnav.agent.arbiter); false: the "
                            "held side whatever the monitor says of it")
+    side_recheck_once: bool = Field(
+        False, description="with side_recheck, the held side gives way at most once until it is released "
+                           "(wcnav.agent.arbiter); false: as often as its turn is refused")
     arrival_check: bool = Field(True, description="declare arrival only while the estimate's position std is within "
                                                   "the target tolerance (wcnav.agent.arrival)")
     echoes: Literal["axis", "arc"] = Field(

@@ -21,7 +21,8 @@ from wcnav.config.suite import Suite
 
 AGREEMENT = ("agreement", "agreement_window", "agreement_tolerance", "agreement_echoes")
 ECHO_DEPTH = ("echo_depth", "echo_layer")             # the layers behind an echo (wcnav.agent.echoes)
-ESCAPE = ("reverse_limit", "free_way", "own_reason", "side_recheck")   # escape and its hold
+ESCAPE = ("reverse_limit", "free_way", "own_reason", "side_recheck",
+          "side_recheck_once")   # escape and its hold
 WALL = ("wall_band", "blocked_speed", "free_time", "side_memory", "arc_radius")   # wall band ... tight arcs
 
 
