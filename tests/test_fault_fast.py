@@ -73,6 +73,16 @@ def decision(tel, step, first):
         return ("fault", e.stop, e.field, e.step, e.value)
 
 
+def reference_decision(tel, step, first):
+    """:func:`decision` by the field-by-field checks alone (``FAST_TELEMETRY = False``)."""
+    was = fault.FAST_TELEMETRY
+    try:
+        fault.FAST_TELEMETRY = False
+        return decision(tel, step, first)
+    finally:
+        fault.FAST_TELEMETRY = was
+
+
 @settings(max_examples=600, deadline=None)
 @given(tel=telemetries(), step=st.integers(0, 5),
        first=st.sampled_from([None, set(), {"estimate", "odometry"}, {"estimate_cov", "zone", "mode"}]))
@@ -124,12 +134,7 @@ def test_a_telemetry_without_particles_or_zone_takes_the_fast_path_and_decides_t
     assert check_telemetry(tel, 1, {"estimate"}) is tel
     arrays["estimate"] = np.array([0.0, np.nan, 0.0])
     bad = Telemetry(**arrays, mode="goal", scalars={"u": 0.1})
-    was = fault.FAST_TELEMETRY
-    try:
-        fault.FAST_TELEMETRY = False
-        want = decision(bad, 1, None)
-    finally:
-        fault.FAST_TELEMETRY = was
+    want = reference_decision(bad, 1, None)
     assert decision(bad, 1, None) == want and want[0] == "fault"
 
 
@@ -139,10 +144,4 @@ def test_weights_without_particles_are_checked_as_the_reference_checks_them(weig
     taken, and the decision is the reference's."""
     tel = Telemetry(estimate=np.zeros(3), estimate_cov=np.eye(3), odometry=np.ones(3), weights=weights,
                     zone=np.zeros((4, 2)), mode="goal", scalars={"u": 0.1})
-    was = fault.FAST_TELEMETRY
-    try:
-        fault.FAST_TELEMETRY = False
-        want = decision(tel, 1, None)
-    finally:
-        fault.FAST_TELEMETRY = was
-    assert decision(tel, 1, None) == want
+    assert decision(tel, 1, None) == reference_decision(tel, 1, None)
