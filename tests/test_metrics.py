@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import wcnav
@@ -157,6 +157,27 @@ def _track(draw_steps, rng):
 def _evo_path(p):
     q = np.column_stack([np.cos(p[:, 2] / 2), np.zeros(len(p)), np.zeros(len(p)), np.sin(p[:, 2] / 2)])
     return PosePath3D(np.column_stack([p[:, :2], np.zeros(len(p))]), q)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from([0.25, 0.5, 1.0, 1.5, 2.5]), min_size=1, max_size=12))
+@example([2.5])
+@example([1.0, 1.5])
+def test_all_pairs_exactly_at_the_tolerance_agree_with_evo(steps):
+    """All pairs on straight tracks whose path lengths are exact binary fractions, so that a pair lies
+    exactly ``delta * tol`` from ``delta`` (delta 2 m, tol 0.25: 1.5 and 2.5 m of path): evo keeps it
+    (it drops a pair only beyond the tolerance), the last pose's pair included. The random tracks of
+    the test below never land on the boundary. Mutants killed (the audit's round 12, each put in by
+    hand and seen failing): ``ahead[k] <= delta * tol`` -> ``<``, and ``range(len(dist) - 1)`` ->
+    ``range(len(dist) - 2)`` (the pair of the last step left out)."""
+    x = np.concatenate([[0.0], np.cumsum(steps)])
+    ref = np.column_stack([x, np.zeros_like(x), np.zeros_like(x)])
+    pairs = localization.pairs_by_distance(ref, 2.0, all_pairs=True, tol=0.25)
+    try:
+        want = evo_metrics.id_pairs_from_delta(_evo_path(ref).poses_se3, 2.0, Unit.meters, 0.25, True)
+    except evo_metrics.filters.FilterException:
+        want = []
+    assert [tuple(p) for p in pairs.tolist()] == [tuple(p) for p in want]
 
 
 @settings(max_examples=25, deadline=None)
