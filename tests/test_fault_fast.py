@@ -93,7 +93,7 @@ def test_the_fast_check_decides_as_the_field_by_field_checks(tel, step, first):
         want = decision(tel, step, first)
         fault.FAST_TELEMETRY = True
         got = decision(tel, step, first)
-        FAST_TAKEN.append(fault._usual(tel, first))
+        FAST_TAKEN.append(fault._usual(tel))
     finally:
         fault.FAST_TELEMETRY = was
     assert got == want
@@ -113,7 +113,7 @@ def test_a_non_finite_value_of_the_usual_telemetry_is_the_agents_error(field):
     arrays = {"estimate": np.zeros(3), "estimate_cov": np.eye(3), "odometry": np.ones(3),
               "particles": np.zeros((10, 3)), "weights": np.full(10, 0.1), "zone": np.zeros((4, 2))}
     tel = Telemetry(**arrays, mode="goal", scalars={"u": 0.1})
-    assert fault._usual(tel, None)                       # the fast path's own case
+    assert fault._usual(tel)                       # the fast path's own case
     arrays[field] = arrays[field].copy()
     arrays[field].flat[-1] = np.nan
     with pytest.raises(AgentFault, match="is not finite") as e:
@@ -130,7 +130,7 @@ def test_a_telemetry_without_particles_or_zone_takes_the_fast_path_and_decides_t
     for name in absent:
         arrays[name] = None
     tel = Telemetry(**arrays, mode="goal", scalars={"u": 0.1})
-    assert fault._usual(tel, {"estimate", "odometry", "estimate_cov"})
+    assert fault._usual(tel)
     assert check_telemetry(tel, 1, {"estimate"}) is tel
     arrays["estimate"] = np.array([0.0, np.nan, 0.0])
     bad = Telemetry(**arrays, mode="goal", scalars={"u": 0.1})

@@ -151,9 +151,10 @@ _SHAPE3, _SHAPE33 = (3,), (3, 3)
 _NO_PARTICLES, _NO_WEIGHTS, _NO_ZONE = np.empty((0, 3)), np.empty(0), np.empty((0, 2))
 
 
-def _usual(tel: Telemetry, first: set[str] | None) -> bool:
+def _usual(tel: Telemetry) -> bool:
     """Whether ``tel`` passes every check of :func:`check_telemetry`, decided from its usual form
-    only: True means it passes; False means "not decided here" (the full checks then decide)."""
+    only: True means it passes; False means "not decided here" (the full checks then decide). It
+    needs no ``first``: the usual form gives every field of TRACKS, so no earlier step's can be missing."""
     est, cov, odo, par, wts, zone = tel.estimate, tel.estimate_cov, tel.odometry, tel.particles, tel.weights, tel.zone
     if par is None and wts is None:              # a localizer without particles (a Kalman filter)
         par, wts = _NO_PARTICLES, _NO_WEIGHTS
@@ -184,14 +185,13 @@ def _usual(tel: Telemetry, first: set[str] | None) -> bool:
     # a NaN or inf makes the sum non-finite, and so may an overflow of finite ones (then the full checks decide)
     if not math.isfinite(sum(scalars.values())):
         return False
-    # first & TRACKS: estimate, estimate_cov and odometry, all given here
     return _all_finite(est, cov, odo, par, wts, zone)
 
 
 def check_telemetry(tel: object, step: int, first: set[str] | None) -> Telemetry:
     """``tel`` if it is a well-formed :class:`~wcnav.Telemetry` giving every field of ``first``
     (the fields of the first step's telemetry; None on the first step); :class:`AgentFault` else."""
-    if FAST_TELEMETRY and type(tel) is Telemetry and _usual(tel, first):
+    if FAST_TELEMETRY and type(tel) is Telemetry and _usual(tel):
         return tel
     if not isinstance(tel, Telemetry):
         raise AgentFault(AGENT_ERROR, "telemetry()", f"returned {short(tel)}, not a wcnav.Telemetry", step)

@@ -188,7 +188,7 @@ def detour(p: np.ndarray, g: np.ndarray, radius: float, chair: np.ndarray, world
             continue
         length = math.hypot(*d[k]) + math.hypot(*(b - corners[k]))
         if length < best:
-            best, out, aim = length, w, corners[k]
+            best, aim = length, corners[k]
             if math.hypot(*d[k]) < WAYPOINT_RADIUS:        # reached: on to the next corner, or g
                 nxt, v = corners[(k + turn) % 4], b - corners[k]
                 side = v[0] * (nxt[1] - corners[k][1]) - v[1] * (nxt[0] - corners[k][0])
@@ -313,6 +313,7 @@ class Crowd:
         p, v = self.pos, self.vel
         e = np.zeros((self.n, 2))
         desired = np.zeros(self.n)
+        chair = None if chair_pose is None else self._chair_row(chair_pose)    # the detour's (map row)
         for i in range(self.n):
             pts, cycle = self.paths[i]
             g = pts[self.goal[i]]
@@ -328,8 +329,8 @@ class Crowd:
             if dist >= WAYPOINT_RADIUS and t >= self.delay[i]:
                 e[i] = d / dist
                 desired[i] = self.v0[i]
-                chair = None if chair_pose is None or not self.detours[i] else self._chair_row(chair_pose)
-                aim = None if chair is None else detour(p[i], g, self.radius[i], chair, self.map)
+                aim = None if chair is None or not self.detours[i] else detour(p[i], g, self.radius[i], chair,
+                                                                               self.map)
                 if aim is not None:
                     e[i] = (aim - p[i]) / math.hypot(*(aim - p[i]))
         f = (desired[:, None] * e - v) / TAU                                   # eq. 2
